@@ -1,0 +1,263 @@
+"""The dataset contract: a tidy table of experiment runs, CSV or Parquet.
+
+One row per sample. Columns (SI units):
+
+========== ======== ==========================================================
+column     unit     meaning
+========== ======== ==========================================================
+run        --       run id (string or integer), unique per experiment run
+kind       --       ``sine`` or ``step``
+axis       --       ``x`` (East), ``y`` (North) or ``z`` (Up), ENU world frame
+amplitude  m/s      sine amplitude or step height of the command
+omega      rad/s    sine frequency; empty (NaN) for steps
+t          s        time from the start of the run, strictly increasing
+cmd        m/s      commanded velocity on ``axis``
+vel        m/s      measured velocity on ``axis``
+========== ======== ==========================================================
+
+Any program can write such a file; :func:`read_dataset` checks it at the
+boundary and raises :class:`~cotsuav.errors.DataError` with a one-line message
+naming the file, the run and the problem.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .errors import DataError
+from .fileio import write_atomic
+
+COLUMNS = ("run", "kind", "axis", "amplitude", "omega", "t", "cmd", "vel")
+KINDS = ("sine", "step")
+AXES = ("x", "y", "z")
+
+#: A gap between samples larger than this many median sample periods is refused.
+MAX_GAP_PERIODS = 5.0
+#: Plausible sample periods (s): outside this range ``t`` is probably not in seconds.
+SAMPLE_PERIOD_RANGE_S = (1e-4, 1.0)
+#: Larger commands (m/s) are taken as a unit mistake (km/h, cm/s, ...).
+MAX_PLAUSIBLE_SPEED_MPS = 50.0
+#: A sine run must span at least this many periods of its frequency.
+MIN_SINE_PERIODS = 2.0
+#: A step run is settled when the std of ``vel`` over its last quarter after the onset
+#: is below this fraction of the step height.
+STEP_SETTLED_FRACTION = 0.1
+MIN_STEP_SAMPLES = 20
+
+
+@dataclass(frozen=True)
+class Run:
+    """One experiment run: its metadata and its samples as numpy arrays."""
+
+    run: str
+    kind: str
+    axis: str
+    amplitude: float
+    omega: float
+    t: np.ndarray
+    cmd: np.ndarray
+    vel: np.ndarray
+
+    @property
+    def dt(self) -> float:
+        """Median sample period (s)."""
+        return float(np.median(np.diff(self.t)))
+
+
+def read_dataset(path: str | os.PathLike[str]) -> pd.DataFrame:
+    """Read and validate a dataset file (``.csv`` or ``.parquet``).
+
+    Raises
+    ------
+    DataError
+        If the file is missing, empty, unreadable or breaks the schema.
+    """
+    path = Path(path)
+    name = str(path)
+    if not path.exists():
+        raise DataError(f"{name}: file not found")
+    if path.stat().st_size == 0:
+        raise DataError(f"{name}: file is empty")
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".csv":
+            df = pd.read_csv(path, dtype={"run": str, "kind": str, "axis": str})
+        elif suffix in (".parquet", ".pq"):
+            df = pd.read_parquet(path)
+        else:
+            raise DataError(f"{name}: unknown file type '{suffix}' (use .csv or .parquet)")
+    except DataError:
+        raise
+    except pd.errors.EmptyDataError:
+        raise DataError(f"{name}: file is empty") from None
+    except Exception as exc:  # pandas/pyarrow parse errors vary by version
+        raise DataError(f"{name}: cannot be read ({type(exc).__name__}: {exc})") from None
+    return validate_dataset(df, name)
+
+
+def validate_dataset(df: pd.DataFrame, name: str = "<data>") -> pd.DataFrame:
+    """Check ``df`` against the schema and return a normalised copy.
+
+    ``run``, ``kind`` and ``axis`` become strings; numeric columns become float.
+    """
+    if len(df) == 0:
+        raise DataError(f"{name}: file has no rows")
+    missing = [c for c in COLUMNS if c not in df.columns]
+    if missing:
+        raise DataError(f"{name}: missing column(s) {', '.join(missing)}")
+    df = df.loc[:, list(COLUMNS)].copy()
+    for col in ("run", "kind", "axis"):
+        if df[col].isna().any():
+            row = int(np.flatnonzero(df[col].isna().to_numpy())[0])
+            raise DataError(f"{name}: empty '{col}' at row {row}")
+        df[col] = df[col].astype(str).str.strip()
+    df["kind"] = df["kind"].str.lower()
+    df["axis"] = df["axis"].str.lower()
+    for col in ("amplitude", "omega", "t", "cmd", "vel"):
+        try:
+            df[col] = pd.to_numeric(df[col], errors="raise").astype(float)
+        except (ValueError, TypeError):
+            raise DataError(f"{name}: column '{col}' is not numeric") from None
+    bad_kind = sorted(set(df["kind"]) - set(KINDS))
+    if bad_kind:
+        raise DataError(f"{name}: unknown kind {bad_kind[0]!r} (expected sine or step)")
+    bad_axis = sorted(set(df["axis"]) - set(AXES))
+    if bad_axis:
+        raise DataError(f"{name}: unknown axis {bad_axis[0]!r} (expected x, y or z)")
+    for run in iter_runs(df, validate=False):
+        _check_run(run, name)
+    return df.reset_index(drop=True)
+
+
+def iter_runs(df: pd.DataFrame, validate: bool = False, name: str = "<data>") -> Iterator[Run]:
+    """Yield the runs of a dataset in order of first appearance."""
+    for run_id, g in df.groupby("run", sort=False):
+        meta = g.iloc[0]
+        for col in ("kind", "axis", "amplitude"):
+            if g[col].nunique(dropna=False) != 1:
+                raise DataError(f"{name}: run {run_id!r}: '{col}' changes within the run")
+        run = Run(
+            run=str(run_id),
+            kind=str(meta["kind"]),
+            axis=str(meta["axis"]),
+            amplitude=float(meta["amplitude"]),
+            omega=float(meta["omega"]),
+            t=g["t"].to_numpy(dtype=float),
+            cmd=g["cmd"].to_numpy(dtype=float),
+            vel=g["vel"].to_numpy(dtype=float),
+        )
+        if validate:
+            _check_run(run, name)
+        yield run
+
+
+def _check_run(r: Run, name: str) -> None:
+    where = f"{name}: run {r.run!r}"
+    for col in ("t", "cmd", "vel"):
+        arr = getattr(r, col)
+        bad = ~np.isfinite(arr)
+        if bad.any():
+            raise DataError(f"{where}: non-finite {col} (NaN or inf) at sample {int(bad.argmax())}")
+    if not np.isfinite(r.amplitude) or r.amplitude <= 0:
+        raise DataError(f"{where}: amplitude must be a positive finite number, got {r.amplitude}")
+    if len(r.t) < 3:
+        raise DataError(f"{where}: too short ({len(r.t)} samples)")
+    dts = np.diff(r.t)
+    if (dts == 0).any():
+        raise DataError(f"{where}: duplicate t at sample {int(np.argmax(dts == 0)) + 1}")
+    if (dts < 0).any():
+        raise DataError(
+            f"{where}: t not sorted (decreases at sample {int(np.argmax(dts < 0)) + 1})"
+        )
+    dt = float(np.median(dts))
+    lo, hi = SAMPLE_PERIOD_RANGE_S
+    if not lo <= dt <= hi:
+        raise DataError(f"{where}: median sample period {dt:g} s is implausible; is t in seconds?")
+    if dts.max() > MAX_GAP_PERIODS * dt:
+        k = int(dts.argmax())
+        raise DataError(
+            f"{where}: gap of {dts[k]:.3g} s at t={r.t[k]:.3f} s "
+            f"(more than {MAX_GAP_PERIODS:g} sample periods of {dt:.3g} s)"
+        )
+    peak = float(np.max(np.abs(r.cmd)))
+    if peak > MAX_PLAUSIBLE_SPEED_MPS:
+        raise DataError(f"{where}: |cmd| reaches {peak:.3g}, implausible in m/s (wrong units?)")
+    if not 0.8 * r.amplitude <= peak <= 1.25 * r.amplitude:
+        raise DataError(
+            f"{where}: command peak {peak:.3g} m/s does not match amplitude "
+            f"{r.amplitude:.3g} m/s (wrong units?)"
+        )
+    duration = r.t[-1] - r.t[0]
+    if r.kind == "sine":
+        _check_sine(r, where, duration, dt)
+    else:
+        _check_step(r, where)
+
+
+def _check_sine(r: Run, where: str, duration: float, dt: float) -> None:
+    if not np.isfinite(r.omega) or r.omega <= 0:
+        raise DataError(f"{where}: sine run needs a positive omega (rad/s), got {r.omega}")
+    if r.omega > np.pi / dt:
+        raise DataError(f"{where}: omega {r.omega:g} rad/s is above the Nyquist rate (Hz given?)")
+    need = MIN_SINE_PERIODS * 2 * np.pi / r.omega
+    if duration < need:
+        raise DataError(
+            f"{where}: too short ({duration:.3g} s) for two periods at {r.omega:g} rad/s "
+            f"({need:.3g} s)"
+        )
+
+
+def _check_step(r: Run, where: str) -> None:
+    onset = step_onset(r.cmd, r.amplitude)
+    after = len(r.t) - onset
+    if onset < 0 or after < MIN_STEP_SAMPLES:
+        raise DataError(f"{where}: too short to contain a settled step")
+    tail = r.vel[onset + (3 * after) // 4 :]
+    if np.std(tail) > STEP_SETTLED_FRACTION * r.amplitude:
+        raise DataError(f"{where}: step has not settled by the end of the run (too short)")
+
+
+def step_onset(cmd: np.ndarray, amplitude: float) -> int:
+    """Index of the first sample where ``|cmd|`` reaches half the step height, or -1."""
+    hit = np.flatnonzero(np.abs(cmd) >= 0.5 * amplitude)
+    return int(hit[0]) if hit.size else -1
+
+
+def write_dataset(df: pd.DataFrame, path: str | os.PathLike[str]) -> Path:
+    """Write a dataset atomically as CSV or Parquet, chosen by the file suffix."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    out = df.loc[:, list(COLUMNS)]
+    if suffix == ".csv":
+        return write_atomic(path, lambda p: out.to_csv(p, index=False))
+    if suffix in (".parquet", ".pq"):
+        return write_atomic(path, lambda p: out.to_parquet(p, index=False))
+    raise DataError(f"{path}: unknown file type '{suffix}' (use .csv or .parquet)")
+
+
+def runs_to_frame(runs: list[Run]) -> pd.DataFrame:
+    """Assemble :class:`Run` objects into a dataset table."""
+    parts = []
+    for r in runs:
+        n = len(r.t)
+        parts.append(
+            pd.DataFrame(
+                {
+                    "run": [r.run] * n,
+                    "kind": [r.kind] * n,
+                    "axis": [r.axis] * n,
+                    "amplitude": np.full(n, r.amplitude),
+                    "omega": np.full(n, r.omega),
+                    "t": r.t,
+                    "cmd": r.cmd,
+                    "vel": r.vel,
+                }
+            )
+        )
+    return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=COLUMNS)

@@ -1,0 +1,24 @@
+"""Errors that the CLI turns into a one-line message and exit status 2.
+
+Every problem with user input (a data file, a model file, a controller file, an
+option) raises a subclass of :class:`CotsuavError`. Its message names the file
+and the problem, so the CLI can print it as is, without a traceback.
+"""
+
+from __future__ import annotations
+
+
+class CotsuavError(Exception):
+    """Base class of every user-facing error; exit status 2 in the CLI."""
+
+
+class DataError(CotsuavError):
+    """A dataset file is missing, malformed or does not meet the schema."""
+
+
+class ModelError(CotsuavError):
+    """A model file is missing, malformed or inconsistent."""
+
+
+class ConfigError(CotsuavError):
+    """A controller, scene, pattern or option value is invalid."""

@@ -1,0 +1,103 @@
+"""Frequency response of each sine run: gain, phase, output peak frequency, distortion.
+
+Only the settled part of a run is analysed: the last whole number of periods after
+``settle_s`` seconds (or after half the run, if the run is shorter than ``2 settle_s``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from ..dataset import Run, iter_runs
+
+#: Default settling time (s) skipped at the start of every sine run.
+DEFAULT_SETTLE_S = 5.0
+
+
+@dataclass(frozen=True)
+class SineResponse:
+    """Analysis of one settled sine run (SI units; phase in degrees)."""
+
+    run: str
+    axis: str
+    amplitude: float
+    omega: float
+    gain: float
+    phase_deg: float
+    peak_omega: float
+    distortion: float
+    periods: int
+
+
+def settled_window(run: Run, settle_s: float = DEFAULT_SETTLE_S) -> slice:
+    """Index range of the last whole periods after the settling time."""
+    t = run.t - run.t[0]
+    start = min(settle_s, 0.5 * t[-1])
+    period = 2 * np.pi / run.omega
+    periods = max(1, int(np.floor((t[-1] - start) / period)))
+    t0 = t[-1] - periods * period
+    i0 = int(np.searchsorted(t, t0 - 1e-9))
+    return slice(i0, len(t))
+
+
+def _phasor(t: np.ndarray, x: np.ndarray, omega: float) -> complex:
+    """Complex amplitude of ``x`` at ``omega`` by least squares on ``[sin, cos, 1]``."""
+    basis = np.column_stack([np.sin(omega * t), np.cos(omega * t), np.ones_like(t)])
+    (a, b, _), *_ = np.linalg.lstsq(basis, x, rcond=None)
+    # x ~ a sin(wt) + b cos(wt) = Im{(a + j b) e^{j w t}}
+    return complex(a, b)
+
+
+def peak_frequency(t: np.ndarray, x: np.ndarray) -> float:
+    """Frequency (rad/s) of the largest spectral peak of ``x``, refined by parabolic fit."""
+    x = x - x.mean()
+    n = len(x)
+    dt = float(np.median(np.diff(t)))
+    nfft = 1 << int(np.ceil(np.log2(n * 8)))  # zero-pad for a fine grid
+    spec = np.abs(np.fft.rfft(x * np.hanning(n), nfft))
+    k = int(np.argmax(spec[1:])) + 1
+    if 0 < k < len(spec) - 1:
+        a, b, c = np.log(spec[k - 1 : k + 2] + 1e-300)
+        denom = a - 2 * b + c
+        k = k + (0.5 * (a - c) / denom if denom != 0 else 0.0)
+    return float(2 * np.pi * k / (nfft * dt))
+
+
+def sine_response(run: Run, settle_s: float = DEFAULT_SETTLE_S) -> SineResponse:
+    """Gain, phase, output peak frequency and harmonic distortion of one sine run."""
+    w = settled_window(run, settle_s)
+    t, u, y = run.t[w], run.cmd[w], run.vel[w]
+    cu, cy = _phasor(t, u, run.omega), _phasor(t, y, run.omega)
+    h = cy / cu
+    fundamental = abs(cy)
+    harmonics = np.hypot(*(abs(_phasor(t, y, k * run.omega)) for k in (2, 3)))
+    periods = int(round((t[-1] - t[0]) * run.omega / (2 * np.pi)))
+    return SineResponse(
+        run=run.run,
+        axis=run.axis,
+        amplitude=run.amplitude,
+        omega=run.omega,
+        gain=abs(h),
+        phase_deg=float(np.degrees(np.angle(h))),
+        peak_omega=peak_frequency(t, y),
+        distortion=float(harmonics / fundamental) if fundamental > 0 else float("inf"),
+        periods=periods,
+    )
+
+
+def frequency_response(df: pd.DataFrame, settle_s: float = DEFAULT_SETTLE_S) -> pd.DataFrame:
+    """One row per sine run: ``axis, amplitude, omega, gain, gain_db, phase_deg, peak_omega,
+    distortion, periods``; phase unwrapped along frequency per axis and amplitude."""
+    rows = [sine_response(r, settle_s).__dict__ for r in iter_runs(df) if r.kind == "sine"]
+    fr = pd.DataFrame(rows)
+    if fr.empty:
+        return fr
+    fr["gain_db"] = 20 * np.log10(fr["gain"])
+    fr = fr.sort_values(["axis", "amplitude", "omega"]).reset_index(drop=True)
+    for _, idx in fr.groupby(["axis", "amplitude"]).groups.items():
+        ph = np.radians(fr.loc[idx, "phase_deg"].to_numpy())
+        fr.loc[idx, "phase_deg"] = np.degrees(np.unwrap(ph))
+    return fr

@@ -1,0 +1,6 @@
+"""Model validation on step runs: MAPD (the paper's measure) and NRMSE fit."""
+
+from .mapd import NEAR_ZERO_FRACTION, mapd, nrmse_fit
+from .validate import simulate, validate
+
+__all__ = ["NEAR_ZERO_FRACTION", "mapd", "nrmse_fit", "simulate", "validate"]
