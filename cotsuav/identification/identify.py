@@ -29,6 +29,7 @@ XY_SHARED_GAIN_REL = 0.05
 XY_SHARED_TAU_REL = 0.10
 XY_SHARED_MEAN_DB = 1.0
 MIN_FREQUENCIES = 6
+GAIN_METHODS = ("lowest_frequency", "joint")
 
 
 class ModelIdentifier:
@@ -42,6 +43,10 @@ class ModelIdentifier:
         Pass limits of the LTI check.
     share_xy : bool or None
         Force (True/False) or let the data decide (None) whether x and y share a model.
+    gain_method : {"lowest_frequency", "joint"}
+        ``lowest_frequency`` is the paper's ``K = 10^(M(w_l)/20)`` with ``tau`` by least
+        squares; ``joint`` fits ``K`` and ``tau`` together by least squares (no bias when
+        ``w_l`` is close to the cut-off).
 
     Attributes
     ----------
@@ -58,7 +63,11 @@ class ModelIdentifier:
         settle_s: float = DEFAULT_SETTLE_S,
         lti_thresholds: LTIThresholds | None = None,
         share_xy: bool | None = None,
+        gain_method: str = "lowest_frequency",
     ) -> None:
+        if gain_method not in GAIN_METHODS:
+            raise ValueError(f"gain_method must be one of {GAIN_METHODS}, got {gain_method!r}")
+        self.gain_method = gain_method
         self.settle_s = settle_s
         self.lti_thresholds = lti_thresholds
         self.share_xy = share_xy
@@ -79,11 +88,11 @@ class ModelIdentifier:
                     f"{source}: axis {axis} has sine runs at {g['omega'].nunique()} "
                     f"frequencies; at least {MIN_FREQUENCIES} are needed"
                 )
-            axes[axis] = fit_axis(g)
+            axes[axis] = fit_axis(g, self.gain_method)
             axes[axis]["lti"] = self.lti_[axis]
         shared = self._decide_xy(fr, axes)
         if shared:
-            pooled = fit_axis(fr[fr["axis"].isin(["x", "y"])])
+            pooled = fit_axis(fr[fr["axis"].isin(["x", "y"])], self.gain_method)
             for axis in ("x", "y"):
                 own = {k: axes[axis][k] for k in ("gain", "time_constant_s", "time_constants_s")}
                 keep = {k: axes[axis][k] for k in ("lti", "slopes_db_per_decade")}
@@ -95,6 +104,7 @@ class ModelIdentifier:
             "xy_comparison": self.xy_comparison_,
             "source": source,
             "settle_s": self.settle_s,
+            "gain_method": self.gain_method,
         }
         return self
 
@@ -131,13 +141,15 @@ class ModelIdentifier:
         return same if self.share_xy is None else bool(self.share_xy)
 
 
-def fit_axis(fr_axis: pd.DataFrame) -> dict:
+def fit_axis(fr_axis: pd.DataFrame, gain_method: str = "lowest_frequency") -> dict:
     """Structure, gain and time constant(s) of one axis (or of pooled axes)."""
     st = decide_structure(fr_axis)
     gain, w_l = gain_from_lowest_frequency(fr_axis)
     t_range = tau_range(fr_axis)
     n_poles = min(st.relative_order, 2)
-    taus = fit_time_constants(fr_axis, gain, t_range, n_poles)
+    gain, taus = fit_time_constants(
+        fr_axis, gain, t_range, n_poles, fit_gain=gain_method == "joint"
+    )
     w = fr_axis["omega"].to_numpy()
     resid = model_magnitude_db(w, gain, taus) - fr_axis["gain_db"].to_numpy()
     den = np.array([1.0])

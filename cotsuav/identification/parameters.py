@@ -62,10 +62,18 @@ def model_magnitude_db(omega: np.ndarray, gain: float, taus: np.ndarray) -> np.n
 
 
 def fit_time_constants(
-    fr_axis: pd.DataFrame, gain: float, t_range: tuple[float, float], n_poles: int = 1
-) -> np.ndarray:
-    """Least-squares time constants (s) of ``K / prod(1 + tau_i s)``, ``K`` held, sorted
-    slowest first."""
+    fr_axis: pd.DataFrame,
+    gain: float,
+    t_range: tuple[float, float],
+    n_poles: int = 1,
+    fit_gain: bool = False,
+) -> tuple[float, np.ndarray]:
+    """Least-squares ``(K, taus)`` of ``K / prod(1 + tau_i s)``, taus (s) slowest first.
+
+    With ``fit_gain=False`` (the paper) ``K`` is held at ``gain``; with ``True`` it is fitted
+    too, starting from ``gain`` -- this removes the bias of reading ``K`` at a frequency that
+    is not far below the cut-off (``1 / sqrt(1 + (w_l tau)^2)`` for a first-order system).
+    """
     w = fr_axis["omega"].to_numpy()
     db = fr_axis["gain_db"].to_numpy()
     lo, hi = t_range[0] / TAU_RANGE_WIDENING, t_range[1] * TAU_RANGE_WIDENING
@@ -75,7 +83,17 @@ def fit_time_constants(
         x0.append(0.1 * x0[0])
         lower.append(1e-4)
         upper.append(hi)
-    res = least_squares(
-        lambda p: model_magnitude_db(w, gain, p) - db, x0, bounds=(lower, upper), method="trf"
-    )
-    return np.sort(res.x)[::-1]
+    if fit_gain:
+        x0, lower, upper = [gain, *x0], [1e-6, *lower], [np.inf, *upper]
+
+        def resid(p: np.ndarray) -> np.ndarray:
+            return model_magnitude_db(w, p[0], p[1:]) - db
+    else:
+
+        def resid(p: np.ndarray) -> np.ndarray:
+            return model_magnitude_db(w, gain, p) - db
+
+    res = least_squares(resid, x0, bounds=(lower, upper), method="trf")
+    k = float(res.x[0]) if fit_gain else float(gain)
+    taus = res.x[1:] if fit_gain else res.x
+    return k, np.sort(taus)[::-1]

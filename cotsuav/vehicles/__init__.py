@@ -2,7 +2,9 @@
 
 ``make_vehicle(name, n=...)`` builds a backend by name:
 
-* ``builtin`` -- the reduced-order COTS multirotor (fast, vectorised over ``n``).
+* ``builtin`` -- the reduced-order COTS multirotor (fast, vectorised over ``n``);
+* ``model`` -- per-axis transfer functions simulated exactly (option ``models``: a dict of
+  ``control.TransferFunction`` or a model-file path), vectorised too.
 """
 
 from __future__ import annotations
@@ -10,9 +12,10 @@ from __future__ import annotations
 from ..errors import ConfigError
 from .base import State, Vehicle
 from .builtin import DEFAULT_PARAMS, BuiltinParams, BuiltinVehicle
+from .model import ModelVehicle
 
 #: Backends that can step many vehicles in one batch.
-BATCHED = {"builtin"}
+BATCHED = {"builtin", "model"}
 
 
 def make_vehicle(name: str, n: int = 1, seed: int | None = None, **options: object) -> Vehicle:
@@ -22,7 +25,16 @@ def make_vehicle(name: str, n: int = 1, seed: int | None = None, **options: obje
         if options:
             raise ConfigError(f"builtin vehicle: unknown option(s) {', '.join(options)}")
         return BuiltinVehicle(n=n, params=params, seed=seed)  # type: ignore[arg-type]
-    raise ConfigError(f"unknown vehicle {name!r} (available: builtin)")
+    if name == "model":
+        models = options.pop("models", None)
+        if models is None:
+            raise ConfigError("model vehicle: needs models (transfer functions or a model file)")
+        if not isinstance(models, dict):
+            from ..identification.model_file import load_model
+
+            models = load_model(models)  # type: ignore[arg-type]
+        return ModelVehicle(models, n=n, seed=seed, **options)  # type: ignore[arg-type]
+    raise ConfigError(f"unknown vehicle {name!r} (available: builtin, model)")
 
 
 __all__ = [
@@ -30,6 +42,7 @@ __all__ = [
     "DEFAULT_PARAMS",
     "BuiltinParams",
     "BuiltinVehicle",
+    "ModelVehicle",
     "State",
     "Vehicle",
     "make_vehicle",

@@ -1,0 +1,57 @@
+"""Time the identification of the full default campaign (target: <= 2 s).
+
+Prints samples per second and the ratio against a baseline measured in the same process:
+one least-squares sine fit per run (the least any frequency-response method must do).
+
+    python benchmarks/bench_identify.py
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from cotsuav.dataset import iter_runs, validate_dataset
+from cotsuav.experiments import Campaign, acquire
+from cotsuav.identification import ModelIdentifier
+
+TARGET_S = 2.0
+
+
+def best_of(fn, repeat: int = 3) -> float:
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def baseline(df) -> None:
+    for r in iter_runs(df):
+        if r.kind == "sine":
+            basis = np.column_stack([np.sin(r.omega * r.t), np.cos(r.omega * r.t)])
+            np.linalg.lstsq(basis, r.vel, rcond=None)
+
+
+def main() -> None:
+    t0 = time.perf_counter()
+    df = acquire(Campaign(), seed=0)
+    t_acq = time.perf_counter() - t0
+    n = len(df)
+    t_val = best_of(lambda: validate_dataset(df))
+    t_id = best_of(lambda: ModelIdentifier().fit(df))
+    t_base = best_of(lambda: baseline(df))
+    print(f"campaign: {df['run'].nunique()} runs, {n} samples, acquired in {t_acq:.2f} s")
+    print(f"validate dataset : {t_val:.3f} s ({n / t_val / 1e6:.2f} M samples/s)")
+    print(f"identify         : {t_id:.3f} s ({n / t_id / 1e6:.2f} M samples/s)")
+    print(f"baseline sine LS : {t_base:.3f} s; identify / baseline = {t_id / t_base:.1f}x")
+    print(
+        f"target {TARGET_S:.1f} s: {'met' if t_id <= TARGET_S else 'MISSED'} "
+        f"(identify / target = {t_id / TARGET_S:.2f})"
+    )
+
+
+if __name__ == "__main__":
+    main()

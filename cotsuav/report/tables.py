@@ -1,0 +1,100 @@
+"""Rich tables for the terminal: model, validation, paper vs cotsuav."""
+
+from __future__ import annotations
+
+from rich.table import Table
+
+#: The paper's published numbers (Section 4): models and step-validation MAPD.
+PAPER = {
+    "x": {"gain": 1.16, "time_constant_s": 0.75, "max_mapd_pct": 16.0},
+    "y": {"gain": 1.16, "time_constant_s": 0.75, "max_mapd_pct": None},
+    "z": {"gain": 0.98, "time_constant_s": 0.30, "max_mapd_pct": 12.0},
+    "mean_mapd_pct": 9.0,
+    "max_mapd_pct": 16.0,
+}
+
+
+def _f(value: float | None, fmt: str = ".3f") -> str:
+    return "-" if value is None else format(value, fmt)
+
+
+def model_table(model: dict) -> Table:
+    t = Table(title="Identified model")
+    for col in (
+        "axis",
+        "structure",
+        "K",
+        "tau (s)",
+        "tau range (s)",
+        "slopes low/high (dB/dec)",
+        "LTI",
+    ):
+        t.add_column(col)
+    for axis, e in model["axes"].items():
+        s = e["slopes_db_per_decade"]
+        t.add_row(
+            axis,
+            e["structure"],
+            _f(e["gain"]),
+            _f(e["time_constant_s"]),
+            f"{e['tau_range_s'][0]:.3f}-{e['tau_range_s'][1]:.3f}",
+            f"{s['low']:.1f} / {s['high']:.1f}",
+            "pass" if e["lti"]["passed"] else "[red]FAIL[/]",
+        )
+    t.caption = f"x and y share one model: {'yes' if model.get('xy_shared') else 'no'}"
+    return t
+
+
+def validation_table(report: dict) -> Table:
+    t = Table(title="Step validation")
+    for col in ("axis", "runs", "mean MAPD (%)", "max MAPD (%)", "mean fit (%)"):
+        t.add_column(col)
+    for axis, a in report["axes"].items():
+        t.add_row(
+            axis,
+            str(a["runs"]),
+            _f(a["mean_mapd_pct"], ".1f"),
+            _f(a["max_mapd_pct"], ".1f"),
+            _f(a["mean_nrmse_fit_pct"], ".1f"),
+        )
+    o = report["overall"]
+    t.add_row(
+        "all",
+        str(len(report["runs"])),
+        _f(o["mean_mapd_pct"], ".1f"),
+        _f(o["max_mapd_pct"], ".1f"),
+        _f(o["mean_nrmse_fit_pct"], ".1f"),
+    )
+    return t
+
+
+def paper_comparison(model: dict, report: dict) -> Table:
+    """The demo's table: the paper's numbers beside ours."""
+    t = Table(title="paper vs cotsuav")
+    for col in ("quantity", "paper", "cotsuav", "diff"):
+        t.add_column(col)
+    for axis in ("x", "y", "z"):
+        if axis not in model["axes"]:
+            continue
+        e = model["axes"][axis]
+        for key, label in (("gain", "K"), ("time_constant_s", "tau (s)")):
+            ref, ours = PAPER[axis][key], e[key]
+            t.add_row(
+                f"{axis}: {label}", _f(ref, ".2f"), _f(ours), f"{100 * (ours / ref - 1):+.1f} %"
+            )
+        if axis in report["axes"]:
+            a = report["axes"][axis]
+            t.add_row(
+                f"{axis}: mean / max MAPD (%)",
+                f"- / {_f(PAPER[axis]['max_mapd_pct'], '.0f')}",
+                f"{a['mean_mapd_pct']:.1f} / {a['max_mapd_pct']:.1f}",
+                "",
+            )
+    o = report["overall"]
+    t.add_row(
+        "all: mean / max MAPD (%)",
+        f"{PAPER['mean_mapd_pct']:.0f} / {PAPER['max_mapd_pct']:.0f}",
+        f"{o['mean_mapd_pct']:.1f} / {o['max_mapd_pct']:.1f}",
+        "",
+    )
+    return t

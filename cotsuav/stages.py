@@ -1,0 +1,80 @@
+"""Each pipeline stage as one function from files to files (the CLI verbs call these).
+
+acquire -> dataset file; identify: dataset -> model JSON (+ figures); validate: model +
+dataset -> validation JSON (+ figures).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from .dataset import read_dataset, write_dataset
+from .errors import ConfigError
+from .experiments import Campaign, acquire
+from .experiments.runner import Progress
+from .fileio import write_json
+from .identification import ModelIdentifier, read_model, transfer_functions, write_model
+from .validation import validate
+
+
+def acquire_stage(
+    out: str | os.PathLike[str],
+    vehicle: str = "builtin",
+    axes: tuple[str, ...] = ("x", "y", "z"),
+    seed: int | None = 0,
+    quick: bool = False,
+    progress: Progress | None = None,
+) -> Path:
+    """Fly the identification campaign and write the dataset (CSV or Parquet by suffix)."""
+    campaign = Campaign.quick(axes) if quick else Campaign(axes=axes)
+    df = acquire(campaign, vehicle=vehicle, seed=seed, progress=progress)
+    return write_dataset(df, out)
+
+
+def identify_stage(
+    data: str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    plots: str | os.PathLike[str] | None = None,
+    settle_s: float | None = None,
+    gain_method: str = "lowest_frequency",
+) -> dict:
+    """Identify a model from a dataset file, write it, and optionally the figures."""
+    from .identification.identify import GAIN_METHODS
+
+    if gain_method not in GAIN_METHODS:
+        raise ConfigError(f"--gain-method must be one of {', '.join(GAIN_METHODS)}")
+    df = read_dataset(data)
+    kwargs = {} if settle_s is None else {"settle_s": settle_s}
+    ident = ModelIdentifier(gain_method=gain_method, **kwargs).fit(df, source=str(data))
+    write_model(ident.model_, out)
+    if plots is not None:
+        from .report import figures
+
+        plots = Path(plots)
+        figures.spectral_analysis(ident.frequency_response_, plots / "spectral_analysis.png")
+        figures.magnitude_plot(
+            ident.frequency_response_, ident.model_, plots / "magnitude_plot.png"
+        )
+    return ident.model_
+
+
+def validate_stage(
+    model_path: str | os.PathLike[str],
+    data: str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    plots: str | os.PathLike[str] | None = None,
+) -> dict:
+    """Validate a model file on the step runs of a dataset file; write the report JSON."""
+    model = read_model(model_path)
+    df = read_dataset(data)
+    report, sims = validate(transfer_functions(model), df, source=str(data))
+    report["model"] = str(model_path)
+    write_json(out, report)
+    if plots is not None:
+        from .report import figures
+
+        plots = Path(plots)
+        for axis in sorted({r["axis"] for r in report["runs"]}):
+            figures.step_response(df, sims, axis, report, plots / f"step_response_{axis}.png")
+    return report

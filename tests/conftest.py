@@ -1,0 +1,46 @@
+"""Shared fixtures: small datasets made once per session."""
+
+from __future__ import annotations
+
+import control as ct
+import numpy as np
+import pandas as pd
+import pytest
+
+from cotsuav.dataset import runs_to_frame
+from cotsuav.experiments import Campaign, fly_batch
+from cotsuav.experiments.runner import acquire
+from cotsuav.vehicles import ModelVehicle
+
+
+def tf_dataset(
+    models: dict, campaign: Campaign | None = None, noise: float = 0.02, seed: int = 1, **vehicle_kw
+) -> pd.DataFrame:
+    """Fly a campaign on per-axis transfer functions (an exact model vehicle)."""
+    exps = (campaign or Campaign.quick()).experiments()
+    veh = ModelVehicle(models, n=len(exps), vel_noise_mps=noise, seed=seed, **vehicle_kw)
+    return runs_to_frame(fly_batch(veh, exps))
+
+
+def first_order(k: float, tau: float) -> ct.TransferFunction:
+    return ct.tf([k], [tau, 1.0])
+
+
+@pytest.fixture(scope="session")
+def quick_builtin() -> pd.DataFrame:
+    """The quick campaign on the default built-in vehicle."""
+    return acquire(Campaign.quick(), vehicle="builtin", seed=3)
+
+
+@pytest.fixture(scope="session")
+def quick_builtin_file(tmp_path_factory, quick_builtin) -> str:
+    from cotsuav.dataset import write_dataset
+
+    path = tmp_path_factory.mktemp("data") / "quick.parquet"
+    write_dataset(quick_builtin, path)
+    return str(path)
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(12345)

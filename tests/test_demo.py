@@ -1,0 +1,25 @@
+from __future__ import annotations
+
+import json
+
+import pytest
+from typer.testing import CliRunner
+
+from cotsuav.cli import app
+from cotsuav.report.tables import PAPER
+
+
+def test_demo_recovers_the_paper_models_within_10_percent(tmp_path):
+    result = CliRunner().invoke(app, ["demo", "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    assert "paper vs cotsuav" in result.output
+    model = json.loads((tmp_path / "model.json").read_text())
+    for axis in "xyz":
+        e = model["axes"][axis]
+        assert e["gain"] == pytest.approx(PAPER[axis]["gain"], rel=0.10)
+        assert e["time_constant_s"] == pytest.approx(PAPER[axis]["time_constant_s"], rel=0.10)
+    report = json.loads((tmp_path / "validation.json").read_text())
+    assert report["overall"]["max_mapd_pct"] > 0
+    for name in ("spectral_analysis", "magnitude_plot", "step_response_x", "step_response_z"):
+        png = tmp_path / "figures" / f"{name}.png"
+        assert png.stat().st_size > 10_000, name
