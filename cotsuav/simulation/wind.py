@@ -1,0 +1,131 @@
+"""Wind: a mean wind plus Dryden turbulence (MIL-F-8785C, low-altitude form).
+
+The one wind model of the project; every vehicle backend takes its samples through
+:meth:`~cotsuav.vehicles.base.Vehicle.set_wind`.
+
+Conventions
+-----------
+* ``direction_deg`` is where the wind blows **from**, clockwise from North (meteorological),
+  so 0 deg is a North wind blowing towards the South: air velocity ``(0, -W, 0)`` in ENU.
+* Turbulence components: ``u`` along the mean wind, ``v`` across it, ``w`` vertical.
+
+Dryden low-altitude model (h < 1000 ft, h in ft inside the formulas)::
+
+    L_w = h,   L_u = L_v = h / (0.177 + 0.000823 h)^1.2
+    sigma_w = 0.1 W20,   sigma_u = sigma_v = sigma_w / (0.177 + 0.000823 h)^0.4
+    H_u(s) ~ 1 / (1 + (L_u/V) s)
+    H_v(s) ~ (1 + sqrt(3) (L_v/V) s) / (1 + (L_v/V) s)^2     (same form for w)
+
+``W20`` is the wind speed at 20 ft; here ``W20 = intensity * mean speed`` (``intensity`` 1 by
+default, 0 for no gusts). ``V`` is the speed at which the frozen turbulence field passes the
+vehicle: a hovering multirotor sees it carried by the mean wind, so ``V = max(W, 1 m/s)``.
+Each filter is discretised exactly (zero-order hold) and scaled so that its stationary output
+standard deviation is exactly ``sigma`` (from the discrete Lyapunov equation), which fixes the
+intensity independently of the time step.
+"""
+
+from __future__ import annotations
+
+import control as ct
+import numpy as np
+from scipy.linalg import solve_discrete_lyapunov
+
+FT = 0.3048
+MIN_ALTITUDE_FT = 10.0
+MIN_TRANSPORT_SPEED = 1.0
+
+
+def dryden_parameters(altitude_m: float, w20_mps: float) -> dict[str, tuple[float, float]]:
+    """``{component: (sigma m/s, length scale m)}`` for ``u``, ``v``, ``w``."""
+    h = max(altitude_m / FT, MIN_ALTITUDE_FT)
+    denom = 0.177 + 0.000823 * h
+    l_uv = h / denom**1.2 * FT
+    l_w = h * FT
+    sigma_w = 0.1 * w20_mps
+    sigma_uv = sigma_w / denom**0.4
+    return {"u": (sigma_uv, l_uv), "v": (sigma_uv, l_uv), "w": (sigma_w, l_w)}
+
+
+def _shaping_filter(component: str, length_m: float, speed: float) -> ct.TransferFunction:
+    tau = length_m / speed
+    if component == "u":
+        return ct.tf([1.0], [tau, 1.0])
+    return ct.tf([np.sqrt(3.0) * tau, 1.0], [tau**2, 2 * tau, 1.0])
+
+
+def _discrete_filter(
+    component: str, altitude_m: float, w20: float, speed: float, dt: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """ZOH-discretised shaping filter of one component, scaled to its Dryden sigma."""
+    sigma, length = dryden_parameters(altitude_m, w20)[component]
+    d = ct.c2d(ct.ss(_shaping_filter(component, length, max(speed, MIN_TRANSPORT_SPEED))), dt)
+    a, b, c, dd = (np.asarray(m) for m in (d.A, d.B, d.C, d.D))
+    p = solve_discrete_lyapunov(a, b @ b.T)
+    std = float(np.sqrt((c @ p @ c.T + dd @ dd.T)[0, 0]))
+    scale = sigma / std if std > 0 else 0.0
+    return a, b[:, 0], c[0] * scale, float(dd[0, 0]) * scale
+
+
+class DrydenWind:
+    """Mean wind plus Dryden gusts for a batch of ``n`` vehicles, sampled every ``dt``.
+
+    Parameters
+    ----------
+    speed_mps : float
+        Mean wind speed (m/s).
+    direction_deg : float
+        Direction the wind blows from, degrees clockwise from North.
+    n : int
+        Vehicles in the batch (each gets its own gusts).
+    dt : float
+        Sample period (s).
+    altitude_m : float
+        Altitude for the turbulence scales (m); clamped below at 10 ft.
+    intensity : float or array of shape (n,)
+        ``W20`` over the mean speed; 0 for a steady wind.
+    seed : int, optional
+        Seed of the white noise driving the filters.
+    """
+
+    def __init__(
+        self,
+        speed_mps: float | np.ndarray,
+        direction_deg: float | np.ndarray = 0.0,
+        n: int = 1,
+        dt: float = 0.02,
+        altitude_m: float = 3.0,
+        intensity: float | np.ndarray = 1.0,
+        seed: int | None = None,
+    ) -> None:
+        self.n, self.dt = n, dt
+        speed = np.broadcast_to(np.asarray(speed_mps, float), (n,))
+        theta = np.radians(np.broadcast_to(np.asarray(direction_deg, float), (n,)))
+        # Unit vector the wind blows towards (ENU), and the horizontal normal to it.
+        self._along = np.column_stack([-np.sin(theta), -np.cos(theta), np.zeros(n)])
+        self._across = np.column_stack([-self._along[:, 1], self._along[:, 0], np.zeros(n)])
+        self.mean = self._along * speed[:, None]
+        self._rng = np.random.default_rng(seed)
+        w20 = np.broadcast_to(np.asarray(intensity, float), (n,)) * speed
+        # Per component, the filters of all vehicles stacked: A (n,k,k), B (n,k), C (n,k), D (n).
+        self._filters = []
+        for c in ("u", "v", "w"):
+            mats = [
+                _discrete_filter(c, altitude_m, float(w20[i]), float(speed[i]), dt)
+                for i in range(n)
+            ]
+            self._filters.append(tuple(np.stack(m) for m in zip(*mats, strict=True)))
+        self._x = [np.zeros(f[1].shape) for f in self._filters]
+        self.gust = np.zeros((n, 3))
+
+    def step(self) -> np.ndarray:
+        """Advance one ``dt`` and return the air velocity (m/s, ENU), shape ``(n, 3)``."""
+        noise = self._rng.standard_normal((self.n, 3))
+        uvw = np.empty((self.n, 3))
+        for j, (a, b, c, d) in enumerate(self._filters):
+            x = self._x[j]
+            uvw[:, j] = np.einsum("nk,nk->n", c, x) + d * noise[:, j]
+            self._x[j] = np.einsum("nij,nj->ni", a, x) + b * noise[:, [j]]
+        self.gust = (
+            uvw[:, [0]] * self._along + uvw[:, [1]] * self._across + uvw[:, [2]] * np.eye(3)[2]
+        )
+        return self.mean + self.gust
