@@ -1,0 +1,115 @@
+"""Sliding-mode position control on a first-order velocity model (paper, Section 5).
+
+Per axis the model ``G(s) = K / (1 + tau s)`` in state space is ``y' = A y + B u`` with
+``A = -1/tau`` and ``B = K/tau`` (``y`` velocity, ``u`` velocity command). With the position
+error ``e = p - p_d`` and a resting target (``p_d' = 0``):
+
+* sliding surface ``s = lambda e + e'`` (so ``e' = y``);
+* reaching law ``s' = -k_s sign(s) - q s`` (the paper calls both ``k_s`` and the model gain
+  ``K``; they are kept apart here);
+* control ``u = (-k_s sign(s) - q s - A y - lambda y) / B``.
+
+Beyond the paper, as a flying tool needs: ``sign`` replaced by ``sat(s / phi)`` in a boundary
+layer of width ``phi`` (against chattering), the command saturated at ``u_max`` per axis, and
+an optional bound ``a_max`` on the command's rate of change (gentle when laden). A NaN in the
+measured state gives a zero (hold) command on that vehicle, never a NaN command.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def _as(value: object, n: int) -> np.ndarray:
+    return np.broadcast_to(np.asarray(value, dtype=float), (n, 3)).copy()
+
+
+@dataclass
+class SMCGains:
+    """Sliding-mode gains per axis (arrays broadcastable to ``(n, 3)``), SI units.
+
+    Attributes
+    ----------
+    lam : sliding-surface slope lambda (1/s)
+    k_s : constant-rate reaching gain (m/s^2)
+    q : proportional reaching gain (1/s)
+    phi : boundary-layer width (m/s); 0 for the pure ``sign``
+    u_max : command saturation (m/s)
+    a_max : bound on the command's rate of change (m/s^2); inf for none
+    """
+
+    lam: np.ndarray
+    k_s: np.ndarray
+    q: np.ndarray
+    phi: np.ndarray
+    u_max: np.ndarray
+    a_max: np.ndarray
+
+
+class SlidingModeController:
+    """Sliding-mode position controller for a batch of ``n`` vehicles, three axes each.
+
+    Parameters
+    ----------
+    gain, tau : array_like, broadcastable to (n, 3)
+        Model gain ``K`` (m/s per m/s) and time constant ``tau`` (s) per axis.
+    gains : SMCGains
+        Controller gains per axis.
+    n : int
+        Batch size.
+    dt : float
+        Control period (s), for the rate bound.
+    """
+
+    kind = "smc"
+
+    def __init__(
+        self, gain: object, tau: object, gains: SMCGains, n: int = 1, dt: float = 0.02
+    ) -> None:
+        self.n, self.dt = n, dt
+        tau = _as(tau, n)
+        self.a = -1.0 / tau
+        self.b = _as(gain, n) / tau
+        self.set_gains(gains)
+        self.reset()
+
+    def set_gains(self, gains: SMCGains) -> None:
+        """Switch gains (e.g. laden/unladen profile) without resetting the controller."""
+        n = self.n
+        self.lam, self.k_s, self.q = _as(gains.lam, n), _as(gains.k_s, n), _as(gains.q, n)
+        self.phi, self.u_max, self.a_max = (
+            _as(gains.phi, n),
+            _as(gains.u_max, n),
+            _as(gains.a_max, n),
+        )
+
+    def reset(self) -> None:
+        self.u = np.zeros((self.n, 3))
+        self.s = np.zeros((self.n, 3))
+
+    def switching(self, s: np.ndarray) -> np.ndarray:
+        """``sat(s / phi)``, or ``sign(s)`` where ``phi`` is 0."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            layer = np.where(self.phi > 0, np.clip(s / self.phi, -1.0, 1.0), np.sign(s))
+        return layer
+
+    def command(self, position: np.ndarray, velocity: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """Velocity command (m/s, ENU), shape ``(n, 3)``, from the measured state."""
+        e = position - target
+        y = velocity
+        s = self.lam * e + y
+        raw = (-self.k_s * self.switching(s) - self.q * s - self.a * y - self.lam * y) / self.b
+        return self._shape(raw, s)
+
+    def _shape(self, raw: np.ndarray, s: np.ndarray) -> np.ndarray:
+        raw = np.clip(raw, -self.u_max, self.u_max)
+        step = self.a_max * self.dt
+        u = np.clip(raw, self.u - step, self.u + step)
+        u = np.clip(u, -self.u_max, self.u_max)
+        bad = ~np.all(np.isfinite(u), axis=1)
+        u[bad] = 0.0  # lost or corrupt state: hold
+        self.s = np.where(np.isfinite(s), s, 0.0)
+        self.u = u
+        return u.copy()

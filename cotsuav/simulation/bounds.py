@@ -1,0 +1,44 @@
+"""Time-optimal bound: the fastest rest-to-rest move under the same velocity saturation.
+
+For ``y' = (K u - y) / tau`` with ``|u| <= U`` the minimum-time rest-to-rest move over a
+distance ``D`` is bang-bang with one switch (Pontryagin; the system is first order in ``y``
+plus the integrator to position): ``u = +U`` for ``t1``, then ``u = -U`` until ``y = 0``
+after a further ``t2 = tau ln(2 - exp(-t1/tau))``. With ``V = K U``::
+
+    D(t1) = V (t1 - tau (1 - exp(-t1/tau))) - V t2 + (y1 + V) tau (1 - exp(-t2/tau)),
+    y1 = V (1 - exp(-t1/tau))
+
+``D(t1)`` grows monotonically, so ``t1`` follows by root finding. Axes move independently
+with their own saturation, so a 3-D move's bound is the slowest axis's.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.optimize import brentq
+
+
+def _distance(t1: float, v: float, tau: float) -> tuple[float, float]:
+    y1 = v * (1.0 - math.exp(-t1 / tau))
+    t2 = tau * math.log(2.0 - math.exp(-t1 / tau))
+    d1 = v * (t1 - tau * (1.0 - math.exp(-t1 / tau)))
+    d2 = -v * t2 + (y1 + v) * tau * (1.0 - math.exp(-t2 / tau))
+    return d1 + d2, t2
+
+
+def min_time_1d(distance: float, gain: float, tau: float, u_max: float) -> float:
+    """Minimum time (s) to move ``|distance|`` (m) from rest to rest on ``K/(1+tau s)``."""
+    d = abs(float(distance))
+    if d == 0.0:
+        return 0.0
+    v = gain * u_max
+    hi = d / v + 10 * tau
+    t1 = brentq(lambda t: _distance(t, v, tau)[0] - d, 1e-12, hi, xtol=1e-10)
+    return t1 + _distance(t1, v, tau)[1]
+
+
+def min_time_3d(delta: np.ndarray, gains: np.ndarray, taus: np.ndarray, u_max: np.ndarray) -> float:
+    """Bound (s) of a 3-D move ``delta`` (m): the slowest axis."""
+    return max(min_time_1d(delta[i], gains[i], taus[i], u_max[i]) for i in range(3))
