@@ -119,6 +119,110 @@ def validate_cmd(
     console.print(f"wrote {out}")
 
 
+@app.command("design")
+@friendly
+def design_cmd(
+    model: Path = typer.Argument(..., help="Model file (JSON)."),
+    out: Path = typer.Option(..., "--out", help="Controller file to write (JSON)."),
+    tune_pd_on: str = typer.Option(
+        "builtin", help="Vehicle to tune the PD baseline on; 'none' to skip."
+    ),
+) -> None:
+    """Design the SMC profiles from a model (and tune the PD baseline)."""
+    from .flight import design_stage
+    from .report.tables import controller_table
+
+    ctrl = design_stage(model, out, None if tune_pd_on == "none" else tune_pd_on)
+    console.print(controller_table(ctrl))
+    console.print(f"wrote {out}")
+
+
+@app.command("fly")
+@friendly
+def fly_cmd(
+    model: Path = typer.Option(..., "--model", help="Model file (JSON)."),
+    controller: str = typer.Option("smc", help="smc, pd, or smc,pd to compare."),
+    controller_file: Path | None = typer.Option(
+        None, help="Controller file; default: designed from the model."
+    ),
+    profile: str | None = typer.Option(None, help="SMC profile (laden, unladen, ...)."),
+    target: str = typer.Option(..., help="Target X,Y,Z (m, ENU)."),
+    vehicle: str = typer.Option("builtin", help="Vehicle backend."),
+    wind_speed: float = typer.Option(0.0, help="Mean wind speed (m/s)."),
+    wind_dir: float = typer.Option(270.0, help="Wind from, deg clockwise from North."),
+    gusts: bool = typer.Option(False, help="Add Dryden turbulence."),
+    gust_intensity: float = typer.Option(1.0, help="W20 over the mean wind (with --gusts)."),
+    payload: float = typer.Option(0.0, help="Payload mass (kg), unknown to the vehicle."),
+    payload_at: float = typer.Option(0.0, help="Time the payload is attached (s)."),
+    duration: float = typer.Option(60.0, help="Flight time limit (s)."),
+    band: float = typer.Option(0.08, help="Landing band (+- m, every axis)."),
+    hold: float = typer.Option(5.0, help="Time in the band before landing (s)."),
+    takeoff_height: float = typer.Option(1.5, help="Minimum operating height (m)."),
+    seed: int = typer.Option(0, help="Random seed (noise, gusts)."),
+    out: Path = typer.Option(..., "--out", help="Output folder."),
+) -> None:
+    """Fly point to point: take off, move to the target, land after holding the band."""
+    from .flight import fly_stage, parse_target
+    from .report.tables import flight_table
+    from .simulation.fly import Environment
+
+    kinds = [k.strip().lower() for k in controller.split(",") if k.strip()]
+    if not kinds or any(k not in ("smc", "pd") for k in kinds):
+        raise CotsuavError(f"--controller: expected smc, pd or smc,pd, got {controller!r}")
+    for name, value in (
+        ("--wind-speed", wind_speed),
+        ("--payload", payload),
+        ("--duration", duration),
+        ("--band", band),
+        ("--hold", hold),
+    ):
+        if not value >= 0:
+            raise CotsuavError(f"{name} must be >= 0, got {value}")
+    env = Environment(
+        wind_speed, wind_dir, gust_intensity if gusts else 0.0, payload, payload_at, seed=seed
+    )
+    results = fly_stage(
+        model,
+        kinds,
+        out,
+        parse_target(target),
+        controller_file,
+        profile,
+        vehicle,
+        env,
+        duration,
+        takeoff_height,
+        band,
+        hold,
+        seed,
+        progress_bar,
+    )
+    console.print(flight_table(results))
+    console.print(f"wrote {out}")
+
+
+@app.command("campaign")
+@friendly
+def campaign_cmd(
+    model: Path = typer.Option(..., "--model", help="Model file (JSON)."),
+    cases: int = typer.Option(100, help="Number of Monte-Carlo cases."),
+    controller: str = typer.Option("smc,pd", help="Controllers to compare."),
+    controller_file: Path | None = typer.Option(None, help="Controller file."),
+    seed: int = typer.Option(0, help="Random seed."),
+    out: Path = typer.Option(..., "--out", help="Output folder."),
+) -> None:
+    """Monte-Carlo robustness campaign on the vectorised built-in vehicle."""
+    from .report.tables import campaign_table
+    from .simulation.campaign import campaign_stage
+
+    if cases < 1:
+        raise CotsuavError(f"--cases must be >= 1, got {cases}")
+    kinds = [k.strip().lower() for k in controller.split(",") if k.strip()]
+    summary = campaign_stage(model, cases, kinds, out, controller_file, seed, progress_bar)
+    console.print(campaign_table(summary))
+    console.print(f"wrote {out}")
+
+
 @app.command("demo")
 @friendly
 def demo_cmd(

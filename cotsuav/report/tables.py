@@ -98,3 +98,85 @@ def paper_comparison(model: dict, report: dict) -> Table:
         "",
     )
     return t
+
+
+def controller_table(ctrl: dict) -> Table:
+    t = Table(title="Controller gains")
+    for col in (
+        "controller",
+        "axis",
+        "lambda (1/s)",
+        "k_s (m/s2)",
+        "q (1/s)",
+        "phi (m/s)",
+        "u_max (m/s)",
+        "a_max (m/s2)",
+    ):
+        t.add_column(col)
+    for name, axes in ctrl["smc"]["profiles"].items():
+        for axis, g in axes.items():
+            t.add_row(
+                f"smc {name}",
+                axis,
+                _f(g["lambda"]),
+                _f(g["k_s"]),
+                _f(g["q"]),
+                _f(g["phi"]),
+                _f(g["u_max"], ".1f"),
+                _f(g["a_max"], ".1f"),
+            )
+    for axis, g in ctrl.get("pd", {}).get("axes", {}).items():
+        t.add_row(
+            "pd", axis, f"kp {g['kp']:.3f}", f"kd {g['kd']:.3f}", "", "", _f(g["u_max"], ".1f"), ""
+        )
+    return t
+
+
+def flight_table(results: dict[str, dict]) -> Table:
+    t = Table(title="Point-to-point flight")
+    for col in (
+        "controller",
+        "landed",
+        "settle (s)",
+        "land (s)",
+        "bound (s)",
+        "settle / bound",
+        "rms error x/y/z (m)",
+    ):
+        t.add_column(col)
+    for kind, m in results.items():
+        rms = m["rms_error_m"]
+        t.add_row(
+            kind,
+            "yes" if m["landed"] else "[red]no[/]",
+            _f(m["settle_time_s"], ".1f"),
+            _f(m["land_time_s"], ".1f"),
+            _f(m["time_optimal_bound_s"], ".2f"),
+            _f(m["settle_to_bound_ratio"], ".2f"),
+            f"{rms['x']:.2f} / {rms['y']:.2f} / {rms['z']:.2f}",
+        )
+    return t
+
+
+def campaign_table(summary: dict) -> Table:
+    t = Table(title=f"Campaign: {summary['cases']} cases")
+    for col in (
+        "controller",
+        "success",
+        "settle p50 (s)",
+        "p90 (s)",
+        "p99 (s)",
+        "settle/bound p50",
+    ):
+        t.add_column(col)
+    for kind, s in summary["controllers"].items():
+        p = s["settle_time_s"]
+        t.add_row(
+            kind,
+            f"{100 * s['success_rate']:.1f} %",
+            _f(p["p50"], ".1f"),
+            _f(p["p90"], ".1f"),
+            _f(p["p99"], ".1f"),
+            _f(s["settle_to_bound_p50"], ".2f"),
+        )
+    return t

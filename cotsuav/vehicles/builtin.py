@@ -132,9 +132,16 @@ class BuiltinVehicle(Vehicle):
         self.reset()
 
     # -- discretisation -------------------------------------------------------------
-    def _mats_for(self, payload: np.ndarray) -> None:
-        """Exact ZOH matrices per vehicle and axis for the given payloads."""
-        masses = self.params.mass_kg + payload
+    def _mats_for(self, payload: np.ndarray, which: np.ndarray | None = None) -> None:
+        """Exact ZOH matrices per vehicle and axis for the given payloads.
+
+        ``which`` (bool mask) limits the update to the vehicles whose payload changed.
+        """
+        if which is None:
+            self._ad = np.empty((self.n, 3, _NX, _NX))
+            self._bd = np.empty((self.n, 3, _NX, _NU))
+            which = np.ones(self.n, dtype=bool)
+        masses = self.params.mass_kg + payload[which]
         unique, inverse = np.unique(masses, return_inverse=True)
         aug = np.zeros((len(unique), 3, _NX + _NU, _NX + _NU))
         for k, m in enumerate(unique):
@@ -143,8 +150,8 @@ class BuiltinVehicle(Vehicle):
                 aug[k, ax, :_NX, :_NX] = a
                 aug[k, ax, :_NX, _NX:] = b
         phi = expm(aug * self.dt)
-        self._ad = phi[inverse, :, :_NX, :_NX]
-        self._bd = phi[inverse, :, :_NX, _NX:]
+        self._ad[which] = phi[inverse, :, :_NX, :_NX]
+        self._bd[which] = phi[inverse, :, :_NX, _NX:]
 
     # -- interface ------------------------------------------------------------------
     def reset(self, position: np.ndarray | None = None) -> State:
@@ -170,9 +177,10 @@ class BuiltinVehicle(Vehicle):
         payload = as_batch(mass_kg, self.n, width=1)
         if np.any(payload < 0) or not np.all(np.isfinite(payload)):
             raise ValueError("payload mass must be finite and >= 0 kg")
-        if not np.array_equal(payload, self._payload):
+        changed = payload != self._payload
+        if changed.any():
             self._payload = payload
-            self._mats_for(payload)
+            self._mats_for(payload, changed)
 
     @property
     def payload(self) -> np.ndarray:

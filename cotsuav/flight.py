@@ -1,0 +1,141 @@
+"""The flight stages: design a controller file from a model file; fly it point to point.
+
+``fly_stage`` writes, per controller flown, ``metrics.json`` and ``trajectory.csv``; with
+more than one controller each goes to ``DIR/<kind>/`` and ``DIR/comparison.json`` plus the
+figure "Comparison of PD and SMC performance" compare them on the same seed and conditions.
+"""
+
+from __future__ import annotations
+
+import os
+from contextlib import nullcontext
+from pathlib import Path
+
+import numpy as np
+
+from .control import build_controller, design_controller, read_controller, write_controller
+from .control.controller_file import check_controller
+from .control.design import AXES
+from .errors import ConfigError
+from .fileio import write_atomic, write_json
+from .identification import read_model
+from .simulation.bounds import min_time_3d
+from .simulation.fly import Environment, FlightPlan, fly_batch
+from .vehicles import make_vehicle
+
+
+def design_stage(
+    model_path: str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    tune_pd_on: str | None = "builtin",
+) -> dict:
+    """Design the SMC profiles (and tune the PD) for a model file; write the controller file."""
+    model = read_model(model_path)
+    ctrl = design_controller(model, tune_pd_on=tune_pd_on)
+    ctrl["source_model"] = str(model_path)
+    check_controller(ctrl, str(out))
+    write_controller(ctrl, out)
+    return ctrl
+
+
+def flight_metrics(metrics: dict, model: dict, ctrl_section: dict, plan: FlightPlan) -> dict:
+    """Add the velocity limit and the time-optimal bound to one vehicle's metrics."""
+    u_max = np.array([float(ctrl_section[a]["u_max"]) for a in AXES])
+    gains = np.array([model["axes"][a]["gain"] for a in AXES])
+    taus = np.array([model["axes"][a]["time_constant_s"] for a in AXES])
+    start = np.array([0.0, 0.0, plan.takeoff_height_m])
+    bound = min_time_3d(np.asarray(metrics["target_m"]) - start, gains, taus, u_max)
+    settle = metrics["settle_time_s"]
+    return {
+        **metrics,
+        "velocity_limit_mps": dict(zip(AXES, u_max.tolist(), strict=True)),
+        "time_optimal_bound_s": bound,
+        "settle_to_bound_ratio": None if settle is None or bound == 0 else settle / bound,
+    }
+
+
+def fly_stage(
+    model_path: str | os.PathLike[str],
+    controllers: list[str],
+    out: str | os.PathLike[str],
+    target: tuple[float, float, float],
+    controller_file: str | os.PathLike[str] | None = None,
+    profile: str | None = None,
+    vehicle: str = "builtin",
+    env: Environment | None = None,
+    duration_s: float = 60.0,
+    takeoff_height_m: float = 1.5,
+    band_m: float = 0.08,
+    hold_s: float = 5.0,
+    seed: int = 0,
+    progress=None,
+) -> dict[str, dict]:
+    """Fly each controller on the same seed and conditions; write metrics and trajectories."""
+    model = read_model(model_path)
+    if controller_file is not None:
+        ctrl = read_controller(controller_file)
+    else:
+        need_pd = "pd" in controllers
+        ctrl = design_controller(model, tune_pd_on="builtin" if need_pd else None, seed=seed)
+    env = env or Environment(seed=seed)
+    plan = FlightPlan(
+        target=np.asarray(target, float),
+        takeoff_height_m=takeoff_height_m,
+        band_m=band_m,
+        hold_s=hold_s,
+        duration_s=duration_s,
+    )
+    out = Path(out)
+    bar = progress or (lambda label: nullcontext(None))
+    results: dict[str, dict] = {}
+    trajectories = {}
+    for kind in controllers:
+        controller = build_controller(ctrl, kind, profile)
+        with make_vehicle(vehicle, n=1, seed=seed) as veh, bar(f"fly {kind}") as update:
+            res = fly_batch(veh, controller, plan, env, progress=update)
+        section = (
+            ctrl["smc"]["profiles"][profile or ctrl["smc"]["default_profile"]]
+            if kind == "smc"
+            else ctrl["pd"]["axes"]
+        )
+        metrics = flight_metrics(res.metrics[0], model, section, plan)
+        metrics |= {
+            "controller": kind,
+            "profile": profile if kind == "smc" else None,
+            "vehicle": vehicle,
+            "seed": seed,
+            "conditions": _conditions(env),
+        }
+        folder = out if len(controllers) == 1 else out / kind
+        write_json(folder / "metrics.json", metrics)
+        traj = res.trajectory
+        write_atomic(folder / "trajectory.csv", lambda p, tr=traj: tr.to_csv(p, index=False))
+        results[kind] = metrics
+        trajectories[kind] = traj
+    from .report.flight_figures import comparison_figure
+
+    name = "comparison.png" if len(controllers) > 1 else "position_error.png"
+    comparison_figure(trajectories, plan, out / name)
+    if len(controllers) > 1:
+        write_json(out / "comparison.json", results)
+    return results
+
+
+def _conditions(env: Environment) -> dict:
+    return {
+        "wind_speed_mps": float(np.mean(env.wind_speed_mps)),
+        "wind_dir_deg": float(np.mean(env.wind_dir_deg)),
+        "gust_intensity": float(np.mean(env.gust_intensity)),
+        "payload_kg": float(np.mean(env.payload_kg)),
+        "payload_at_s": float(np.mean(env.payload_at_s)),
+    }
+
+
+def parse_target(text: str) -> tuple[float, float, float]:
+    try:
+        parts = tuple(float(p) for p in text.split(","))
+    except ValueError:
+        raise ConfigError(f"--target: expected X,Y,Z in metres, got {text!r}") from None
+    if len(parts) != 3 or not all(np.isfinite(parts)):
+        raise ConfigError(f"--target: expected X,Y,Z in metres, got {text!r}")
+    return parts  # type: ignore[return-value]
