@@ -1,8 +1,9 @@
 """The demo: the paper's whole method on the built-in vehicle, with figures and a comparison.
 
-acquire -> identify -> validate, into one output folder::
+acquire -> identify -> validate -> design -> fly SMC vs PD, into one output folder::
 
     OUT/data.parquet  OUT/model.json  OUT/validation.json  OUT/figures/*.png
+    OUT/controller.json  OUT/fly/{smc,pd}/metrics.json  OUT/fly/comparison.png
 """
 
 from __future__ import annotations
@@ -14,8 +15,24 @@ from pathlib import Path
 
 from rich.console import Console
 
-from .report.tables import model_table, paper_comparison, validation_table
+from .flight import design_stage, fly_stage
+from .report.tables import (
+    field_test_comparison,
+    flight_table,
+    model_table,
+    paper_comparison,
+    validation_table,
+)
+from .simulation.fly import Environment
 from .stages import acquire_stage, identify_stage, validate_stage
+
+#: The field test of the demo: the issue's acceptance case of the paper's Section 6.
+FIELD_TEST = {
+    "target": (10.0, 5.0, 3.0),
+    "wind_speed_mps": 5 / 3.6,
+    "wind_dir_deg": 270.0,
+    "payload_kg": 2.0,
+}
 
 ProgressFactory = Callable[[str], AbstractContextManager[Callable[[int, int], None]]]
 
@@ -39,5 +56,28 @@ def run_demo(
     report = validate_stage(out / "model.json", data, out / "validation.json", plots=figs)
     console.print(validation_table(report))
     console.print(paper_comparison(model, report))
-    console.print(f"outputs in {out}/ (figures in {figs}/)")
-    return {"out": out, "model": model, "validation": report}
+    # The paper's field test: SMC designed on the identified model against the heuristic PD,
+    # same seed and conditions (5 km/h wind with gusts, 2 kg payload unknown to the vehicle).
+    design_stage(out / "model.json", out / "controller.json")
+    env = Environment(
+        FIELD_TEST["wind_speed_mps"],
+        FIELD_TEST["wind_dir_deg"],
+        1.0,
+        FIELD_TEST["payload_kg"],
+        0.0,
+        seed=seed,
+    )
+    flights = fly_stage(
+        out / "model.json",
+        ["smc", "pd"],
+        out / "fly",
+        FIELD_TEST["target"],
+        controller_file=out / "controller.json",
+        env=env,
+        seed=seed,
+        progress=progress,
+    )
+    console.print(flight_table(flights))
+    console.print(field_test_comparison(flights))
+    console.print(f"outputs in {out}/ (figures in {figs}/ and {out / 'fly'}/)")
+    return {"out": out, "model": model, "validation": report, "flights": flights}

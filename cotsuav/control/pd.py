@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .smc import corrupt_rows
+
 
 class PDController:
     """PD position controller for a batch of ``n`` vehicles, three axes each.
@@ -35,7 +37,11 @@ class PDController:
         self.u = np.zeros((self.n, 3))
 
     def command(self, position: np.ndarray, velocity: np.ndarray, target: np.ndarray) -> np.ndarray:
-        u = np.clip(-self.kp * (position - target) - self.kd * velocity, -self.u_max, self.u_max)
-        u[~np.all(np.isfinite(u), axis=1)] = 0.0
+        bad = corrupt_rows(position, velocity, target)
+        with np.errstate(invalid="ignore", over="ignore"):
+            u = np.clip(
+                -self.kp * (position - target) - self.kd * velocity, -self.u_max, self.u_max
+            )
+        u[bad] = 0.0  # lost or corrupt state: hold
         self.u = u
         return u.copy()

@@ -97,19 +97,25 @@ class SlidingModeController:
 
     def command(self, position: np.ndarray, velocity: np.ndarray, target: np.ndarray) -> np.ndarray:
         """Velocity command (m/s, ENU), shape ``(n, 3)``, from the measured state."""
-        e = position - target
-        y = velocity
-        s = self.lam * e + y
-        raw = (-self.k_s * self.switching(s) - self.q * s - self.a * y - self.lam * y) / self.b
-        return self._shape(raw, s)
-
-    def _shape(self, raw: np.ndarray, s: np.ndarray) -> np.ndarray:
+        bad = corrupt_rows(position, velocity, target)
+        with np.errstate(invalid="ignore", over="ignore"):
+            e = position - target
+            y = velocity
+            s = self.lam * e + y
+            raw = (-self.k_s * self.switching(s) - self.q * s - self.a * y - self.lam * y) / self.b
+        raw[bad] = 0.0
+        s[bad] = 0.0
         raw = np.clip(raw, -self.u_max, self.u_max)
         step = self.a_max * self.dt
-        u = np.clip(raw, self.u - step, self.u + step)
-        u = np.clip(u, -self.u_max, self.u_max)
-        bad = ~np.all(np.isfinite(u), axis=1)
-        u[bad] = 0.0  # lost or corrupt state: hold
-        self.s = np.where(np.isfinite(s), s, 0.0)
-        self.u = u
+        u = np.clip(np.clip(raw, self.u - step, self.u + step), -self.u_max, self.u_max)
+        u[bad] = 0.0  # lost or corrupt state: hold at once, whatever the rate bound
+        self.s, self.u = s, u
         return u.copy()
+
+
+def corrupt_rows(*arrays: np.ndarray) -> np.ndarray:
+    """Vehicles (rows) with any non-finite value in any of ``arrays``."""
+    bad = np.zeros(arrays[0].shape[0], dtype=bool)
+    for a in arrays:
+        bad |= ~np.all(np.isfinite(a), axis=1)
+    return bad

@@ -180,3 +180,33 @@ def campaign_table(summary: dict) -> Table:
             _f(s["settle_to_bound_p50"], ".2f"),
         )
     return t
+
+
+#: The paper's field test (Section 6): times from the start of the flight (s).
+PAPER_FIELD = {"smc_settle_s": 23.0, "smc_land_s": 28.0, "pd_settled_within_50_s": False}
+
+
+def field_test_comparison(flights: dict[str, dict]) -> Table:
+    """The paper's field-test numbers beside ours (times from the start of the flight)."""
+    t = Table(title="field test: paper vs cotsuav (times from the start of the flight)")
+    for col in ("quantity", "paper", "cotsuav"):
+        t.add_column(col)
+    smc, pd_ = flights.get("smc"), flights.get("pd")
+
+    def settled_at(m: dict) -> str:
+        if not m["landed"]:
+            return "never"
+        return f"{m['move_start_s'] + m['settle_time_s']:.1f} s"
+
+    if smc:
+        t.add_row("SMC settles in +-8 cm", f"~{PAPER_FIELD['smc_settle_s']:.0f} s", settled_at(smc))
+        t.add_row(
+            "SMC lands",
+            f"~{PAPER_FIELD['smc_land_s']:.0f} s",
+            _f(smc["land_time_s"], ".1f") + " s" if smc["landed"] else "never",
+        )
+    if pd_:
+        within = pd_["landed"] and pd_["move_start_s"] + pd_["settle_time_s"] <= 50.0
+        t.add_row("PD settles within 50 s", "no", "yes" if within else "no")
+        t.add_row("PD settles in +-8 cm", "not within 50 s", settled_at(pd_))
+    return t

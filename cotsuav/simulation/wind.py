@@ -26,9 +26,7 @@ intensity independently of the time step.
 
 from __future__ import annotations
 
-import control as ct
 import numpy as np
-from scipy.linalg import solve_discrete_lyapunov
 
 FT = 0.3048
 MIN_ALTITUDE_FT = 10.0
@@ -46,24 +44,54 @@ def dryden_parameters(altitude_m: float, w20_mps: float) -> dict[str, tuple[floa
     return {"u": (sigma_uv, l_uv), "v": (sigma_uv, l_uv), "w": (sigma_w, l_w)}
 
 
-def _shaping_filter(component: str, length_m: float, speed: float) -> ct.TransferFunction:
-    tau = length_m / speed
+def _shaping_filters(component: str, taus: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Continuous ``(A, B, C)`` of the Dryden shaping filter for each ``tau = L / V``.
+
+    ``u``: ``1 / (1 + tau s)``; ``v`` and ``w``: ``(1 + sqrt(3) tau s) / (1 + tau s)^2``, in
+    controllable canonical form, stacked over the batch.
+    """
+    n = len(taus)
     if component == "u":
-        return ct.tf([1.0], [tau, 1.0])
-    return ct.tf([np.sqrt(3.0) * tau, 1.0], [tau**2, 2 * tau, 1.0])
+        return (-1.0 / taus).reshape(n, 1, 1), np.ones((n, 1)), (1.0 / taus).reshape(n, 1)
+    a = np.zeros((n, 2, 2))
+    a[:, 0, 1] = 1.0
+    a[:, 1, 0] = -1.0 / taus**2
+    a[:, 1, 1] = -2.0 / taus
+    b = np.tile([0.0, 1.0], (n, 1))
+    c = np.column_stack([1.0 / taus**2, np.sqrt(3.0) / taus])
+    return a, b, c
 
 
-def _discrete_filter(
-    component: str, altitude_m: float, w20: float, speed: float, dt: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """ZOH-discretised shaping filter of one component, scaled to its Dryden sigma."""
-    sigma, length = dryden_parameters(altitude_m, w20)[component]
-    d = ct.c2d(ct.ss(_shaping_filter(component, length, max(speed, MIN_TRANSPORT_SPEED))), dt)
-    a, b, c, dd = (np.asarray(m) for m in (d.A, d.B, d.C, d.D))
-    p = solve_discrete_lyapunov(a, b @ b.T)
-    std = float(np.sqrt((c @ p @ c.T + dd @ dd.T)[0, 0]))
-    scale = sigma / std if std > 0 else 0.0
-    return a, b[:, 0], c[0] * scale, float(dd[0, 0]) * scale
+def _discrete_filters(
+    component: str, altitude_m: float, w20: np.ndarray, speed: np.ndarray, dt: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact ZOH filters of one component for the whole batch, scaled to their sigma.
+
+    Returns ``A (n,k,k)``, ``B (n,k)`` and ``C (n,k)`` (no direct feed-through under ZOH).
+    """
+    n = len(speed)
+    params = [dryden_parameters(altitude_m, float(w)) for w in w20]
+    sigma = np.array([p[component][0] for p in params])
+    length = np.array([p[component][1] for p in params])
+    a, b, c = _shaping_filters(component, length / np.maximum(speed, MIN_TRANSPORT_SPEED))
+    k = a.shape[1]
+    # Exact ZOH in closed form: both filters have one (double) pole at -1/tau, so
+    # exp(A t) = exp(-t/tau) ((1 + t/tau) I + t A) for the second order and exp(-t/tau) for the
+    # first; Bd = A^-1 (Ad - I) B.
+    taus = length / np.maximum(speed, MIN_TRANSPORT_SPEED)
+    decay = np.exp(-dt / taus)[:, None, None]
+    if k == 1:
+        ad = decay
+    else:
+        ad = decay * ((1 + dt / taus)[:, None, None] * np.eye(2) + dt * a)
+    bd = np.linalg.solve(a, np.einsum("nij,nj->ni", ad - np.eye(k), b)[..., None])[..., 0]
+    # Stationary covariance P = Ad P Ad' + Bd Bd', solved for the batch via Kronecker products.
+    kron = np.einsum("nij,nkl->nikjl", ad, ad).reshape(n, k * k, k * k)
+    rhs = np.einsum("ni,nj->nij", bd, bd).reshape(n, k * k)
+    cov = np.linalg.solve(np.eye(k * k) - kron, rhs[..., None])[..., 0].reshape(n, k, k)
+    std = np.sqrt(np.einsum("ni,nij,nj->n", c, cov, c))
+    scale = np.divide(sigma, std, out=np.zeros(n), where=std > 0)
+    return ad, bd, c * scale[:, None]
 
 
 class DrydenWind:
@@ -106,14 +134,8 @@ class DrydenWind:
         self.mean = self._along * speed[:, None]
         self._rng = np.random.default_rng(seed)
         w20 = np.broadcast_to(np.asarray(intensity, float), (n,)) * speed
-        # Per component, the filters of all vehicles stacked: A (n,k,k), B (n,k), C (n,k), D (n).
-        self._filters = []
-        for c in ("u", "v", "w"):
-            mats = [
-                _discrete_filter(c, altitude_m, float(w20[i]), float(speed[i]), dt)
-                for i in range(n)
-            ]
-            self._filters.append(tuple(np.stack(m) for m in zip(*mats, strict=True)))
+        # Per component, the filters of all vehicles stacked: A (n,k,k), B (n,k), C (n,k).
+        self._filters = [_discrete_filters(c, altitude_m, w20, speed, dt) for c in "uvw"]
         self._x = [np.zeros(f[1].shape) for f in self._filters]
         self.gust = np.zeros((n, 3))
 
@@ -121,9 +143,9 @@ class DrydenWind:
         """Advance one ``dt`` and return the air velocity (m/s, ENU), shape ``(n, 3)``."""
         noise = self._rng.standard_normal((self.n, 3))
         uvw = np.empty((self.n, 3))
-        for j, (a, b, c, d) in enumerate(self._filters):
+        for j, (a, b, c) in enumerate(self._filters):
             x = self._x[j]
-            uvw[:, j] = np.einsum("nk,nk->n", c, x) + d * noise[:, j]
+            uvw[:, j] = np.einsum("nk,nk->n", c, x)
             self._x[j] = np.einsum("nij,nj->ni", a, x) + b * noise[:, [j]]
         self.gust = (
             uvw[:, [0]] * self._along + uvw[:, [1]] * self._across + uvw[:, [2]] * np.eye(3)[2]

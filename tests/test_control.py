@@ -1,0 +1,239 @@
+"""Sliding-mode and PD controllers: the properties the paper's design relies on."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from cotsuav.cli import app
+from cotsuav.control import build_controller, design_controller
+from cotsuav.control.design import design_smc
+from cotsuav.identification import paper_model, write_model
+from cotsuav.simulation.bounds import min_time_1d
+from cotsuav.simulation.fly import Environment, FlightPlan, fly_batch
+from cotsuav.vehicles import BuiltinVehicle, ModelVehicle
+
+from .test_dataset_cli import _one_line_error
+
+K, TAU = 1.16, 0.75
+
+
+@pytest.fixture(scope="module")
+def ctrl() -> dict:
+    return design_controller(paper_model(), tune_pd_on="builtin")
+
+
+def _smc_1d(ctrl, profile="unladen", u_max=None):
+    c = build_controller(ctrl, "smc", profile)
+    if u_max is not None:
+        c.u_max[:] = u_max
+    return c
+
+
+def test_sliding_variable_reaches_the_boundary_layer_in_finite_time(ctrl):
+    """On the nominal model s' = -k_s - q s outside the layer: the reaching time is bounded
+    by (1/q) ln(1 + q |s0| / k_s)."""
+    c = _smc_1d(ctrl, u_max=1e3)
+    veh = ModelVehicle(paper_axes(), dt=0.002)
+    target = np.array([[0.6, 0.0, 0.0]])
+    state = veh.reset()
+    s_hist = []
+    for _ in range(4000):
+        veh.command(c.command(state.position, state.velocity, target))
+        s_hist.append(c.s[0, 0])
+        state = veh.step()
+    s = np.abs(np.array(s_hist))
+    lam, k_s, q, phi = c.lam[0, 0], c.k_s[0, 0], c.q[0, 0], c.phi[0, 0]
+    s0 = lam * 0.6
+    assert s[0] == pytest.approx(s0)
+    bound = np.log(1 + q * s0 / k_s) / q
+    reached = np.argmax(s <= phi) * veh.dt
+    assert 0 < reached <= bound + 3 * veh.dt
+    assert np.all(s[int(reached / veh.dt) :] <= phi * 1.001)  # and it stays inside
+
+
+def paper_axes():
+    import control as ct
+
+    return {"x": ct.tf([K], [TAU, 1]), "y": ct.tf([K], [TAU, 1]), "z": ct.tf([0.98], [0.3, 1])}
+
+
+def test_constant_disturbance_below_k_s_leaves_steady_error_in_the_band(ctrl):
+    c = _smc_1d(ctrl)
+    a, b = -1 / TAU, K / TAU
+    k_s, lam, phi = c.k_s[0, 0], c.lam[0, 0], c.phi[0, 0]
+    d = 0.9 * k_s  # acceleration disturbance on the velocity dynamics, below the bound
+    p = y = 0.0
+    target = np.array([[2.0, 0.0, 0.0]])
+    dt = 0.002
+    errors = []
+    for _ in range(int(40 / dt)):
+        u = c.command(np.array([[p, 0, 0]]), np.array([[y, 0, 0]]), target)[0, 0]
+        y += dt * (a * y + b * u + d)
+        p += dt * y
+        errors.append(p - 2.0)
+    steady = np.abs(np.array(errors[-int(5 / dt) :]))
+    assert steady.max() <= phi / lam + 1e-3  # the layer's bound on |e|
+    assert steady.max() < 0.08
+    assert steady.max() > 0.3 * phi / lam  # the disturbance really acted
+
+
+def test_saturation_and_rate_bound_never_exceeded(ctrl):
+    env = Environment(4.0, 30.0, 2.0, 1.5, 3.0, seed=5)
+    plan = FlightPlan(target=np.array([[15.0, -8.0, 5.0], [-3.0, 2.0, 2.0]]), duration_s=30)
+    for kind, profile in (("smc", "unladen"), ("smc", "laden"), ("pd", None)):
+        c = build_controller(ctrl, kind, profile, n=2)
+        res = fly_batch(BuiltinVehicle(n=2, seed=2), c, plan, env)
+        tr = res.trajectory
+        cmd = tr[["cmd_x", "cmd_y", "cmd_z"]].to_numpy()
+        assert np.all(np.abs(cmd) <= c.u_max[0] + 1e-12), kind
+        assert np.abs(cmd[:, 0]).max() == pytest.approx(c.u_max[0, 0]), kind  # it saturates
+        if profile == "laden":
+            for v in (0, 1):
+                move = tr[(tr["vehicle"] == v) & (tr["phase"] == 1)]
+                rate = np.abs(np.diff(move[["cmd_x", "cmd_y", "cmd_z"]].to_numpy(), axis=0))
+                assert np.all(rate <= c.a_max[0] * c.dt + 1e-9)
+
+
+def test_nan_state_gives_hold_never_nan(ctrl):
+    for kind in ("smc", "pd"):
+        c = build_controller(ctrl, kind, n=3)
+        pos = np.array([[1.0, 2.0, 3.0], [np.nan, 0.0, 0.0], [0.0, 0.0, 0.0]])
+        vel = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, np.inf, 0.0]])
+        u = c.command(pos, vel, np.zeros((3, 3)))
+        assert np.all(np.isfinite(u))
+        np.testing.assert_array_equal(u[1:], 0.0)
+        assert np.all(u[0] != 0.0)
+
+
+def test_profiles_laden_is_gentler_than_unladen():
+    smc = design_smc(paper_model())["profiles"]
+    for axis in "xyz":
+        assert smc["laden"][axis]["q"] < smc["unladen"][axis]["q"]
+        assert smc["laden"][axis]["lambda"] < smc["unladen"][axis]["lambda"]
+        assert smc["laden"][axis]["a_max"] is not None
+        assert smc["unladen"][axis]["a_max"] is None
+
+
+def test_time_optimal_bound_is_reached_by_bang_bang_and_not_beaten():
+    d, u_max = 10.0, 3.0
+    t_min = min_time_1d(d, K, TAU, u_max)
+    # Simulate bang-bang with the switch solved from the bound: arrive at rest at d.
+    from scipy.optimize import brentq
+
+    def final(t1, dt=1e-4):
+        p = y = 0.0
+        t = 0.0
+        while True:
+            u = u_max if t < t1 else -u_max
+            if t >= t1 and y <= 0:
+                return p, t
+            y += dt * (K * u - y) / TAU
+            p += dt * y
+            t += dt
+
+    t1 = brentq(lambda t: final(t, 1e-3)[0] - d, 0.5, 5.0, xtol=1e-4)
+    p, t = final(t1)
+    assert p == pytest.approx(d, abs=0.01)
+    assert t == pytest.approx(t_min, rel=0.01)
+    # A 1 m move takes longer than d/V but far less than the 10 m one.
+    assert 1.0 / (K * u_max) < min_time_1d(1.0, K, TAU, u_max) < t_min
+
+
+def test_controller_file_with_missing_or_negative_gain_refused(tmp_path, ctrl):
+    model = tmp_path / "model.json"
+    write_model(paper_model(), model)
+    for breaker, needle in (
+        (lambda c: c["smc"]["profiles"]["unladen"]["x"].pop("k_s"), "missing gain 'k_s'"),
+        (lambda c: c["smc"]["profiles"]["laden"]["z"].__setitem__("q", -1.0), "'q' must be"),
+        (lambda c: c["pd"]["axes"]["y"].__setitem__("kp", -0.5), "'kp' must be > 0"),
+    ):
+        bad = json.loads(json.dumps(ctrl))
+        breaker(bad)
+        path = tmp_path / "ctrl.json"
+        path.write_text(json.dumps(bad))
+        out = tmp_path / "fly"
+        result = CliRunner().invoke(
+            app,
+            [
+                "fly",
+                "--model",
+                str(model),
+                "--controller",
+                "smc,pd",
+                "--controller-file",
+                str(path),
+                "--target",
+                "1,1,2",
+                "--out",
+                str(out),
+            ],
+        )
+        _one_line_error(result, str(path), needle)
+        assert not out.exists()
+
+
+def test_paper_field_test_smc_lands(tmp_path):
+    """The paper's models, 5 km/h wind with gusts, 2 kg payload, target (10, 5, 3)."""
+    model = tmp_path / "model.json"
+    write_model(paper_model(), model)
+    out = tmp_path / "fly"
+    result = CliRunner().invoke(
+        app,
+        [
+            "fly",
+            "--model",
+            str(model),
+            "--controller",
+            "smc,pd",
+            "--target",
+            "10,5,3",
+            "--wind-speed",
+            "1.3889",
+            "--gusts",
+            "--payload",
+            "2",
+            "--seed",
+            "3",
+            "--out",
+            str(out),
+        ],
+    )
+    assert result.exit_code == 0, result.output
+    smc = json.loads((out / "smc" / "metrics.json").read_text())
+    assert smc["landed"] is True
+    assert smc["settle_to_bound_ratio"] > 1.0
+    assert smc["max_command_mps"]["x"] <= smc["velocity_limit_mps"]["x"]
+    assert all(v <= 0.08 for v in smc["max_abs_error_after_settle_m"].values())
+    pd_ = json.loads((out / "pd" / "metrics.json").read_text())
+    assert isinstance(pd_["landed"], bool)
+    if pd_["landed"]:
+        assert pd_["settle_to_bound_ratio"] > 1.0
+    assert (out / "comparison.png").stat().st_size > 10_000
+    traj = (out / "smc" / "trajectory.csv").read_text().splitlines()
+    assert traj[0].startswith("t,px,py,pz,vx,vy,vz,cmd_x")
+
+
+def test_campaign_runs_both_controllers_on_the_same_cases(tmp_path):
+    model = tmp_path / "model.json"
+    write_model(paper_model(), model)
+    out = tmp_path / "camp"
+    result = CliRunner().invoke(
+        app, ["campaign", "--model", str(model), "--cases", "24", "--seed", "1", "--out", str(out)]
+    )
+    assert result.exit_code == 0, result.output
+    import pandas as pd
+
+    res = pd.read_parquet(out / "results.parquet")
+    assert len(res) == 48
+    smc, pd_ = res[res.controller == "smc"], res[res.controller == "pd"]
+    np.testing.assert_array_equal(
+        smc["wind_speed_mps"].to_numpy(), pd_["wind_speed_mps"].to_numpy()
+    )
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["controllers"]["smc"]["success_rate"] >= 0.9
+    landed = smc[smc.landed]
+    assert (landed["settle_to_bound_ratio"] > 1.0).all()
