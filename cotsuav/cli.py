@@ -76,9 +76,12 @@ def acquire_cmd(
 ) -> None:
     """Fly the sine-sweep and step campaign and record it in the dataset schema."""
     from .stages import acquire_stage
+    from .vehicles import check_vehicle_name
 
+    check_vehicle_name(vehicle)
+    axes_t = parse_axes(axes)
     with progress_bar("acquire") as update:
-        path = acquire_stage(out, vehicle, parse_axes(axes), seed, quick, update)
+        path = acquire_stage(out, vehicle, axes_t, seed, quick, update)
     console.print(f"wrote {path}")
 
 
@@ -220,6 +223,49 @@ def campaign_cmd(
     kinds = [k.strip().lower() for k in controller.split(",") if k.strip()]
     summary = campaign_stage(model, cases, kinds, out, controller_file, seed, progress_bar)
     console.print(campaign_table(summary))
+    console.print(f"wrote {out}")
+
+
+@app.command("mission")
+@friendly
+def mission_cmd(
+    model: Path = typer.Option(..., "--model", help="Model file (JSON)."),
+    controller_file: Path | None = typer.Option(None, help="Controller file (SMC profiles)."),
+    vehicle: str = typer.Option("builtin", help="Vehicle backend."),
+    scene: Path | None = typer.Option(None, help="Scene file (JSON); default: built-in."),
+    pattern: Path | None = typer.Option(None, help="Pattern file; default: built-in."),
+    layers: int = typer.Option(1, help="Layers to build (1 or 2)."),
+    bricks: int | None = typer.Option(None, help="Stop after this many bricks (shortened)."),
+    wind_speed: float = typer.Option(0.0, help="Mean wind speed (m/s)."),
+    wind_dir: float = typer.Option(270.0, help="Wind from, deg clockwise from North."),
+    gusts: bool = typer.Option(False, help="Add Dryden turbulence."),
+    laden_profile: str = typer.Option("laden", help="SMC profile flown with a brick."),
+    seed: int = typer.Option(0, help="Random seed."),
+    out: Path = typer.Option(..., "--out", help="Output folder."),
+) -> None:
+    """Build the brick wall (MBZIRC 2020 Challenge 2) in simulation."""
+    from .mission.stage import mission_stage
+    from .report.tables import mission_table
+
+    if not wind_speed >= 0:
+        raise CotsuavError(f"--wind-speed must be >= 0, got {wind_speed}")
+    report = mission_stage(
+        model,
+        out,
+        controller_file,
+        vehicle,
+        scene,
+        pattern,
+        layers,
+        bricks,
+        wind_speed,
+        wind_dir,
+        gusts,
+        laden_profile,
+        seed,
+        progress_bar,
+    )
+    console.print(mission_table(report))
     console.print(f"wrote {out}")
 
 

@@ -1,9 +1,11 @@
 """The demo: the paper's whole method on the built-in vehicle, with figures and a comparison.
 
-acquire -> identify -> validate -> design -> fly SMC vs PD, into one output folder::
+acquire -> identify -> validate -> design -> fly SMC vs PD -> a shortened mission, into one
+output folder::
 
     OUT/data.parquet  OUT/model.json  OUT/validation.json  OUT/figures/*.png
     OUT/controller.json  OUT/fly/{smc,pd}/metrics.json  OUT/fly/comparison.png
+    OUT/mission/mission.json  OUT/mission/wall.png  OUT/mission/timeline.png
 """
 
 from __future__ import annotations
@@ -16,9 +18,11 @@ from pathlib import Path
 from rich.console import Console
 
 from .flight import design_stage, fly_stage
+from .mission.stage import mission_stage
 from .report.tables import (
     field_test_comparison,
     flight_table,
+    mission_table,
     model_table,
     paper_comparison,
     validation_table,
@@ -33,6 +37,8 @@ FIELD_TEST = {
     "wind_dir_deg": 270.0,
     "payload_kg": 2.0,
 }
+#: Bricks of the demo's shortened mission.
+DEMO_MISSION_BRICKS = 4
 
 ProgressFactory = Callable[[str], AbstractContextManager[Callable[[int, int], None]]]
 
@@ -79,5 +85,23 @@ def run_demo(
     )
     console.print(flight_table(flights))
     console.print(field_test_comparison(flights))
-    console.print(f"outputs in {out}/ (figures in {figs}/ and {out / 'fly'}/)")
-    return {"out": out, "model": model, "validation": report, "flights": flights}
+    # A shortened brick-wall mission: the first bricks of the wall, in the same wind.
+    mission = mission_stage(
+        out / "model.json",
+        out / "mission",
+        controller_file=out / "controller.json",
+        bricks=DEMO_MISSION_BRICKS,
+        wind_speed_mps=FIELD_TEST["wind_speed_mps"],
+        gusts=True,
+        seed=seed,
+        progress=progress,
+    )
+    console.print(mission_table(mission))
+    console.print(f"outputs in {out}/ (figures in {figs}/, {out / 'fly'}/, {out / 'mission'}/)")
+    return {
+        "out": out,
+        "model": model,
+        "validation": report,
+        "flights": flights,
+        "mission": mission,
+    }

@@ -21,7 +21,7 @@ from .fileio import write_atomic, write_json
 from .identification import read_model
 from .simulation.bounds import min_time_3d
 from .simulation.fly import Environment, FlightPlan, fly_batch
-from .vehicles import make_vehicle
+from .vehicles import check_vehicle_name, make_vehicle
 
 
 def design_stage(
@@ -71,6 +71,7 @@ def fly_stage(
     progress=None,
 ) -> dict[str, dict]:
     """Fly each controller on the same seed and conditions; write metrics and trajectories."""
+    check_vehicle_name(vehicle)
     model = read_model(model_path)
     if controller_file is not None:
         ctrl = read_controller(controller_file)

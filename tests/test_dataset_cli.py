@@ -217,3 +217,27 @@ def test_foreign_csv_written_with_plain_csv_module_identifies(tmp_path):
     result = _run("validate", str(out), str(path), "--out", str(v))
     assert result.exit_code == 0, result.output
     assert json.loads(v.read_text())["overall"]["max_mapd_pct"] < 3
+
+
+def test_unknown_vehicle_is_one_line(tmp_path):
+    model = tmp_path / "model.json"
+    from cotsuav.identification import paper_model, write_model
+
+    write_model(paper_model(), model)
+    for args in (
+        ["acquire", "--vehicle", "nope", "--out", str(tmp_path / "d.parquet")],
+        [
+            "fly",
+            "--model",
+            str(model),
+            "--vehicle",
+            "nope",
+            "--target",
+            "1,1,2",
+            "--out",
+            str(tmp_path / "f"),
+        ],
+        ["mission", "--model", str(model), "--vehicle", "nope", "--out", str(tmp_path / "m")],
+    ):
+        _one_line_error(_run(*args), "unknown vehicle 'nope'")
+    assert not list(tmp_path.glob("d.parquet*")) and not (tmp_path / "f").exists()

@@ -23,3 +23,13 @@ def test_demo_recovers_the_paper_models_within_10_percent(tmp_path):
     for name in ("spectral_analysis", "magnitude_plot", "step_response_x", "step_response_z"):
         png = tmp_path / "figures" / f"{name}.png"
         assert png.stat().st_size > 10_000, name
+    # The field test: SMC on the identified model lands; PD is reported beside it.
+    assert "field test: paper vs cotsuav" in result.output
+    smc = json.loads((tmp_path / "fly" / "smc" / "metrics.json").read_text())
+    assert smc["landed"] and smc["settle_to_bound_ratio"] > 1
+    assert (tmp_path / "fly" / "pd" / "metrics.json").exists()
+    assert (tmp_path / "fly" / "comparison.png").stat().st_size > 10_000
+    # The shortened mission.
+    mission = json.loads((tmp_path / "mission" / "mission.json").read_text())
+    assert mission["totals"]["placed"] == 4 and mission["totals"]["dropped"] == 0
+    assert (tmp_path / "mission" / "wall.png").exists()

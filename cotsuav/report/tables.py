@@ -210,3 +210,27 @@ def field_test_comparison(flights: dict[str, dict]) -> Table:
         t.add_row("PD settles within 50 s", "no", "yes" if within else "no")
         t.add_row("PD settles in +-8 cm", "not within 50 s", settled_at(pd_))
     return t
+
+
+def mission_table(report: dict) -> Table:
+    tot = report["totals"]
+    t = Table(title="Brick-wall mission")
+    t.add_column("quantity")
+    t.add_column("value")
+    t.add_row(
+        "placed / dropped / skipped", f"{tot['placed']} / {tot['dropped']} / {tot['skipped']}"
+    )
+    for reason, count in tot["skipped_reasons"].items():
+        t.add_row("  skipped", f"{count}: {reason}")
+    err = tot["max_abs_placement_error_m"]
+    t.add_row("worst placement error (per axis)", "-" if err is None else f"{100 * err:.1f} cm")
+    t.add_row(
+        "mission time",
+        f"{tot['total_time_s']:.0f} s "
+        f"({'within' if tot['within_30_minutes'] else 'over'} the 30-minute limit)",
+    )
+    t.add_row(
+        "mean time per brick",
+        _f(tot["mean_time_per_brick_s"], ".1f") + " s (a leading team planned 40 s)",
+    )
+    return t

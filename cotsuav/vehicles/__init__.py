@@ -18,6 +18,15 @@ from .model import ModelVehicle
 BATCHED = {"builtin", "model"}
 
 
+KNOWN = ("builtin", "model")
+
+
+def check_vehicle_name(name: str) -> None:
+    """Raise :class:`ConfigError` for a backend name no factory knows."""
+    if name not in KNOWN:
+        raise ConfigError(f"unknown vehicle {name!r} (available: {', '.join(KNOWN)})")
+
+
 def make_vehicle(name: str, n: int = 1, seed: int | None = None, **options: object) -> Vehicle:
     """Build ``n`` vehicles of backend ``name`` (see module docstring)."""
     if name == "builtin":
@@ -34,7 +43,8 @@ def make_vehicle(name: str, n: int = 1, seed: int | None = None, **options: obje
 
             models = load_model(models)  # type: ignore[arg-type]
         return ModelVehicle(models, n=n, seed=seed, **options)  # type: ignore[arg-type]
-    raise ConfigError(f"unknown vehicle {name!r} (available: builtin, model)")
+    check_vehicle_name(name)
+    raise ConfigError(f"vehicle {name!r} cannot be built here")
 
 
 __all__ = [

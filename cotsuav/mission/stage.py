@@ -1,0 +1,93 @@
+"""The mission stage: files in (model, controller, scene, pattern), files out (report, figures)."""
+
+from __future__ import annotations
+
+import os
+from contextlib import nullcontext
+from pathlib import Path
+
+import numpy as np
+
+from ..control import design_controller, read_controller
+from ..errors import ConfigError
+from ..fileio import write_json
+from ..identification import read_model
+from ..simulation.wind import DrydenWind
+from ..vehicles import check_vehicle_name, make_vehicle
+from .pattern import read_pattern
+from .runner import PHASES, Mission, MissionConfig
+from .scene import read_scene
+
+
+def mission_stage(
+    model_path: str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    controller_file: str | os.PathLike[str] | None = None,
+    vehicle: str = "builtin",
+    scene_file: str | os.PathLike[str] | None = None,
+    pattern_file: str | os.PathLike[str] | None = None,
+    layers: int = 1,
+    bricks: int | None = None,
+    wind_speed_mps: float = 0.0,
+    wind_dir_deg: float = 270.0,
+    gusts: bool = False,
+    laden_profile: str = "laden",
+    seed: int = 0,
+    progress=None,
+) -> dict:
+    """Fly the mission and write ``DIR/mission.json``, ``DIR/wall.png``, ``DIR/timeline.png``.
+
+    ``progress`` is a label -> progress-bar context factory, opened only once every input
+    has been checked.
+    """
+    if layers not in (1, 2):
+        raise ConfigError(f"--layers must be 1 or 2, got {layers}")
+    if bricks is not None and bricks < 1:
+        raise ConfigError(f"--bricks must be >= 1, got {bricks}")
+    check_vehicle_name(vehicle)
+    model = read_model(model_path)
+    ctrl = (
+        read_controller(controller_file)
+        if controller_file is not None
+        else design_controller(model, tune_pd_on=None)
+    )
+    if "smc" not in ctrl:
+        raise ConfigError(f"{controller_file}: the mission flies the SMC; no 'smc' section")
+    if laden_profile not in ctrl["smc"]["profiles"]:
+        raise ConfigError(f"unknown profile {laden_profile!r}")
+    scene = read_scene(scene_file)
+    pattern = read_pattern(pattern_file)
+    if layers > len(pattern):
+        raise ConfigError(f"--layers {layers}, but the pattern has {len(pattern)} line(s)")
+    cfg = MissionConfig(layers=layers, max_bricks=bricks, laden_profile=laden_profile)
+    bar = progress or (lambda label: nullcontext(None))
+    with make_vehicle(vehicle, n=1, seed=seed) as veh, bar("mission") as update:
+        wind = None
+        if wind_speed_mps > 0:
+            wind = DrydenWind(
+                wind_speed_mps,
+                wind_dir_deg,
+                n=1,
+                dt=veh.dt,
+                altitude_m=cfg.cruise_height_m,
+                intensity=1.0 if gusts else 0.0,
+                seed=seed + 1,
+            )
+        mission = Mission(veh, ctrl, scene, pattern, cfg, wind=wind, seed=seed + 2)
+        report = mission.run(update)
+    report["conditions"] = {
+        "vehicle": vehicle,
+        "wind_speed_mps": wind_speed_mps,
+        "wind_dir_deg": wind_dir_deg,
+        "gusts": gusts,
+        "seed": seed,
+        "layers": layers,
+        "laden_profile": laden_profile,
+    }
+    out = Path(out)
+    write_json(out / "mission.json", report)
+    from ..report.mission_figures import timeline_figure, wall_figure
+
+    wall_figure(report, scene, pattern, layers, out / "wall.png")
+    timeline_figure(np.array(mission.timeline), PHASES, out / "timeline.png")
+    return report
