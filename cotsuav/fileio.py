@@ -44,6 +44,17 @@ def write_json(target: str | os.PathLike[str], obj: Any) -> Path:
     return write_atomic(target, lambda p: p.write_text(text, encoding="utf-8"))
 
 
+def read_json(path: str | os.PathLike[str], error: type[Exception]) -> Any:
+    """Parse a JSON file, raising ``error`` with a one-line message naming the file."""
+    path = Path(path)
+    if not path.exists():
+        raise error(f"{path}: file not found")
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise error(f"{path}: not valid JSON ({exc})") from None
+
+
 def _finite(obj: Any) -> Any:
     """Replace non-finite floats by None so the JSON stays standard."""
     if isinstance(obj, float):

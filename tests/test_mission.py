@@ -89,6 +89,25 @@ def test_a_too_weak_magnet_drops_even_with_the_laden_profile(ctrl):
     assert weak["totals"]["dropped"] == 2
 
 
+def test_missed_grips_retry_then_skip_with_the_reason(ctrl):
+    # A magnet that must land within 2 mm of the centre misses nearly always under 2 cm
+    # camera noise: every attempt retries from the hover, then the brick is skipped.
+    r = _mission(ctrl, wind=False, max_bricks=1, grip_tolerance_m=0.002, max_retries=2)
+    first = next(b for b in r["bricks"] if b["reason"] and "grip" in b["reason"])
+    assert first["outcome"] == "skipped"
+    assert first["retries"] == 3
+    assert first["reason"] == "grip failed after 3 retries"
+    assert r["totals"]["landed_home"]
+
+
+def test_gate_hold_is_configurable(ctrl):
+    quick = _mission(ctrl, wind=False, max_bricks=2, gate_hold_s=0.2)
+    slow = _mission(ctrl, wind=False, max_bricks=2, gate_hold_s=3.0)
+    # Two gates per brick: at least 2 x 2.8 s more per brick.
+    gained = slow["totals"]["mean_time_per_brick_s"] - quick["totals"]["mean_time_per_brick_s"]
+    assert gained > 5.0
+
+
 def test_camera_is_late_noisy_and_drops_frames():
     spec = CameraSpec(rate_hz=10.0, noise_m=0.02, latency_s=0.1, dropout=0.2)
     cam = Camera(spec, seed=0)

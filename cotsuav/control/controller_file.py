@@ -16,7 +16,6 @@ number >= 0 (``lambda``, ``k_s``, ``u_max``, ``kp`` > 0).
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from pathlib import Path
@@ -24,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
-from ..fileio import write_json
+from ..fileio import read_json, write_json
 from .design import AXES, finite_or_inf
 from .pd import PDController
 from .smc import SlidingModeController, SMCGains
@@ -41,13 +40,7 @@ def write_controller(ctrl: dict, path: str | os.PathLike[str]) -> Path:
 
 def read_controller(path: str | os.PathLike[str]) -> dict:
     """Read and check a controller file; one-line :class:`ConfigError` on any problem."""
-    path = Path(path)
-    if not path.exists():
-        raise ConfigError(f"{path}: file not found")
-    try:
-        ctrl = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path}: not valid JSON ({exc})") from None
+    ctrl = read_json(path, ConfigError)
     check_controller(ctrl, str(path))
     return ctrl
 

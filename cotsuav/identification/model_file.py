@@ -6,7 +6,6 @@ See README, "Model file", for the schema. :func:`load_model` gives each axis as 
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from pathlib import Path
@@ -14,7 +13,7 @@ from pathlib import Path
 import control as ct
 
 from ..errors import ModelError
-from ..fileio import write_json
+from ..fileio import read_json, write_json
 
 REQUIRED_AXIS_KEYS = ("gain", "time_constant_s", "num", "den")
 
@@ -27,12 +26,7 @@ def write_model(model: dict, path: str | os.PathLike[str]) -> Path:
 def read_model(path: str | os.PathLike[str]) -> dict:
     """Read and check a model file; raise :class:`ModelError` with a one-line message."""
     path = Path(path)
-    if not path.exists():
-        raise ModelError(f"{path}: file not found")
-    try:
-        model = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ModelError(f"{path}: not valid JSON ({exc})") from None
+    model = read_json(path, ModelError)
     if not isinstance(model, dict) or not isinstance(model.get("axes"), dict):
         raise ModelError(f"{path}: no 'axes' object")
     if not model["axes"]:

@@ -17,15 +17,14 @@ ground (z = 0) in the pile; the wall's first layer stands on the ground.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from ..errors import ConfigError
+from ..fileio import read_json
 from .pattern import COLOURS, SEGMENT_BRICKS
 
 BRICKS = {
@@ -130,14 +129,8 @@ def read_scene(path: str | os.PathLike[str] | None) -> Scene:
     """A scene from a JSON file (see module docstring), or the built-in one for ``None``."""
     if path is None:
         return default_scene()
-    path = Path(path)
     name = str(path)
-    if not path.exists():
-        raise ConfigError(f"{name}: file not found")
-    try:
-        raw = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{name}: not valid JSON ({exc})") from None
+    raw = read_json(path, ConfigError)
     if not isinstance(raw, dict):
         raise ConfigError(f"{name}: not a JSON object")
     base = default_scene()

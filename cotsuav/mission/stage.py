@@ -33,6 +33,7 @@ def mission_stage(
     gusts: bool = False,
     laden_profile: str = "laden",
     seed: int = 0,
+    gate_hold_s: float = 1.0,
     progress=None,
 ) -> dict:
     """Fly the mission and write ``DIR/mission.json``, ``DIR/wall.png``, ``DIR/timeline.png``.
@@ -59,7 +60,11 @@ def mission_stage(
     pattern = read_pattern(pattern_file)
     if layers > len(pattern):
         raise ConfigError(f"--layers {layers}, but the pattern has {len(pattern)} line(s)")
-    cfg = MissionConfig(layers=layers, max_bricks=bricks, laden_profile=laden_profile)
+    if not gate_hold_s >= 0:
+        raise ConfigError(f"--gate-hold must be >= 0 s, got {gate_hold_s}")
+    cfg = MissionConfig(
+        layers=layers, max_bricks=bricks, laden_profile=laden_profile, gate_hold_s=gate_hold_s
+    )
     bar = progress or (lambda label: nullcontext(None))
     with make_vehicle(vehicle, n=1, seed=seed) as veh, bar("mission") as update:
         wind = None
