@@ -4,7 +4,10 @@
 
 * ``builtin`` -- the reduced-order COTS multirotor (fast, vectorised over ``n``);
 * ``model`` -- per-axis transfer functions simulated exactly (option ``models``: a dict of
-  ``control.TransferFunction`` or a model-file path), vectorised too.
+  ``control.TransferFunction`` or a model-file path), vectorised too;
+* ``rotorpy`` -- a heavy-lift quadrotor on RotorPy's 6-DOF physics behind an opaque stabilizer
+  (option ``params``: a :class:`~cotsuav.vehicles.rotorpy_params.RotorPyParams`); one vehicle
+  per instance, so ``n`` must be 1. Needs the ``rotorpy`` extra; imported only when asked for.
 """
 
 from __future__ import annotations
@@ -16,6 +19,8 @@ from .model import ModelVehicle
 
 #: Backends that can step many vehicles in one batch.
 BATCHED = {"builtin", "model"}
+#: Every backend name ``make_vehicle`` knows.
+VEHICLES = ("builtin", "model", "rotorpy")
 
 
 def make_vehicle(name: str, n: int = 1, seed: int | None = None, **options: object) -> Vehicle:
@@ -34,7 +39,15 @@ def make_vehicle(name: str, n: int = 1, seed: int | None = None, **options: obje
 
             models = load_model(models)  # type: ignore[arg-type]
         return ModelVehicle(models, n=n, seed=seed, **options)  # type: ignore[arg-type]
-    raise ConfigError(f"unknown vehicle {name!r} (available: builtin, model)")
+    if name == "rotorpy":
+        from .rotorpy_params import DEFAULT_ROTORPY_PARAMS
+        from .rotorpy_vehicle import RotorPyVehicle
+
+        params = options.pop("params", DEFAULT_ROTORPY_PARAMS)
+        if options:
+            raise ConfigError(f"rotorpy vehicle: unknown option(s) {', '.join(options)}")
+        return RotorPyVehicle(params=params, seed=seed, n=n)  # type: ignore[arg-type]
+    raise ConfigError(f"unknown vehicle {name!r} (available: {', '.join(VEHICLES)})")
 
 
 __all__ = [
@@ -44,6 +57,7 @@ __all__ = [
     "BuiltinVehicle",
     "ModelVehicle",
     "State",
+    "VEHICLES",
     "Vehicle",
     "make_vehicle",
 ]
