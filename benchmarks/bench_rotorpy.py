@@ -9,8 +9,8 @@ advanced between stabilizer updates:
 * **stock** -- RotorPy's ``Multirotor.step`` (its own ``cmd_vel`` controller, then
   ``scipy.integrate.solve_ivp``, RK45 by default).
 
-Prints the steps per second (one step = one 20 ms sample) of each, the ratio, and the largest
-position and velocity difference between the two trajectories.
+Prints the steps per second (one step = one 20 ms sample) of each, best of three, the ratio,
+and the largest position and velocity difference between the two trajectories.
 
     python benchmarks/bench_rotorpy.py
 """
@@ -26,6 +26,7 @@ from cotsuav.vehicles.rotorpy_params import DEFAULT_ROTORPY_PARAMS, GRAVITY, Rot
 from cotsuav.vehicles.rotorpy_vehicle import CommandShaper, RotorPyVehicle
 
 DURATION_S = 20.0
+REPEAT = 3
 WIND = np.array([2.0, -1.0, 0.0])
 
 
@@ -82,8 +83,9 @@ def main() -> None:
     p = DEFAULT_ROTORPY_PARAMS.with_noise()
     steps = int(round(DURATION_S / p.dt))
     fly_cotsuav(p, 50)  # warm-up: imports and first-call caches out of the timing
-    pos_a, vel_a, t_a = fly_cotsuav(p, steps)
-    pos_b, vel_b, t_b = fly_stock(p, steps)
+    # Best of REPEAT: the machine is shared, the fastest run is the least disturbed one.
+    pos_a, vel_a, t_a = min((fly_cotsuav(p, steps) for _ in range(REPEAT)), key=lambda r: r[2])
+    pos_b, vel_b, t_b = min((fly_stock(p, steps) for _ in range(REPEAT)), key=lambda r: r[2])
     dp = np.linalg.norm(pos_a - pos_b, axis=1)
     dv = np.linalg.norm(vel_a - vel_b, axis=1)
     travel = float(np.linalg.norm(pos_b[-1]))

@@ -65,7 +65,7 @@ class RotorPyParams:
     #: RotorPy's cmd_vel velocity gain k_v per axis (1/s): sets the dominant time constant.
     k_v: tuple[float, float, float] = _axes(1.45, 1.45, 3.2)
     #: Integral trim gain per axis (1/s^2): removes steady errors from drag, wind, payload.
-    k_i: tuple[float, float, float] = _axes(0.15, 0.15, 0.8)
+    k_i: tuple[float, float, float] = _axes(0.4, 0.4, 1.5)
     #: Largest acceleration the integral trim may ask for (m/s^2).
     trim_limit_mps2: float = 4.0
     #: RotorPy's attitude PD gains (1/s^2, 1/s): natural frequency 22 rad/s, damping 0.76.
@@ -91,9 +91,10 @@ class RotorPyParams:
     vel_noise_mps: float = 0.02
     pos_noise_m: float = 0.005
 
-    #: Documented response: after a command step, 90 % of the final value within (s).
-    #: A first-order lag reaches 90 % at 2.3 tau; these bound the design with some margin.
-    rise_90_s: tuple[float, float, float] = _axes(2.0, 2.0, 0.9)
+    #: Documented response of the unladen vehicle: after a command step, 90 % of the final
+    #: value within (s). Measured 1.4 s (x/y) and 0.6 s (z); a first-order lag reaches 90 % at
+    #: 2.3 tau. With a 2 kg payload x/y take about 1.7 s.
+    rise_90_s: tuple[float, float, float] = _axes(1.8, 1.8, 0.8)
 
     def with_noise(self, vel_noise_mps: float = 0.0, pos_noise_m: float = 0.0) -> RotorPyParams:
         """A copy with other measurement noise (zero by default: a quiet vehicle for tests)."""

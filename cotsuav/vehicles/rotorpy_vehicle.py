@@ -73,8 +73,9 @@ class CommandShaper:
         if horizontal > p.max_horizontal_accel_mps2:
             limited[:2] *= p.max_horizontal_accel_mps2 / horizontal
         limited[2] = np.clip(accel[2], -p.max_descent_accel_mps2, p.max_climb_accel_mps2)
-        # Anti-windup: the trim only integrates on axes whose request was not limited.
-        free = np.isclose(limited, accel)
+        # Anti-windup: the trim only integrates on axes whose request was not limited (the
+        # limits leave an unlimited entry bit for bit as it was).
+        free = limited == accel
         trim = self.trim + free * self.k_i * err * h
         self.trim = np.clip(trim, -p.trim_limit_mps2, p.trim_limit_mps2)
         return velocity + limited / self.k_v
