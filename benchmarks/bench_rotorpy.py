@@ -22,7 +22,7 @@ import time
 import numpy as np
 from rotorpy.vehicles.multirotor import Multirotor
 
-from cotsuav.vehicles.rotorpy_params import DEFAULT_ROTORPY_PARAMS, GRAVITY, RotorPyParams
+from cotsuav.vehicles.rotorpy_params import DEFAULT_ROTORPY_PARAMS, RotorPyParams
 from cotsuav.vehicles.rotorpy_vehicle import CommandShaper, RotorPyVehicle
 
 DURATION_S = 20.0
@@ -57,14 +57,13 @@ def fly_cotsuav(p: RotorPyParams, steps: int) -> tuple[np.ndarray, np.ndarray, f
 def fly_stock(p: RotorPyParams, steps: int) -> tuple[np.ndarray, np.ndarray, float]:
     quad = Multirotor(p.quad_params(), control_abstraction="cmd_vel", aero=True)
     shaper = CommandShaper(p)
-    hover = np.sqrt(p.mass_kg * GRAVITY / (4 * p.k_eta))
     state = {
         "x": np.zeros(3),
         "v": np.zeros(3),
         "q": np.array([0.0, 0.0, 0.0, 1.0]),
         "w": np.zeros(3),
         "wind": WIND.copy(),
-        "rotor_speeds": np.full(4, hover),
+        "rotor_speeds": np.full(4, p.hover_rotor_speed()),
     }
     h = p.dt / p.substeps
     pos, vel = np.empty((steps, 3)), np.empty((steps, 3))

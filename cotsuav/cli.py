@@ -69,7 +69,7 @@ def parse_axes(axes: str) -> tuple[str, ...]:
 @friendly
 def acquire_cmd(
     out: Path = typer.Option(..., "--out", help="Dataset file to write (.parquet or .csv)."),
-    vehicle: str = typer.Option("builtin", help="Vehicle backend."),
+    vehicle: str = typer.Option("builtin", help="Vehicle backend: builtin or rotorpy."),
     axes: str = typer.Option("x,y,z", help="Axes to excite, comma separated."),
     seed: int = typer.Option(0, help="Random seed (sensor noise)."),
     quick: bool = typer.Option(False, help="Shortened campaign (fewer, shorter runs)."),

@@ -65,7 +65,8 @@ def acquire(
 
     Batched backends fly every run at once. The others fly one vehicle per run, each seeded
     ``seed + i`` (run ``i``), in ``workers`` processes (default: the CPUs this process may
-    use); the data do not depend on ``workers``.
+    use); the data do not depend on ``workers``. The processes are spawned, so a script that
+    calls this with ``workers > 1`` needs the usual ``if __name__ == "__main__":`` guard.
     """
     campaign = campaign or Campaign()
     experiments = campaign.experiments()
@@ -129,6 +130,8 @@ def _fly_in_processes(
     total, done = sum(samples), 0
     order = sorted(range(len(experiments)), key=lambda i: -experiments[i].duration_s)
     runs: list[Run | None] = [None] * len(experiments)
+    if progress is not None:
+        progress(0, total)
     # spawn, not fork: the caller may hold threads (a progress bar's refresh thread).
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(workers, mp_context=ctx) as pool:

@@ -62,14 +62,15 @@ class RotorPyParams:
     payload_offset_m: float = 0.25
 
     # -- stabilizer (what the maker tuned; opaque to the user) ----------------------------
-    #: RotorPy's cmd_vel velocity gain k_v per axis (1/s): sets the dominant time constant.
+    #: RotorPy's cmd_vel velocity gain k_v per axis (1/s): sets the dominant time constant
+    #: (identified on the default campaign: 0.64 s x/y, 0.30 s z).
     k_v: tuple[float, float, float] = _axes(1.45, 1.45, 3.2)
     #: Integral trim gain per axis (1/s^2): removes steady errors from drag, wind, payload.
     k_i: tuple[float, float, float] = _axes(0.4, 0.4, 1.5)
     #: Largest acceleration the integral trim may ask for (m/s^2).
     trim_limit_mps2: float = 4.0
     #: RotorPy's attitude PD gains (1/s^2, 1/s): natural frequency 22 rad/s, damping 0.76.
-    #: With the motor lag and the 100 Hz hold: 30 deg phase margin at 33 rad/s, gain
+    #: With the motor lag and the 100 Hz hold: about 30 deg phase margin at 33 rad/s, gain
     #: margin 4.6. Slower gains leave the x/y response of the fastest sines amplitude
     #: dependent (the thrust projection of a lagging attitude), failing the LTI check.
     kp_att: float = 500.0
@@ -100,9 +101,9 @@ class RotorPyParams:
         """A copy with other measurement noise (zero by default: a quiet vehicle for tests)."""
         return replace(self, vel_noise_mps=vel_noise_mps, pos_noise_m=pos_noise_m)
 
-    def hover_rotor_speed(self) -> float:
-        """Rotor speed (rad/s) that holds the nominal mass in hover."""
-        return float(np.sqrt(self.mass_kg * GRAVITY / (4 * self.k_eta)))
+    def hover_rotor_speed(self, payload_kg: float = 0.0) -> float:
+        """Rotor speed (rad/s) that holds the airframe and ``payload_kg`` in hover."""
+        return float(np.sqrt((self.mass_kg + payload_kg) * GRAVITY / (4 * self.k_eta)))
 
     def quad_params(self, payload_kg: float = 0.0) -> dict:
         """RotorPy's ``quad_params`` dict for the airframe carrying ``payload_kg``.

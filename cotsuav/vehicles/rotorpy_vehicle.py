@@ -32,7 +32,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from .base import State, Vehicle, as_batch
-from .rotorpy_params import DEFAULT_ROTORPY_PARAMS, GRAVITY, RotorPyParams
+from .rotorpy_params import DEFAULT_ROTORPY_PARAMS, RotorPyParams
 
 try:
     from rotorpy.vehicles.multirotor import Multirotor
@@ -141,8 +141,7 @@ class RotorPyVehicle(Vehicle):
             s[_POS] = as_batch(position, 1)[0]
         s[_QUAT] = (0.0, 0.0, 0.0, 1.0)
         # Rotors spinning at the speed that holds the actual mass: at rest in the air.
-        m = self.params.mass_kg + self._payload
-        s[_ROTORS:] = np.sqrt(m * GRAVITY / (4 * self.params.k_eta))
+        s[_ROTORS:] = self.params.hover_rotor_speed(self._payload)
         s[_WIND] = self._wind
         self._s = s
         self._cmd = np.zeros(3)
