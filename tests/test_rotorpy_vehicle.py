@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from cotsuav.errors import ConfigError
 from cotsuav.experiments import Campaign
 from cotsuav.experiments.runner import acquire, fly_one
 from cotsuav.identification import ModelIdentifier
@@ -40,7 +41,7 @@ def test_registered_and_one_vehicle_per_instance():
     s = v.reset(position=[1.0, 2.0, 3.0])
     assert s.position.shape == (1, 3) and s.velocity.shape == (1, 3)
     np.testing.assert_allclose(v.true_position[0], [1.0, 2.0, 3.0])
-    with pytest.raises(Exception, match="one vehicle per instance"):
+    with pytest.raises(ConfigError, match="one vehicle per instance"):
         make_vehicle("rotorpy", n=2)
 
 
