@@ -135,7 +135,7 @@ def design_cmd(
     from .flight import design_stage
     from .report.tables import controller_table
 
-    ctrl = design_stage(model, out, None if tune_pd_on == "none" else tune_pd_on)
+    ctrl = design_stage(model, out, None if tune_pd_on == "none" else tune_pd_on, progress_bar)
     console.print(controller_table(ctrl))
     console.print(f"wrote {out}")
 
@@ -276,11 +276,18 @@ def mission_cmd(
 def demo_cmd(
     out: Path = typer.Option(Path("cotsuav-demo"), "--out", help="Folder for all outputs."),
     seed: int = typer.Option(0, help="Random seed."),
+    vehicle: str = typer.Option("builtin", help="Vehicle backend (builtin, rotorpy)."),
+    quick: bool | None = typer.Option(
+        None,
+        "--quick/--full",
+        help="Shortened or full campaign; default: full on builtin, shortened else.",
+    ),
 ) -> None:
-    """acquire -> identify -> validate on the built-in vehicle; compare with the paper."""
+    """The whole method on one vehicle: acquire -> identify -> validate -> design -> fly SMC
+    vs PD -> a shortened brick-wall mission; compared with the paper."""
     from .demo import run_demo
 
-    run_demo(out, seed=seed, console=console, progress=progress_bar)
+    run_demo(out, seed=seed, quick=quick, console=console, progress=progress_bar, vehicle=vehicle)
 
 
 def main() -> None:  # pragma: no cover - console entry point

@@ -29,6 +29,7 @@ from .report.tables import (
 )
 from .simulation.fly import Environment
 from .stages import acquire_stage, identify_stage, validate_stage
+from .vehicles import BATCHED, check_vehicle_name
 
 #: The field test of the demo: the issue's acceptance case of the paper's Section 6.
 FIELD_TEST = {
@@ -46,17 +47,27 @@ ProgressFactory = Callable[[str], AbstractContextManager[Callable[[int, int], No
 def run_demo(
     out: str | os.PathLike[str],
     seed: int = 0,
-    quick: bool = False,
+    quick: bool | None = None,
     console: Console | None = None,
     progress: ProgressFactory | None = None,
+    vehicle: str = "builtin",
 ) -> dict:
-    """Run the demo into ``out``; return the paths and headline numbers."""
+    """Run the demo into ``out`` on ``vehicle``; return the paths and headline numbers.
+
+    ``quick=None`` flies the full campaign on batched backends (seconds) and the shortened
+    one on the others (a 6-DOF campaign takes minutes).
+    """
+    check_vehicle_name(vehicle)
+    if quick is None:
+        quick = vehicle not in BATCHED
     out = Path(out)
     console = console or Console(quiet=True)
     figs = out / "figures"
     bar = progress or (lambda label: nullcontext(None))
-    with bar("acquire (built-in vehicle)") as update:
-        data = acquire_stage(out / "data.parquet", seed=seed, quick=quick, progress=update)
+    with bar(f"acquire ({vehicle}{', shortened' if quick else ''})") as update:
+        data = acquire_stage(
+            out / "data.parquet", vehicle=vehicle, seed=seed, quick=quick, progress=update
+        )
     model = identify_stage(data, out / "model.json", plots=figs)
     console.print(model_table(model))
     report = validate_stage(out / "model.json", data, out / "validation.json", plots=figs)
@@ -64,7 +75,7 @@ def run_demo(
     console.print(paper_comparison(model, report))
     # The paper's field test: SMC designed on the identified model against the heuristic PD,
     # same seed and conditions (5 km/h wind with gusts, 2 kg payload unknown to the vehicle).
-    design_stage(out / "model.json", out / "controller.json")
+    design_stage(out / "model.json", out / "controller.json", tune_pd_on=vehicle, progress=progress)
     env = Environment(
         FIELD_TEST["wind_speed_mps"],
         FIELD_TEST["wind_dir_deg"],
@@ -79,6 +90,7 @@ def run_demo(
         out / "fly",
         FIELD_TEST["target"],
         controller_file=out / "controller.json",
+        vehicle=vehicle,
         env=env,
         seed=seed,
         progress=progress,
@@ -90,6 +102,7 @@ def run_demo(
         out / "model.json",
         out / "mission",
         controller_file=out / "controller.json",
+        vehicle=vehicle,
         bricks=DEMO_MISSION_BRICKS,
         wind_speed_mps=FIELD_TEST["wind_speed_mps"],
         gusts=True,

@@ -28,10 +28,18 @@ def design_stage(
     model_path: str | os.PathLike[str],
     out: str | os.PathLike[str],
     tune_pd_on: str | None = "builtin",
+    progress=None,
 ) -> dict:
-    """Design the SMC profiles (and tune the PD) for a model file; write the controller file."""
+    """Design the SMC profiles (and tune the PD) for a model file; write the controller file.
+
+    ``progress`` is a label -> progress-bar context factory for the PD tuning flights.
+    """
     model = read_model(model_path)
-    ctrl = design_controller(model, tune_pd_on=tune_pd_on)
+    if tune_pd_on is not None:
+        check_vehicle_name(tune_pd_on)
+    bar = progress or (lambda label: nullcontext(None))
+    with bar(f"tune PD on {tune_pd_on}") if tune_pd_on else nullcontext(None) as update:
+        ctrl = design_controller(model, tune_pd_on=tune_pd_on, progress=update)
     ctrl["source_model"] = str(model_path)
     check_controller(ctrl, str(out))
     write_controller(ctrl, out)

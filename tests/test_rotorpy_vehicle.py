@@ -201,3 +201,23 @@ def test_parallel_runs_equal_serial_runs(short_campaign):
         run = fly_one("rotorpy", 11 + i, {}, experiments[i])
         logged = df[df["run"] == run.run]
         np.testing.assert_array_equal(logged["vel"].to_numpy(), run.vel)
+
+
+def test_fast_descending_diagonal_move_keeps_control():
+    """A descent at the acceleration limit leaves little vertical force: the lean-angle limit
+    must shrink the horizontal request with it, or the vehicle tilts flat and falls."""
+    from cotsuav.control import build_controller, design_controller
+    from cotsuav.identification import paper_model
+
+    ctrl = design_controller(paper_model(), tune_pd_on=None)
+    smc = build_controller(ctrl, "smc", "unladen")
+    veh = RotorPyVehicle(seed=0)
+    s = veh.reset(np.array([30.0, 40.0, 2.4]))
+    target = np.array([[26.0, 25.0, 1.2]])
+    heights = []
+    for _ in range(500):
+        veh.command(smc.command(s.position, s.velocity, target))
+        s = veh.step()
+        heights.append(s.position[0, 2])
+    assert min(heights) > 0.6
+    assert np.abs(s.position[0] - target[0]).max() < 0.1

@@ -22,10 +22,15 @@ __all__ = [
 
 
 def design_controller(
-    model: dict, tune_pd_on: str | None = "builtin", spec: DesignSpec | None = None, seed: int = 0
+    model: dict,
+    tune_pd_on: str | None = "builtin",
+    spec: DesignSpec | None = None,
+    seed: int = 0,
+    progress=None,
 ) -> dict:
     """A whole controller file from a model dict: SMC profiles by the design rule and, if
-    ``tune_pd_on`` names a batched vehicle backend, the PD baseline tuned on it."""
+    ``tune_pd_on`` names a vehicle backend, the PD baseline tuned on it by experiments
+    (``progress(done, total)`` counts them)."""
     ctrl = {
         "schema": "cotsuav.controller/1",
         "model": model_summary(model),
@@ -33,16 +38,10 @@ def design_controller(
         "source_model": model.get("source"),
     }
     if tune_pd_on is not None:
-        from ..errors import ConfigError
-        from ..vehicles import BATCHED, make_vehicle
+        from ..vehicles import check_vehicle_name
         from .tuning import tune_pd
 
-        if tune_pd_on not in BATCHED:
-            raise ConfigError(
-                f"PD tuning flies many candidates at once: vehicle "
-                f"{tune_pd_on!r} cannot; tune on builtin"
-            )
+        check_vehicle_name(tune_pd_on)
         u_max = (spec or DesignSpec()).u_max
-        ctrl["pd"] = tune_pd(lambda n: make_vehicle(tune_pd_on, n=n, seed=seed), u_max=u_max)
-        ctrl["pd"]["tuning"]["vehicle"] = tune_pd_on
+        ctrl["pd"] = tune_pd(tune_pd_on, seed=seed, u_max=u_max, progress=progress)
     return ctrl

@@ -3,63 +3,103 @@
 What a developer without a model does, done exhaustively: fly a test move with every
 candidate ``(k_p, k_d)`` on the nominal vehicle without wind, and keep the pair that settles
 into the band soonest. Horizontal gains are tuned on an x move and used for x and y; the
-vertical gains on a z move. All candidates of one move fly together in one batch.
+vertical gains on a z move.
+
+On a batched backend all candidates of one move fly together in one batch (16 x 8 grid).
+Any other backend flies a coarser grid (6 x 4), one process per core, because each
+candidate is a real-time-like single flight there.
 """
 
 from __future__ import annotations
 
+import multiprocessing
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
 
 import numpy as np
 
-from ..vehicles.base import Vehicle
 from .design import DEFAULT_U_MAX
 from .pd import PDController
 
 KP_GRID = tuple(np.geomspace(0.2, 4.0, 16).round(4))
 KD_GRID = (0.0, 0.05, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0)
+COARSE_KP_GRID = tuple(np.geomspace(0.3, 3.0, 6).round(4))
+COARSE_KD_GRID = (0.0, 0.2, 0.5, 0.8)
 TEST_MOVES = {"x": np.array([5.0, 0.0, 0.0]), "z": np.array([0.0, 0.0, 2.0])}
 
 
+def _settle_times(
+    vehicle: str, seed: int, grid: np.ndarray, umax: np.ndarray, target: np.ndarray, plan_kw: dict
+) -> np.ndarray:
+    """Settle time (s; inf if never) of every ``(kp, kd)`` row of ``grid`` on one batch."""
+    from ..simulation.fly import FlightPlan, fly_batch
+    from ..vehicles import make_vehicle
+
+    n = len(grid)
+    gains = np.repeat(grid[:, :, None], 3, axis=2)  # same gains on all axes
+    ctrl = PDController(gains[:, 0], gains[:, 1], umax, n=n)
+    with make_vehicle(vehicle, n=n, seed=seed) as veh:
+        res = fly_batch(veh, ctrl, FlightPlan(target=target, **plan_kw), record=False)
+    return np.array([m["settle_time_s"] if m["landed"] else np.inf for m in res.metrics])
+
+
 def tune_pd(
-    make_vehicle: Callable[[int], Vehicle],
+    vehicle: str = "builtin",
+    seed: int = 0,
     u_max: dict[str, float] | None = None,
     band_m: float = 0.08,
     hold_s: float = 2.0,
     duration_s: float = 40.0,
     takeoff_height_m: float = 1.5,
+    workers: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> dict:
     """The ``pd`` section of a controller file, with the tuning record.
 
-    ``make_vehicle(n)`` builds ``n`` nominal vehicles (no wind, no payload).
+    ``progress(done, total)`` counts candidate flights.
     """
-    from ..simulation.fly import FlightPlan, fly_batch
+    from ..experiments.runner import available_cpus
+    from ..vehicles import BATCHED
 
     u_max = u_max or dict(DEFAULT_U_MAX)
     umax = np.array([u_max[a] for a in "xyz"])
-    grid = np.array([(kp, kd) for kp in KP_GRID for kd in KD_GRID])
-    n = len(grid)
+    batched = vehicle in BATCHED
+    kps, kds = (KP_GRID, KD_GRID) if batched else (COARSE_KP_GRID, COARSE_KD_GRID)
+    grid = np.array([(kp, kd) for kp in kps for kd in kds])
+    plan_kw = {
+        "takeoff_height_m": takeoff_height_m,
+        "band_m": band_m,
+        "hold_s": hold_s,
+        "duration_s": duration_s,
+    }
     best: dict[str, dict] = {}
     record: dict[str, dict] = {}
     for axis, move in TEST_MOVES.items():
-        gains = np.repeat(grid[:, :, None], 3, axis=2)  # (n, 2, 3): same gains on all axes
-        ctrl = PDController(gains[:, 0], gains[:, 1], umax, n=n)
         target = np.array([0.0, 0.0, takeoff_height_m]) + move
-        plan = FlightPlan(
-            target=target,
-            takeoff_height_m=takeoff_height_m,
-            band_m=band_m,
-            hold_s=hold_s,
-            duration_s=duration_s,
-        )
-        res = fly_batch(make_vehicle(n), ctrl, plan, record=False)
-        settle = np.array([m["settle_time_s"] if m["landed"] else np.inf for m in res.metrics])
+        offset = len(grid) * list(TEST_MOVES).index(axis)
+        total = len(grid) * len(TEST_MOVES)
+        if batched:
+            settle = _settle_times(vehicle, seed, grid, umax, target, plan_kw)
+        else:
+            ctx = multiprocessing.get_context("spawn")
+            settle = np.empty(len(grid))
+            with ProcessPoolExecutor(workers or available_cpus(), mp_context=ctx) as pool:
+                futures = {
+                    pool.submit(_settle_times, vehicle, seed, grid[[i]], umax, target, plan_kw): i
+                    for i in range(len(grid))
+                }
+                for done, fut in enumerate(as_completed(futures), start=1):
+                    settle[futures[fut]] = fut.result()[0]
+                    if progress is not None:
+                        progress(offset + done, total)
+        if progress is not None:
+            progress(offset + len(grid), total)
         i = int(np.argmin(settle))
         best[axis] = {"kp": float(grid[i, 0]), "kd": float(grid[i, 1])}
         record[axis] = {
             "test_move_m": move.tolist(),
             "settle_time_s": float(settle[i]),
-            "candidates": n,
+            "candidates": len(grid),
             "settled_candidates": int(np.isfinite(settle).sum()),
         }
     axes = {a: {**best["z" if a == "z" else "x"], "u_max": float(u_max[a])} for a in "xyz"}
@@ -67,8 +107,9 @@ def tune_pd(
         "axes": axes,
         "tuning": {
             "method": "grid of iterated experiments on the nominal vehicle, no wind",
-            "kp_grid": list(KP_GRID),
-            "kd_grid": list(KD_GRID),
+            "vehicle": vehicle,
+            "kp_grid": list(kps),
+            "kd_grid": list(kds),
             "band_m": band_m,
             "hold_s": hold_s,
             "moves": record,

@@ -135,13 +135,13 @@ def controller_table(ctrl: dict) -> Table:
 def flight_table(results: dict[str, dict]) -> Table:
     t = Table(title="Point-to-point flight")
     for col in (
-        "controller",
+        "ctrl",
         "landed",
         "settle (s)",
         "land (s)",
         "bound (s)",
-        "settle / bound",
-        "rms error x/y/z (m)",
+        "settle/bound",
+        "rms x/y/z (m)",
     ):
         t.add_column(col)
     for kind, m in results.items():
@@ -153,7 +153,7 @@ def flight_table(results: dict[str, dict]) -> Table:
             _f(m["land_time_s"], ".1f"),
             _f(m["time_optimal_bound_s"], ".2f"),
             _f(m["settle_to_bound_ratio"], ".2f"),
-            f"{rms['x']:.2f} / {rms['y']:.2f} / {rms['z']:.2f}",
+            f"{rms['x']:.2f}/{rms['y']:.2f}/{rms['z']:.2f}",
         )
     return t
 

@@ -75,8 +75,12 @@ class RotorPyParams:
     #: dependent (the thrust projection of a lagging attitude), failing the LTI check.
     kp_att: float = 500.0
     kd_att: float = 34.0
-    #: Horizontal acceleration limit (m/s^2), about 39 degrees of tilt.
+    #: Horizontal acceleration limit (m/s^2), about 39 degrees of tilt at hover.
     max_horizontal_accel_mps2: float = 8.0
+    #: Largest tilt of the demanded force (deg), as an autopilot's lean-angle limit: with a
+    #: fast descent the vertical force is small, and the horizontal request must shrink with
+    #: it, or the demanded thrust vector lies nearly flat and the vehicle falls.
+    max_tilt_deg: float = 39.0
     #: Vertical acceleration limits (m/s^2): climb, and descent short of zero thrust.
     max_climb_accel_mps2: float = 9.0
     max_descent_accel_mps2: float = 0.9 * GRAVITY

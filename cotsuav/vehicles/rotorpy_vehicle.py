@@ -32,7 +32,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from .base import State, Vehicle, as_batch
-from .rotorpy_params import DEFAULT_ROTORPY_PARAMS, RotorPyParams
+from .rotorpy_params import DEFAULT_ROTORPY_PARAMS, GRAVITY, RotorPyParams
 
 try:
     from rotorpy.vehicles.multirotor import Multirotor
@@ -69,10 +69,14 @@ class CommandShaper:
         err = u - velocity
         accel = self.k_v * err + self.trim
         limited = accel.copy()
-        horizontal = float(np.hypot(accel[0], accel[1]))
-        if horizontal > p.max_horizontal_accel_mps2:
-            limited[:2] *= p.max_horizontal_accel_mps2 / horizontal
         limited[2] = np.clip(accel[2], -p.max_descent_accel_mps2, p.max_climb_accel_mps2)
+        # The lean-angle limit: horizontal force at most tan(tilt) times the vertical force.
+        cap = min(
+            p.max_horizontal_accel_mps2, (GRAVITY + limited[2]) * np.tan(np.radians(p.max_tilt_deg))
+        )
+        horizontal = float(np.hypot(accel[0], accel[1]))
+        if horizontal > cap:
+            limited[:2] *= cap / horizontal
         # Anti-windup: the trim only integrates on axes whose request was not limited (the
         # limits leave an unlimited entry bit for bit as it was).
         free = limited == accel
