@@ -22,3 +22,16 @@ class ModelError(CotsuavError):
 
 class ConfigError(CotsuavError):
     """A controller, scene, pattern or option value is invalid."""
+
+
+class VehicleError(CotsuavError):
+    """A vehicle link failed or an autopilot refused (no heartbeat, a command denied, ...)."""
+
+
+class SafetyStop(VehicleError):
+    """A safety rule stopped the flight (telemetry lost, geofence breach); the vehicle holds,
+    then lands."""
+
+
+class LogError(DataError):
+    """A flight log is unreadable or lacks the topics or fields an import needs."""

@@ -4,7 +4,10 @@
 
 * ``builtin`` -- the reduced-order COTS multirotor (fast, vectorised over ``n``);
 * ``model`` -- per-axis transfer functions simulated exactly (option ``models``: a dict of
-  ``control.TransferFunction`` or a model-file path), vectorised too.
+  ``control.TransferFunction`` or a model-file path), vectorised too;
+* ``mavlink:URL[?option=value&...]`` -- one ArduPilot or PX4 multirotor over MAVLink 2
+  (:mod:`cotsuav.vehicles.mavlink`); a real-time backend that keeps one flight (one take-off)
+  for a whole campaign.
 """
 
 from __future__ import annotations
@@ -16,6 +19,12 @@ from .model import ModelVehicle
 
 #: Backends that can step many vehicles in one batch.
 BATCHED = {"builtin", "model"}
+
+
+def keeps_session(name: str) -> bool:
+    """Whether backend ``name`` flies a whole campaign in one session (a real aircraft: one
+    take-off, every run started from ``reset()``), instead of one vehicle per run."""
+    return name.startswith("mavlink:")
 
 
 def make_vehicle(name: str, n: int = 1, seed: int | None = None, **options: object) -> Vehicle:
@@ -34,7 +43,14 @@ def make_vehicle(name: str, n: int = 1, seed: int | None = None, **options: obje
 
             models = load_model(models)  # type: ignore[arg-type]
         return ModelVehicle(models, n=n, seed=seed, **options)  # type: ignore[arg-type]
-    raise ConfigError(f"unknown vehicle {name!r} (available: builtin, model)")
+    if name.startswith("mavlink:"):
+        if n != 1:
+            raise ConfigError(f"mavlink vehicle: flies one vehicle, not a batch of {n}")
+        from .mavlink import MavlinkVehicle, parse_vehicle_name
+
+        url, url_options = parse_vehicle_name(name)
+        return MavlinkVehicle(url, seed=seed, **{**url_options, **options})
+    raise ConfigError(f"unknown vehicle {name!r} (available: builtin, model, mavlink:URL)")
 
 
 __all__ = [
@@ -45,5 +61,6 @@ __all__ = [
     "ModelVehicle",
     "State",
     "Vehicle",
+    "keeps_session",
     "make_vehicle",
 ]

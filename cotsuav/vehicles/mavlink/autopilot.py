@@ -1,0 +1,86 @@
+"""What differs between ArduPilot and PX4: mode numbers and the way into the command mode.
+
+* **ArduCopter** flies velocity setpoints in GUIDED (custom mode 4): set GUIDED, arm,
+  MAV_CMD_NAV_TAKEOFF to a height relative to home, then stream setpoints. GUIDED and arming
+  are refused ("PreArm: Need Position Estimate") until the EKF has a position, tens of
+  seconds after boot, so both are retried within a bound.
+* **PX4** flies them in OFFBOARD (main mode 6), which it only accepts while setpoints are
+  already streaming: stream a position hold, switch to OFFBOARD, arm, then climb with a
+  position setpoint. PX4's custom mode is ``main << 16 | sub << 24``.
+
+Both land with DO_SET_MODE (ArduPilot LAND = 9, PX4 AUTO.LAND = main 4, sub 6) and disarm
+by themselves on the ground.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .link import AUTOPILOT_ARDUPILOT, AUTOPILOT_PX4
+
+ARMED_FLAG = 128  # MAV_MODE_FLAG_SAFETY_ARMED
+CUSTOM_MODE_FLAG = 1  # MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+
+
+def px4_mode(main: int, sub: int = 0) -> int:
+    """PX4 custom_mode word of a main mode and sub mode."""
+    return (main << 16) | (sub << 24)
+
+
+@dataclass(frozen=True)
+class Flavour:
+    """One autopilot family: its name and custom-mode numbers."""
+
+    name: str
+    #: mode name -> (custom_mode as seen in HEARTBEAT, DO_SET_MODE param2, param3)
+    modes: dict[str, tuple[int, int, int]]
+    #: True if the command mode needs setpoints streaming before the switch (PX4).
+    stream_before_switch: bool
+
+    def set_mode_params(self, mode: str) -> tuple[float, float, float]:
+        """DO_SET_MODE parameters 1-3 for ``mode``."""
+        _, p2, p3 = self.modes[mode]
+        return float(CUSTOM_MODE_FLAG), float(p2), float(p3)
+
+    def in_mode(self, heartbeat: object, mode: str) -> bool:
+        """Whether a HEARTBEAT reports ``mode``."""
+        if heartbeat is None:
+            return False
+        want = self.modes[mode][0]
+        have = int(heartbeat.custom_mode)  # type: ignore[attr-defined]
+        if self.name == "px4":  # compare main and sub mode only
+            return (have & 0xFFFF0000) == want
+        return have == want
+
+    def mode_name(self, heartbeat: object) -> str:
+        """The name of the mode a HEARTBEAT reports (or its number)."""
+        for name in self.modes:
+            if self.in_mode(heartbeat, name):
+                return name
+        return str(getattr(heartbeat, "custom_mode", "?"))
+
+
+ARDUPILOT = Flavour(
+    "ardupilot",
+    {"command": (4, 4, 0), "land": (9, 9, 0), "hold": (5, 5, 0)},
+    stream_before_switch=False,
+)
+PX4 = Flavour(
+    "px4",
+    {
+        "command": (px4_mode(6), 6, 0),
+        "land": (px4_mode(4, 6), 4, 6),
+        "hold": (px4_mode(4, 3), 4, 3),
+    },
+    stream_before_switch=True,
+)
+
+
+def flavour_of(autopilot: int) -> Flavour:
+    """The :class:`Flavour` of a HEARTBEAT ``autopilot`` value."""
+    return {AUTOPILOT_ARDUPILOT: ARDUPILOT, AUTOPILOT_PX4: PX4}[autopilot]
+
+
+def is_armed(heartbeat: object) -> bool:
+    """Whether a HEARTBEAT says the vehicle is armed."""
+    return heartbeat is not None and bool(int(heartbeat.base_mode) & ARMED_FLAG)  # type: ignore[attr-defined]

@@ -1,0 +1,434 @@
+"""One MAVLink 2 connection, owned by a background I/O thread.
+
+The thread is the only user of the pymavlink connection's receive side; every send goes
+through one lock. It
+
+* finds the autopilot (the first heartbeat whose ``autopilot`` is ArduPilot or PX4) and
+  remembers its system and component ids, which every command then addresses;
+* keeps the latest LOCAL_POSITION_NED (NED, with its ``time_boot_ms``), ATTITUDE yaw,
+  heartbeat, COMMAND_ACKs and STATUSTEXTs;
+* estimates the offset between the autopilot's clock and the local clock from the
+  telemetry (lower envelope of ``receive time - time_boot``), and sends the setpoint stream
+  at fixed slots of that clock;
+* applies the safety rules at every slot, whatever the main thread is doing: a velocity
+  command not renewed for ``command_timeout_s`` decays to zero; telemetry older than
+  ``telemetry_timeout_s`` or a position outside the fence box sends zero velocity at once
+  and raises a flag the vehicle turns into :class:`~cotsuav.errors.SafetyStop`.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...errors import VehicleError
+from .frames import (
+    FRAME_LOCAL_NED,
+    TYPE_MASK_POSITION_YAW,
+    TYPE_MASK_VELOCITY,
+    TYPE_MASK_VELOCITY_YAW,
+)
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil  # noqa: E402  (MAVLINK20 must be set before the import)
+
+if mavutil.mavlink.WIRE_PROTOCOL_VERSION != "2.0":  # imported earlier in MAVLink 1 mode
+    os.environ["MAVLINK20"] = "1"
+    mavutil.set_dialect(mavutil.current_dialect)
+
+mav = mavutil.mavlink
+
+#: Autopilots the backend flies.
+AUTOPILOT_ARDUPILOT = mav.MAV_AUTOPILOT_ARDUPILOTMEGA
+AUTOPILOT_PX4 = mav.MAV_AUTOPILOT_PX4
+#: COMMAND_ACK results.
+RESULT_ACCEPTED = mav.MAV_RESULT_ACCEPTED
+RESULT_IN_PROGRESS = mav.MAV_RESULT_IN_PROGRESS
+#: Upward creep (s per sample) of the clock-offset estimate, so it follows clock drift.
+_OFFSET_CREEP_S = 1e-4
+
+
+@dataclass(frozen=True)
+class Telemetry:
+    """One LOCAL_POSITION_NED sample: autopilot time (ms), NED position (m) and velocity (m/s),
+    and the local monotonic time (s) it was received."""
+
+    time_boot_ms: int
+    position_ned: np.ndarray
+    velocity_ned: np.ndarray
+    received: float
+
+
+def open_connection(url: str, source_system: int, source_component: int):
+    """Open a pymavlink connection, turning its failures into one-line errors."""
+    try:
+        return mavutil.mavlink_connection(
+            url,
+            source_system=source_system,
+            source_component=source_component,
+            autoreconnect=False,
+            retries=1,
+            reconnect_delay=0.2,
+        )
+    except ModuleNotFoundError as exc:
+        raise VehicleError(f"mavlink:{url}: needs the module {exc.name!r} (pip install pyserial)") from None
+    except (OSError, ValueError) as exc:
+        raise VehicleError(f"mavlink:{url}: cannot connect ({exc})") from None
+
+
+class Link:
+    """A MAVLink connection with its I/O thread (see module docstring).
+
+    Parameters
+    ----------
+    url : str
+        pymavlink connection string (``tcp:HOST:PORT``, ``udpin:HOST:PORT``, a serial device).
+    rate_hz : float
+        Setpoint rate (Hz).
+    telemetry_timeout_s, command_timeout_s : float
+        Safety timeouts (s), see module docstring.
+    key : bytes, optional
+        MAVLink 2 signing key (32 bytes): outgoing messages are signed and incoming ones
+        without a valid signature are rejected.
+    source_system, source_component : int
+        Our MAVLink ids.
+    """
+
+    def __init__(
+        self,
+        url: str,
+        rate_hz: float = 20.0,
+        telemetry_timeout_s: float = 0.5,
+        command_timeout_s: float = 0.5,
+        key: bytes | None = None,
+        source_system: int = 255,
+        source_component: int = 190,
+    ) -> None:
+        self.url = url
+        self.dt = 1.0 / rate_hz
+        self.telemetry_timeout_s = telemetry_timeout_s
+        self.command_timeout_s = command_timeout_s
+        self._conn = open_connection(url, source_system, source_component)
+        if key is not None:
+            self._conn.setup_signing(key, sign_outgoing=True, allow_unsigned_callback=None)
+        self.signed = key is not None
+        self._send_lock = threading.Lock()
+        self._cond = threading.Condition()
+        self._stop = threading.Event()
+        # what the autopilot told us
+        self.target_system: int | None = None
+        self.target_component: int | None = None
+        self.autopilot: int | None = None
+        self.unsupported: tuple[int, int] | None = None
+        self.heartbeat = None
+        self.telemetry: Telemetry | None = None
+        self.telemetry_count = 0
+        self.yaw_rad: float | None = None
+        self.statustexts: deque[str] = deque(maxlen=50)
+        self.rejected = 0
+        self._acks: dict[int, tuple[int, float]] = {}
+        self._offset: float | None = None
+        # what we stream
+        self._mode: str | None = None  # None, "position" or "velocity"
+        self._position_ned = np.zeros(3)
+        self._velocity_ned = np.zeros(3)
+        self._commanded_at = 0.0
+        self.yaw_target_rad = 0.0
+        self.fixed_yaw = True
+        self.fence_ned: tuple[np.ndarray, np.ndarray] | None = None
+        self._slot_ap: float | None = None
+        self._slot_local = 0.0
+        self.slots = 0
+        self.last_sent_ned = np.zeros(3)
+        self.telemetry_lost = False
+        self.fence_breach: np.ndarray | None = None
+        self.error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, name="cotsuav-mavlink", daemon=True)
+        self._thread.start()
+
+    # -- main-thread API ------------------------------------------------------------
+    def wait_for(self, predicate, timeout: float) -> bool:
+        """Wait until ``predicate()`` holds (True) or ``timeout`` s pass (False)."""
+        deadline = time.monotonic() + timeout
+        with self._cond:
+            while not predicate():
+                self._raise_thread_error()
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return False
+                self._cond.wait(min(left, 0.05))
+        return True
+
+    def command_long(
+        self, command: int, params: tuple[float, ...] = (), timeout: float = 1.0, attempts: int = 3
+    ) -> int | None:
+        """Send COMMAND_LONG to the autopilot and wait for its COMMAND_ACK; the result or None.
+
+        Resent (confirmation 1, 2, ...) when no ACK comes within ``timeout`` s.
+        """
+        p = list(params) + [0.0] * (7 - len(params))
+        for attempt in range(attempts):
+            sent = time.monotonic()
+            self.send(
+                "command_long_send",
+                self.target_system,
+                self.target_component,
+                command,
+                attempt,
+                *p,
+            )
+
+            def acked(sent: float = sent) -> bool:
+                ack = self._acks.get(command)
+                return ack is not None and ack[1] >= sent and ack[0] != RESULT_IN_PROGRESS
+
+            if self.wait_for(acked, timeout):
+                return self._acks[command][0]
+        return None
+
+    def send(self, method: str, *args: object) -> None:
+        """Call ``mav.<method>(*args)`` under the send lock."""
+        with self._send_lock:
+            getattr(self._conn.mav, method)(*args)
+
+    def request_interval(self, message_id: int, rate_hz: float) -> int | None:
+        """Ask for ``message_id`` at ``rate_hz`` (SET_MESSAGE_INTERVAL); the ACK result."""
+        return self.command_long(
+            mav.MAV_CMD_SET_MESSAGE_INTERVAL, (message_id, 1e6 / rate_hz), timeout=0.5, attempts=4
+        )
+
+    def stream_position(self, position_ned: np.ndarray) -> None:
+        """Stream position setpoints (NED, m) with the fixed yaw at every slot."""
+        with self._cond:
+            self._position_ned = np.asarray(position_ned, float).copy()
+            self._start_stream("position")
+
+    def stream_velocity(self, velocity_ned: np.ndarray) -> None:
+        """Stream this velocity (NED, m/s) from the next slot on; renews the command."""
+        with self._cond:
+            self._velocity_ned = np.asarray(velocity_ned, float).copy()
+            self._commanded_at = time.monotonic()
+            self._start_stream("velocity")
+
+    def stop_stream(self) -> None:
+        """Stop the setpoint stream (the last velocity sent is then zero, see
+        :meth:`hold_zero`)."""
+        with self._cond:
+            self._mode = None
+
+    def hold_zero(self, timeout: float = 1.0) -> bool:
+        """Command zero velocity and wait until a zero setpoint has gone out."""
+        self.stream_velocity(np.zeros(3))
+        k = self.slots
+        return self.wait_for(lambda: self.slots > k and not self.last_sent_ned.any(), timeout)
+
+    def wait_slot(self, after: int, timeout: float) -> bool:
+        """Wait until more than ``after`` setpoints have been sent."""
+        return self.wait_for(lambda: self.slots > after, timeout)
+
+    def clear_flags(self) -> None:
+        """Forget a previous telemetry loss or fence breach (before a new run)."""
+        with self._cond:
+            self.telemetry_lost = False
+            self.fence_breach = None
+
+    def autopilot_time_s(self) -> float | None:
+        """The autopilot's clock now (s since its boot), from the offset estimate."""
+        return None if self._offset is None else time.monotonic() - self._offset
+
+    def close(self) -> None:
+        """Stop the thread and close the connection (safe to call twice)."""
+        self._stop.set()
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(timeout=2.0)
+        try:
+            self._conn.close()
+        except OSError:
+            pass
+
+    def _raise_thread_error(self) -> None:
+        if self.error is not None:
+            raise VehicleError(f"mavlink:{self.url}: link failed ({self.error})") from None
+
+    def _start_stream(self, mode: str) -> None:
+        if self._mode is None:
+            now = time.monotonic()
+            tel = self.telemetry
+            self._slot_ap = None if tel is None or self._offset is None else tel.time_boot_ms / 1e3
+            self._slot_local = now
+        self._mode = mode
+        self._cond.notify_all()
+
+    # -- I/O thread -----------------------------------------------------------------
+    def _run(self) -> None:
+        next_heartbeat = 0.0
+        try:
+            while not self._stop.is_set():
+                now = time.monotonic()
+                if now >= next_heartbeat:
+                    self.send(
+                        "heartbeat_send",
+                        mav.MAV_TYPE_GCS,
+                        mav.MAV_AUTOPILOT_INVALID,
+                        0,
+                        0,
+                        mav.MAV_STATE_ACTIVE,
+                    )
+                    next_heartbeat = now + 1.0
+                wake = min(next_heartbeat, now + 0.1)
+                with self._cond:
+                    if self._mode is not None:
+                        wake = min(wake, self._next_slot_local())
+                        if self._mode == "velocity" and self.telemetry is not None:
+                            wake = min(wake, self.telemetry.received + self.telemetry_timeout_s)
+                self._receive(max(0.0, wake - time.monotonic()))
+                self._service()
+        except Exception as exc:  # the main thread re-raises it as a VehicleError
+            self.error = exc
+            with self._cond:
+                self._cond.notify_all()
+
+    def _receive(self, timeout: float) -> None:
+        if not self._conn.select(timeout):
+            return
+        got = False
+        while True:
+            msg = self._conn.recv_msg()
+            if msg is None:
+                break
+            got = True
+            self._handle(msg)
+        if not got:
+            time.sleep(0.001)  # readable but nothing parsed (partial message, closed socket)
+
+    def _handle(self, msg) -> None:
+        kind = msg.get_type()
+        if kind == "BAD_DATA":
+            if "signature" in str(getattr(msg, "reason", "")).lower():
+                self.rejected += 1
+            return
+        src, comp = msg.get_srcSystem(), msg.get_srcComponent()
+        with self._cond:
+            if kind == "HEARTBEAT":
+                self._on_heartbeat(msg, src, comp)
+            elif src != self.target_system:
+                return
+            elif kind == "LOCAL_POSITION_NED":
+                self._on_telemetry(msg)
+            elif kind == "ATTITUDE":
+                self.yaw_rad = float(msg.yaw)
+            elif kind == "COMMAND_ACK":
+                self._acks[int(msg.command)] = (int(msg.result), time.monotonic())
+            elif kind == "STATUSTEXT":
+                self.statustexts.append(str(msg.text).rstrip("\x00"))
+            else:
+                return
+            self._cond.notify_all()
+
+    def _on_heartbeat(self, msg, src: int, comp: int) -> None:
+        if self.target_system is None:
+            if msg.autopilot in (AUTOPILOT_ARDUPILOT, AUTOPILOT_PX4):
+                self.target_system, self.target_component = src, comp
+                self.autopilot = int(msg.autopilot)
+            elif msg.autopilot != mav.MAV_AUTOPILOT_INVALID:
+                self.unsupported = (int(msg.autopilot), int(msg.type))
+        if src == self.target_system and comp == self.target_component:
+            self.heartbeat = msg
+
+    def _on_telemetry(self, msg) -> None:
+        now = time.monotonic()
+        tel = Telemetry(
+            int(msg.time_boot_ms),
+            np.array([msg.x, msg.y, msg.z], float),
+            np.array([msg.vx, msg.vy, msg.vz], float),
+            now,
+        )
+        if self.telemetry is not None and tel.time_boot_ms <= self.telemetry.time_boot_ms:
+            if self.telemetry.time_boot_ms - tel.time_boot_ms < 1000:
+                return  # a late duplicate or reordered sample
+            self._offset = None  # the autopilot rebooted: its clock restarted
+        cand = now - tel.time_boot_ms / 1e3
+        if self._offset is None or cand < self._offset or cand - self._offset > 1.0:
+            self._offset = cand
+        else:
+            self._offset += _OFFSET_CREEP_S
+        self.telemetry = tel
+        self.telemetry_count += 1
+        if self.fence_ned is not None:
+            lo, hi = self.fence_ned
+            if self.fence_breach is None and (
+                np.any(tel.position_ned < lo) or np.any(tel.position_ned > hi)
+            ):
+                self.fence_breach = tel.position_ned.copy()
+
+    def _next_slot_local(self) -> float:
+        if self._slot_ap is not None and self._offset is not None:
+            return self._slot_ap + self._offset
+        return self._slot_local
+
+    def _service(self) -> None:
+        with self._cond:
+            if self._mode is None:
+                return
+            now = time.monotonic()
+            stale = self.telemetry is None or now - self.telemetry.received > self.telemetry_timeout_s
+            urgent = False
+            if self._mode == "velocity" and stale and not self.telemetry_lost:
+                self.telemetry_lost = True
+                urgent = True  # hold at once, not at the next slot
+            if self._mode == "velocity" and self.fence_breach is not None and self.last_sent_ned.any():
+                urgent = True
+            due = now >= self._next_slot_local() - 5e-4
+            if not (due or urgent):
+                return
+            if due:
+                self._advance_slot(now)
+            message = self._setpoint(now)
+            self.slots += 1
+            self._cond.notify_all()
+        self.send("set_position_target_local_ned_send", *message)
+
+    def _advance_slot(self, now: float) -> None:
+        if self._slot_ap is None and self.telemetry is not None and self._offset is not None:
+            self._slot_ap = now - self._offset  # move the schedule onto the autopilot clock
+        if self._slot_ap is not None and self._offset is not None:
+            self._slot_ap += self.dt
+            while self._slot_ap + self._offset < now - self.dt:  # fell behind: skip slots
+                self._slot_ap += self.dt
+        else:
+            self._slot_local = max(self._slot_local + self.dt, now - self.dt)
+
+    def _setpoint(self, now: float) -> tuple:
+        tb = int(1e3 * (now - self._offset)) if self._offset is not None else 0
+        tb &= 0xFFFFFFFF
+        yaw = self.yaw_target_rad
+        if self._mode == "position":
+            p = self._position_ned
+            self.last_sent_ned = np.zeros(3)
+            mask, pos, vel = TYPE_MASK_POSITION_YAW, p, np.zeros(3)
+        else:
+            fresh = now - self._commanded_at <= self.command_timeout_s
+            ok = fresh and not self.telemetry_lost and self.fence_breach is None
+            vel = self._velocity_ned if ok else np.zeros(3)
+            self.last_sent_ned = vel.copy()
+            mask = TYPE_MASK_VELOCITY_YAW if self.fixed_yaw else TYPE_MASK_VELOCITY
+            pos = np.zeros(3)
+        return (
+            tb,
+            self.target_system,
+            self.target_component,
+            FRAME_LOCAL_NED,
+            mask,
+            *map(float, pos),
+            *map(float, vel),
+            0.0,
+            0.0,
+            0.0,
+            float(yaw),
+            0.0,
+        )

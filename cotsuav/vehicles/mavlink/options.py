@@ -1,0 +1,197 @@
+"""Options of the MAVLink backend: flight, safety and signing, with their defaults.
+
+A vehicle name ``mavlink:URL`` may carry options after a ``?``, e.g.
+``mavlink:tcp:127.0.0.1:5760?altitude_m=3&fence_m=15,15,5&max_speed_xy_mps=2``;
+the same names are keyword arguments of :class:`~cotsuav.vehicles.mavlink.MavlinkVehicle`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from urllib.parse import parse_qsl
+
+from ...errors import ConfigError
+
+#: Environment variable read for the MAVLink 2 signing key when none is given.
+KEY_ENV = "COTSUAV_MAVLINK_KEY"
+#: Highest setpoint rate (Hz) the backend sends.
+MAX_RATE_HZ = 50.0
+
+
+@dataclass(frozen=True)
+class MavlinkOptions:
+    """Flight and safety options (SI units; ENU boxes are relative to the start point).
+
+    Attributes
+    ----------
+    rate_hz : float
+        Velocity setpoint rate (Hz), on the autopilot's clock; at most 50. ``Vehicle.dt`` is
+        its inverse.
+    telemetry_hz : float
+        LOCAL_POSITION_NED rate asked for with SET_MESSAGE_INTERVAL (Hz).
+    altitude_m : float
+        Take-off height above the start point (m). The ENU origin of the backend is the
+        start point lifted by this height.
+    fixed_yaw : bool
+        Send velocity plus a fixed yaw (type_mask 2503) so the vehicle keeps its heading;
+        False sends velocity only (3527).
+    yaw_deg : float or None
+        The fixed heading (deg, clockwise from North); None keeps the heading at take-off.
+    max_speed_xy_mps, max_speed_z_mps : float
+        Speed limits (m/s): horizontal speed (norm) and vertical speed; commands are clipped.
+    fence_m : tuple of 3 floats
+        Half-sizes (m) of the geofence box (East, North, Up) around the ENU origin; leaving it
+        commands a hold, then a landing.
+    min_height_m : float
+        The fence floor: the lowest height above the start point allowed (m).
+    telemetry_timeout_s : float
+        Telemetry older than this (s) -> zero velocity, and the run stops.
+    command_timeout_s : float
+        A command not renewed by ``step()`` for this long (s) decays to zero velocity.
+    hold_before_land_s : float
+        Zero-velocity hold (s) before landing at the end or after a safety stop.
+    connect_timeout_s : float
+        Longest wait for the autopilot's heartbeat (s).
+    estimate_timeout_s : float
+        Longest wait for the position estimate, GUIDED / OFFBOARD being refused meanwhile (s).
+    takeoff_timeout_s, land_timeout_s, reset_timeout_s : float
+        Longest take-off, landing (until disarmed) and return to a start point (s).
+    settle_s : float
+        Time at rest at the start point before each run (s).
+    settle_tolerance_m : float
+        Distance to the start point counted as there (m).
+    signing_key_file : str or None
+        File with the MAVLink 2 signing key: 64 hex digits, or a passphrase (SHA-256 of it).
+    signing_key_env : str
+        Environment variable with the key when no file is given (default ``COTSUAV_MAVLINK_KEY``).
+    source_system, source_component : int
+        The MAVLink ids cotsuav sends as (a GCS by default).
+    """
+
+    rate_hz: float = 20.0
+    telemetry_hz: float = 50.0
+    altitude_m: float = 2.0
+    fixed_yaw: bool = True
+    yaw_deg: float | None = None
+    max_speed_xy_mps: float = 5.0
+    max_speed_z_mps: float = 3.0
+    fence_m: tuple[float, float, float] = (20.0, 20.0, 10.0)
+    min_height_m: float = 0.5
+    telemetry_timeout_s: float = 0.5
+    command_timeout_s: float = 0.5
+    hold_before_land_s: float = 1.0
+    connect_timeout_s: float = 30.0
+    estimate_timeout_s: float = 90.0
+    takeoff_timeout_s: float = 60.0
+    land_timeout_s: float = 120.0
+    reset_timeout_s: float = 60.0
+    settle_s: float = 2.0
+    settle_tolerance_m: float = 0.3
+    signing_key_file: str | None = None
+    signing_key_env: str = KEY_ENV
+    source_system: int = 255
+    source_component: int = 190
+
+    def __post_init__(self) -> None:
+        if not 0 < self.rate_hz <= MAX_RATE_HZ:
+            raise ConfigError(f"mavlink: rate_hz must be in (0, {MAX_RATE_HZ:g}] Hz, got {self.rate_hz}")
+        if not 0 < self.telemetry_hz <= 200:
+            raise ConfigError(f"mavlink: telemetry_hz must be in (0, 200] Hz, got {self.telemetry_hz}")
+        positive = (
+            "altitude_m",
+            "max_speed_xy_mps",
+            "max_speed_z_mps",
+            "telemetry_timeout_s",
+            "command_timeout_s",
+            "connect_timeout_s",
+            "settle_tolerance_m",
+        )
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"mavlink: {name} must be > 0, got {getattr(self, name)}")
+        if len(self.fence_m) != 3 or min(self.fence_m) <= 0:
+            raise ConfigError(f"mavlink: fence_m must be three positive half-sizes, got {self.fence_m}")
+        if not 0 <= self.min_height_m < self.altitude_m:
+            raise ConfigError(
+                f"mavlink: min_height_m must be in [0, altitude_m={self.altitude_m:g}), "
+                f"got {self.min_height_m}"
+            )
+
+    @property
+    def dt(self) -> float:
+        """Setpoint period (s)."""
+        return 1.0 / self.rate_hz
+
+    def signing_key(self) -> bytes | None:
+        """The 32-byte signing key from the file or the environment variable, or None."""
+        if self.signing_key_file:
+            path = Path(self.signing_key_file).expanduser()
+            try:
+                text = path.read_text(encoding="utf-8")
+            except OSError as exc:
+                raise ConfigError(f"{path}: cannot read the signing key ({exc.strerror})") from None
+            return key_from_text(text, str(path))
+        text = os.environ.get(self.signing_key_env)
+        if text:
+            return key_from_text(text, f"${self.signing_key_env}")
+        return None
+
+
+def key_from_text(text: str, where: str = "key") -> bytes:
+    """A MAVLink 2 signing key: 64 hex digits as is, any other text by SHA-256 (a passphrase)."""
+    text = text.strip()
+    if not text:
+        raise ConfigError(f"{where}: the signing key is empty")
+    if re.fullmatch(r"[0-9a-fA-F]{64}", text):
+        return bytes.fromhex(text)
+    return hashlib.sha256(text.encode("utf-8")).digest()
+
+
+_FIELDS = {f.name: f for f in dataclasses.fields(MavlinkOptions)}
+
+
+def parse_vehicle_name(name: str) -> tuple[str, dict[str, object]]:
+    """Split ``mavlink:URL?key=value&...`` into the pymavlink URL and typed options."""
+    if not name.startswith("mavlink:"):
+        raise ConfigError(f"not a MAVLink vehicle name: {name!r} (expected mavlink:URL)")
+    rest = name[len("mavlink:") :]
+    url, _, query = rest.partition("?")
+    if not url:
+        raise ConfigError("mavlink: no URL (e.g. mavlink:tcp:127.0.0.1:5760)")
+    options = {k: v for k, v in parse_qsl(query, keep_blank_values=True)} if query else {}
+    return url, coerce_options(options)
+
+
+def coerce_options(raw: dict[str, object]) -> dict[str, object]:
+    """Check option names and turn strings into the types :class:`MavlinkOptions` wants."""
+    out: dict[str, object] = {}
+    for key, value in raw.items():
+        if key not in _FIELDS:
+            known = ", ".join(sorted(_FIELDS))
+            raise ConfigError(f"mavlink: unknown option {key!r} (known: {known})")
+        out[key] = _coerce(key, value) if isinstance(value, str) else value
+    return out
+
+
+def _coerce(key: str, value: str) -> object:
+    default = _FIELDS[key].default
+    try:
+        if key == "fence_m":
+            parts = [float(p) for p in value.split(",")]
+            return tuple(parts * 3) if len(parts) == 1 else tuple(parts)
+        if isinstance(default, bool):
+            if value.lower() not in ("1", "0", "true", "false", "yes", "no"):
+                raise ValueError(value)
+            return value.lower() in ("1", "true", "yes")
+        if isinstance(default, int):
+            return int(value)
+        if isinstance(default, float) or key == "yaw_deg":
+            return None if value.lower() in ("", "none") else float(value)
+    except ValueError:
+        raise ConfigError(f"mavlink: option {key}={value!r} is not a valid value") from None
+    return value

@@ -1,0 +1,355 @@
+"""The MAVLink vehicle: one real (or SITL) ArduPilot / PX4 multirotor behind the
+:class:`~cotsuav.vehicles.base.Vehicle` interface.
+
+Life cycle: the constructor connects (heartbeat, autopilot type, telemetry stream); the
+first :meth:`MavlinkVehicle.reset` enters GUIDED / OFFBOARD, arms and takes off to
+``altitude_m``, and every reset flies to the asked start point and waits there at rest;
+:meth:`~MavlinkVehicle.step` sends the command at the next setpoint slot and returns the
+newest telemetry; :meth:`~MavlinkVehicle.close` (or leaving a ``with`` block, by any exit:
+normal, exception, Ctrl-C) commands zero velocity, holds, then lands and waits until the
+autopilot disarms.
+
+Frames: ENU inside (x East, y North, z Up), relative to the **start point lifted by the
+take-off height** (so ``reset()`` with no position hovers above the take-off point);
+NED only on the wire. Times: ``State.t`` is the autopilot's ``time_boot_ms`` since the last
+reset (s), so recorded runs carry the measured time base.
+"""
+
+from __future__ import annotations
+
+import atexit
+import time
+
+import numpy as np
+
+from ...errors import ConfigError, SafetyStop, VehicleError
+from ..base import State, Vehicle, as_batch
+from .autopilot import Flavour, flavour_of, is_armed
+from .frames import enu_to_ned, ned_to_enu
+from .link import RESULT_ACCEPTED, Link, mav
+from .options import MavlinkOptions
+
+_RETRY_S = 1.0
+
+
+class MavlinkVehicle(Vehicle):
+    """An ArduPilot or PX4 multirotor over MAVLink 2 (see module docstring).
+
+    Parameters
+    ----------
+    url : str
+        pymavlink connection string, e.g. ``tcp:127.0.0.1:5760`` (ArduPilot SITL),
+        ``udpin:0.0.0.0:14540`` (PX4 SITL), ``/dev/ttyUSB0,57600``.
+    seed : int, optional
+        Ignored (a real vehicle has no seed); accepted for the common backend signature.
+    **options
+        Any field of :class:`~cotsuav.vehicles.mavlink.options.MavlinkOptions`.
+    """
+
+    #: Steps on the autopilot's clock: experiments are flown with the measured time base.
+    realtime = True
+
+    def __init__(self, url: str, seed: int | None = None, **options: object) -> None:
+        self.n = 1
+        self.url = url
+        self.opts = MavlinkOptions(**options)  # type: ignore[arg-type]
+        self.dt = self.opts.dt
+        self.flavour: Flavour | None = None
+        self.commanded = np.zeros((1, 3))
+        self._origin_ned: np.ndarray | None = None
+        self._t0_ms = 0
+        self._flying = False
+        self._stopped: str | None = None
+        self._closed = False
+        self.link = Link(
+            url,
+            rate_hz=self.opts.rate_hz,
+            telemetry_timeout_s=self.opts.telemetry_timeout_s,
+            command_timeout_s=self.opts.command_timeout_s,
+            key=self.opts.signing_key(),
+            source_system=self.opts.source_system,
+            source_component=self.opts.source_component,
+        )
+        atexit.register(self.close)
+        try:
+            self._connect()
+        except BaseException:
+            self.close()
+            raise
+
+    # -- public interface -----------------------------------------------------------
+    @property
+    def max_speed_mps(self) -> tuple[float, float, float]:
+        """Speed limits (m/s) per ENU axis (x, y horizontal; z vertical)."""
+        o = self.opts
+        return (o.max_speed_xy_mps, o.max_speed_xy_mps, o.max_speed_z_mps)
+
+    def reset(self, position: np.ndarray | None = None) -> State:
+        """Take off if needed, fly to ``position`` (ENU, m; default the origin), wait there
+        at rest for ``settle_s`` and start a new run clock (t = 0)."""
+        self._check_usable()
+        target = np.zeros(3) if position is None else as_batch(position, 1)[0]
+        self._check_in_fence(target)
+        if not self._flying:
+            self._take_off()
+        self.link.clear_flags()
+        self.command(np.zeros(3))
+        target_ned = self._origin_ned + enu_to_ned(target)
+        self.link.stream_position(target_ned)
+        self._settle_at(target_ned)
+        self.link.stream_velocity(np.zeros(3))
+        self._t0_ms = self._telemetry().time_boot_ms
+        return self.read()
+
+    def command(self, velocity: np.ndarray) -> None:
+        """Set the velocity command (ENU, m/s), clipped to the speed limits; NaN means hold."""
+        v = as_batch(velocity, 1)[0]
+        v = np.where(np.isfinite(v), v, 0.0)
+        horiz = float(np.hypot(v[0], v[1]))
+        if horiz > self.opts.max_speed_xy_mps:
+            v[:2] *= self.opts.max_speed_xy_mps / horiz
+        v[2] = np.clip(v[2], -self.opts.max_speed_z_mps, self.opts.max_speed_z_mps)
+        self.commanded = v[None, :].copy()
+
+    def step(self) -> State:
+        """Send the command at the next setpoint slot (autopilot clock) and return the newest
+        measured state. Raises :class:`~cotsuav.errors.SafetyStop` after a telemetry loss or
+        a geofence breach, once the hold and the landing have been commanded."""
+        self._check_usable()
+        link = self.link
+        k = link.slots
+        link.stream_velocity(enu_to_ned(self.commanded[0]))
+        if not link.wait_slot(k, timeout=self.dt + self.opts.telemetry_timeout_s + 0.5):
+            self._safety_stop("setpoint stream stalled (the link thread is not sending)")
+        if link.telemetry_lost:
+            self._safety_stop(
+                f"telemetry lost: no LOCAL_POSITION_NED for {self.opts.telemetry_timeout_s:g} s"
+            )
+        if link.fence_breach is not None:
+            where = ned_to_enu(link.fence_breach - self._origin_ned)
+            self._safety_stop(
+                "geofence breach at ENU ({:.2f}, {:.2f}, {:.2f}) m (box +-{:g}, +-{:g}, "
+                "+-{:g} m, floor {:g} m above the start)".format(
+                    *where, *self.opts.fence_m, self.opts.min_height_m
+                )
+            )
+        return self.read()
+
+    def read(self) -> State:
+        """The newest measured state (ENU, relative to the origin; t since the last reset)."""
+        tel = self._telemetry()
+        origin = self._origin_ned if self._origin_ned is not None else tel.position_ned
+        pos = ned_to_enu(tel.position_ned - origin)
+        vel = ned_to_enu(tel.velocity_ned)
+        t = (tel.time_boot_ms - self._t0_ms) / 1e3
+        return State(t, pos[None, :], vel[None, :])
+
+    def land(self) -> None:
+        """Zero velocity, hold ``hold_before_land_s``, land, and wait until disarmed."""
+        if not self._flying:
+            return
+        link = self.link
+        try:
+            link.hold_zero(timeout=1.0)
+            link.wait_for(lambda: False, self.opts.hold_before_land_s)
+        finally:  # a second Ctrl-C during the hold still lands
+            self._command_land()
+        if not link.wait_for(lambda: not is_armed(link.heartbeat), self.opts.land_timeout_s):
+            raise VehicleError(
+                f"mavlink:{self.url}: still armed {self.opts.land_timeout_s:g} s after the "
+                "landing command; take over manually"
+            )
+        self._flying = False
+
+    def close(self) -> None:
+        """Land if flying (zero velocity, hold, land), then close the link. Safe twice."""
+        if self._closed:
+            return
+        self._closed = True
+        atexit.unregister(self.close)
+        try:
+            self.land()
+        finally:
+            self.link.stop_stream()
+            self.link.close()
+
+    # -- connection and take-off ---------------------------------------------------
+    def _connect(self) -> None:
+        link, o = self.link, self.opts
+        if not link.wait_for(lambda: link.target_system is not None, o.connect_timeout_s):
+            raise VehicleError(self._no_heartbeat_reason())
+        self.flavour = flavour_of(link.autopilot)
+        link.fixed_yaw = o.fixed_yaw
+        for msg_id, rate in (
+            (mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED, o.telemetry_hz),
+            (mav.MAVLINK_MSG_ID_ATTITUDE, 10.0),
+        ):
+            if link.request_interval(msg_id, rate) is None:
+                raise VehicleError(self._no_ack_reason("SET_MESSAGE_INTERVAL"))
+
+    def _no_heartbeat_reason(self) -> str:
+        link, t = self.link, self.opts.connect_timeout_s
+        where = f"mavlink:{self.url}"
+        if link.unsupported is not None:
+            return (
+                f"{where}: autopilot type {link.unsupported[0]} is not supported "
+                "(cotsuav flies ArduPilot and PX4)"
+            )
+        if link.rejected:
+            return (
+                f"{where}: {link.rejected} message(s) rejected for a bad or missing MAVLink 2 "
+                "signature (wrong signing key, or an unsigned autopilot?)"
+            )
+        return f"{where}: no heartbeat from an autopilot within {t:g} s (is it running? URL?)"
+
+    def _no_ack_reason(self, what: str) -> str:
+        hint = (
+            " (signed link: wrong key?)"
+            if self.link.signed
+            else " (does the autopilot require MAVLink 2 signing?)"
+        )
+        return f"mavlink:{self.url}: the autopilot does not acknowledge {what}{hint}"
+
+    def _take_off(self) -> None:
+        link, o, fl = self.link, self.opts, self.flavour
+        assert fl is not None
+        deadline = time.monotonic() + o.estimate_timeout_s
+        if not link.wait_for(lambda: link.telemetry is not None, o.estimate_timeout_s):
+            raise VehicleError(
+                f"mavlink:{self.url}: no LOCAL_POSITION_NED within {o.estimate_timeout_s:g} s "
+                f"(no position estimate?{self._last_text()})"
+            )
+        start = self._telemetry().position_ned.copy()
+        yaw = np.radians(o.yaw_deg) if o.yaw_deg is not None else (link.yaw_rad or 0.0)
+        link.yaw_target_rad = float(yaw)
+        if fl.stream_before_switch:  # PX4: OFFBOARD only with setpoints already flowing
+            link.stream_position(start)
+            link.wait_slot(link.slots + int(0.5 * o.rate_hz), timeout=2.0)
+        self._until_accepted("command", lambda: self._set_mode("command"), deadline)
+        self._until_accepted("arming", self._arm, deadline)
+        self._flying = True
+        self._origin_ned = start + np.array([0.0, 0.0, -o.altitude_m])
+        if fl.name == "ardupilot":
+            result = link.command_long(mav.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, 0, 0, 0, o.altitude_m))
+            if result != RESULT_ACCEPTED:
+                raise VehicleError(f"mavlink:{self.url}: take-off refused{self._last_text()}")
+        else:
+            link.stream_position(self._origin_ned)
+        climbed = link.wait_for(
+            lambda: start[2] - link.telemetry.position_ned[2] >= 0.95 * o.altitude_m - 0.05,
+            o.takeoff_timeout_s,
+        )
+        if not climbed:
+            raise VehicleError(
+                f"mavlink:{self.url}: did not reach {o.altitude_m:g} m within "
+                f"{o.takeoff_timeout_s:g} s"
+            )
+        self._set_fence()
+
+    def _set_mode(self, mode: str) -> int | None:
+        assert self.flavour is not None
+        result = self.link.command_long(
+            mav.MAV_CMD_DO_SET_MODE, self.flavour.set_mode_params(mode), timeout=0.5
+        )
+        if result == RESULT_ACCEPTED:
+            self.link.wait_for(lambda: self.flavour.in_mode(self.link.heartbeat, mode), 2.5)
+        return result
+
+    def _arm(self) -> int | None:
+        return self.link.command_long(mav.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,), timeout=0.5)
+
+    def _until_accepted(self, what: str, action, deadline: float) -> None:
+        """Repeat ``action`` until ACCEPTED; refusals are retried until ``deadline``."""
+        label = {"command": f"{self.flavour.name} command mode", "arming": "arming"}[what]
+        answered = False
+        while True:
+            result = action()
+            answered |= result is not None
+            if result == RESULT_ACCEPTED:
+                return
+            if time.monotonic() + _RETRY_S > deadline:
+                if not answered:
+                    raise VehicleError(self._no_ack_reason(label))
+                raise VehicleError(
+                    f"mavlink:{self.url}: {label} refused for {self.opts.estimate_timeout_s:g} s"
+                    f"{self._last_text()}"
+                )
+            self.link.wait_for(lambda: False, _RETRY_S)
+
+    def _set_fence(self) -> None:
+        o = self.opts
+        fx, fy, fz = o.fence_m
+        lo_enu = np.array([-fx, -fy, max(-fz, o.min_height_m - o.altitude_m)])
+        hi_enu = np.array([fx, fy, fz])
+        a, b = self._origin_ned + enu_to_ned(lo_enu), self._origin_ned + enu_to_ned(hi_enu)
+        self.link.fence_ned = (np.minimum(a, b), np.maximum(a, b))
+
+    def _check_in_fence(self, p: np.ndarray) -> None:
+        o = self.opts
+        lo = np.array([-o.fence_m[0], -o.fence_m[1], max(-o.fence_m[2], o.min_height_m - o.altitude_m)])
+        hi = np.asarray(o.fence_m, float)
+        if np.any(p < lo) or np.any(p > hi):
+            raise ConfigError(f"mavlink: start point {tuple(np.round(p, 2))} m is outside the fence")
+
+    def _settle_at(self, target_ned: np.ndarray) -> None:
+        link, o = self.link, self.opts
+        since: list[float | None] = [None]
+
+        def settled() -> bool:
+            tel = link.telemetry
+            if tel is None or time.monotonic() - tel.received > o.telemetry_timeout_s:
+                return False
+            close = np.linalg.norm(tel.position_ned - target_ned) <= o.settle_tolerance_m
+            still = np.linalg.norm(tel.velocity_ned) <= 0.2
+            if not (close and still):
+                since[0] = None
+                return False
+            if since[0] is None:
+                since[0] = tel.time_boot_ms
+            return tel.time_boot_ms - since[0] >= 1e3 * o.settle_s
+
+        if not link.wait_for(settled, o.reset_timeout_s):
+            tel = link.telemetry
+            if tel is None or time.monotonic() - tel.received > o.telemetry_timeout_s:
+                self._safety_stop("telemetry lost while flying to the start point")
+            raise VehicleError(
+                f"mavlink:{self.url}: not at rest at the start point within "
+                f"{o.reset_timeout_s:g} s"
+            )
+
+    # -- safety ---------------------------------------------------------------------
+    def _safety_stop(self, reason: str) -> None:
+        """Hold (zero velocity), land, and raise :class:`SafetyStop`."""
+        self._stopped = reason
+        self.commanded = np.zeros((1, 3))
+        try:
+            self.land()
+        except VehicleError as exc:
+            reason += f"; {exc}"
+        raise SafetyStop(f"mavlink:{self.url}: {reason}; held, then landed")
+
+    def _command_land(self) -> None:
+        link = self.link
+        link.hold_zero(timeout=0.5)
+        result = link.command_long(
+            mav.MAV_CMD_DO_SET_MODE, self.flavour.set_mode_params("land"), timeout=0.5, attempts=5
+        )
+        if result != RESULT_ACCEPTED:
+            link.command_long(mav.MAV_CMD_NAV_LAND, (), timeout=0.5, attempts=5)
+        link.stop_stream()
+
+    def _check_usable(self) -> None:
+        if self._closed:
+            raise VehicleError(f"mavlink:{self.url}: vehicle is closed")
+        if self._stopped is not None:
+            raise SafetyStop(f"mavlink:{self.url}: stopped earlier ({self._stopped})")
+
+    def _telemetry(self):
+        tel = self.link.telemetry
+        if tel is None:
+            raise VehicleError(f"mavlink:{self.url}: no telemetry yet")
+        return tel
+
+    def _last_text(self) -> str:
+        texts = list(self.link.statustexts)
+        return f': "{texts[-1]}"' if texts else ""
