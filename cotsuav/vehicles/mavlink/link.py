@@ -76,7 +76,9 @@ def open_connection(url: str, source_system: int, source_component: int):
             reconnect_delay=0.2,
         )
     except ModuleNotFoundError as exc:
-        raise VehicleError(f"mavlink:{url}: needs the module {exc.name!r} (pip install pyserial)") from None
+        raise VehicleError(
+            f"mavlink:{url}: needs the module {exc.name!r} (pip install pyserial)"
+        ) from None
     except (OSError, ValueError) as exc:
         raise VehicleError(f"mavlink:{url}: cannot connect ({exc})") from None
 
@@ -376,12 +378,18 @@ class Link:
             if self._mode is None:
                 return
             now = time.monotonic()
-            stale = self.telemetry is None or now - self.telemetry.received > self.telemetry_timeout_s
+            stale = (
+                self.telemetry is None or now - self.telemetry.received > self.telemetry_timeout_s
+            )
             urgent = False
             if self._mode == "velocity" and stale and not self.telemetry_lost:
                 self.telemetry_lost = True
                 urgent = True  # hold at once, not at the next slot
-            if self._mode == "velocity" and self.fence_breach is not None and self.last_sent_ned.any():
+            if (
+                self._mode == "velocity"
+                and self.fence_breach is not None
+                and self.last_sent_ned.any()
+            ):
                 urgent = True
             due = now >= self._next_slot_local() - 5e-4
             if not (due or urgent):

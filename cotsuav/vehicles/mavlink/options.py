@@ -99,9 +99,13 @@ class MavlinkOptions:
 
     def __post_init__(self) -> None:
         if not 0 < self.rate_hz <= MAX_RATE_HZ:
-            raise ConfigError(f"mavlink: rate_hz must be in (0, {MAX_RATE_HZ:g}] Hz, got {self.rate_hz}")
+            raise ConfigError(
+                f"mavlink: rate_hz must be in (0, {MAX_RATE_HZ:g}] Hz, got {self.rate_hz}"
+            )
         if not 0 < self.telemetry_hz <= 200:
-            raise ConfigError(f"mavlink: telemetry_hz must be in (0, 200] Hz, got {self.telemetry_hz}")
+            raise ConfigError(
+                f"mavlink: telemetry_hz must be in (0, 200] Hz, got {self.telemetry_hz}"
+            )
         positive = (
             "altitude_m",
             "max_speed_xy_mps",
@@ -115,7 +119,9 @@ class MavlinkOptions:
             if not getattr(self, name) > 0:
                 raise ConfigError(f"mavlink: {name} must be > 0, got {getattr(self, name)}")
         if len(self.fence_m) != 3 or min(self.fence_m) <= 0:
-            raise ConfigError(f"mavlink: fence_m must be three positive half-sizes, got {self.fence_m}")
+            raise ConfigError(
+                f"mavlink: fence_m must be three positive half-sizes, got {self.fence_m}"
+            )
         if not 0 <= self.min_height_m < self.altitude_m:
             raise ConfigError(
                 f"mavlink: min_height_m must be in [0, altitude_m={self.altitude_m:g}), "

@@ -3,8 +3,9 @@ PX4-OFFBOARD-like MAVLink 2 interface, on 127.0.0.1 (for tests and dry runs, no 
 
 It behaves as the real ones do where the backend depends on it:
 
-* HEARTBEAT at 1 Hz (``heartbeat_hz``) with the autopilot type and its custom mode (ArduPilot numbers, or PX4's
-  ``main << 16 | sub << 24``), preceded by a gimbal's heartbeat from another component;
+* HEARTBEAT at 1 Hz (``heartbeat_hz``) with the autopilot type and its custom mode
+  (ArduPilot numbers, or PX4's ``main << 16 | sub << 24``), preceded by a gimbal's heartbeat
+  from another component;
 * GUIDED / OFFBOARD and arming refused ("PreArm: Need Position Estimate") until the position
   estimate is ready ``estimate_after_s`` after boot; PX4 OFFBOARD refused unless setpoints
   are already streaming;
@@ -218,7 +219,10 @@ class SimulatedAutopilot:
 
     # -- incoming -------------------------------------------------------------------
     def _addressed(self, msg) -> bool:
-        ok = msg.target_system == self.cfg.system_id and msg.target_component == self.cfg.component_id
+        ok = (
+            msg.target_system == self.cfg.system_id
+            and msg.target_component == self.cfg.component_id
+        )
         if not ok:
             self.misaddressed += 1
         return ok

@@ -286,10 +286,14 @@ class MavlinkVehicle(Vehicle):
 
     def _check_in_fence(self, p: np.ndarray) -> None:
         o = self.opts
-        lo = np.array([-o.fence_m[0], -o.fence_m[1], max(-o.fence_m[2], o.min_height_m - o.altitude_m)])
+        lo = np.array(
+            [-o.fence_m[0], -o.fence_m[1], max(-o.fence_m[2], o.min_height_m - o.altitude_m)]
+        )
         hi = np.asarray(o.fence_m, float)
         if np.any(p < lo) or np.any(p > hi):
-            raise ConfigError(f"mavlink: start point {tuple(np.round(p, 2))} m is outside the fence")
+            raise ConfigError(
+                f"mavlink: start point {tuple(np.round(p, 2))} m is outside the fence"
+            )
 
     def _settle_at(self, target_ned: np.ndarray) -> None:
         link, o = self.link, self.opts
@@ -313,8 +317,7 @@ class MavlinkVehicle(Vehicle):
             if tel is None or time.monotonic() - tel.received > o.telemetry_timeout_s:
                 self._safety_stop("telemetry lost while flying to the start point")
             raise VehicleError(
-                f"mavlink:{self.url}: not at rest at the start point within "
-                f"{o.reset_timeout_s:g} s"
+                f"mavlink:{self.url}: not at rest at the start point within {o.reset_timeout_s:g} s"
             )
 
     # -- safety ---------------------------------------------------------------------
