@@ -220,6 +220,8 @@ class MavlinkVehicle(Vehicle):
                 f"(no position estimate?{self._last_text()})"
             )
         start = self._telemetry().position_ned.copy()
+        if o.yaw_deg is None:  # keep the heading at take-off (ATTITUDE comes at 10 Hz)
+            link.wait_for(lambda: link.yaw_rad is not None, 1.0)
         yaw = np.radians(o.yaw_deg) if o.yaw_deg is not None else (link.yaw_rad or 0.0)
         link.yaw_target_rad = float(yaw)
         if fl.stream_before_switch:  # PX4: OFFBOARD only with setpoints already flowing

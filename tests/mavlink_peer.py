@@ -1,0 +1,48 @@
+"""Helpers for the MAVLink tests: a simulated autopilot on 127.0.0.1 and short-flight options."""
+
+from __future__ import annotations
+
+from contextlib import contextmanager
+
+import numpy as np
+
+from cotsuav.vehicles.mavlink.peer import PeerConfig, SimulatedAutopilot
+
+#: Backend options for short test flights (low take-off, short settle and hold, tight bounds).
+FAST = dict(
+    altitude_m=1.0,
+    settle_s=0.2,
+    settle_tolerance_m=0.15,
+    hold_before_land_s=0.2,
+    connect_timeout_s=3.0,
+    estimate_timeout_s=6.0,
+    takeoff_timeout_s=10.0,
+    land_timeout_s=10.0,
+    reset_timeout_s=10.0,
+)
+
+
+@contextmanager
+def peer(**config):
+    """A started :class:`SimulatedAutopilot` (fast heartbeats, quick climb and descent)."""
+    cfg = PeerConfig(**{"heartbeat_hz": 5.0, "land_mps": 2.0, **config})
+    sim = SimulatedAutopilot(cfg)
+    sim.start()
+    try:
+        yield sim
+    finally:
+        sim.stop()
+
+
+def velocity_setpoints(sim: SimulatedAutopilot) -> list:
+    """The velocity setpoints the peer accepted (type_mask with velocity used)."""
+    return [r for r in sim.setpoints() if not r.fields["type_mask"] & 0b111000]
+
+
+def truth(sim: SimulatedAutopilot) -> tuple[np.ndarray, np.ndarray, np.ndarray, list, list]:
+    """The peer's true trajectory: time (s), ENU position (m), ENU velocity (m/s), modes, armed."""
+    rows = list(sim.truth)
+    t = np.array([r[0] for r in rows]) / 1e3
+    pos = np.array([r[1] for r in rows])
+    vel = np.array([r[2] for r in rows])
+    return t, pos, vel, [r[3] for r in rows], [r[4] for r in rows]

@@ -1,0 +1,269 @@
+"""The MAVLink backend against a simulated ArduCopter / PX4 on 127.0.0.1 (no autopilot binary).
+
+Every test flies a short flight (1 m take-off, short settle and hold) and checks what the
+autopilot side received, from the peer's own log and its simulation clock.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from cotsuav.errors import ConfigError, SafetyStop, VehicleError
+from cotsuav.vehicles import make_vehicle
+from cotsuav.vehicles.mavlink import MavlinkOptions, MavlinkVehicle, key_from_text
+from cotsuav.vehicles.mavlink.frames import TYPE_MASK_VELOCITY_YAW
+
+from .mavlink_peer import FAST, peer, truth, velocity_setpoints
+
+SET_MODE, ARM, TAKEOFF, INTERVAL = 176, 400, 22, 511
+
+
+def _cmds(sim, command):
+    return [c for c in sim.commands() if c.fields["command"] == command]
+
+
+def test_ardupilot_handshake_waits_for_the_estimate_then_guided_arm_takeoff_land():
+    with peer(estimate_after_s=0.6) as sim:
+        with make_vehicle(f"mavlink:{sim.url}?altitude_m=1.0", **FAST) as v:
+            assert v.flavour.name == "ardupilot"
+            # The gimbal's heartbeat (component 154) came first; the autopilot's id is used.
+            assert v.link.target_component == 1
+            state = v.reset()
+            assert state.t == 0.0
+            assert np.linalg.norm(state.position) < 0.15
+            _, pos, _, modes, armed = truth(sim)
+            assert abs(pos[-1, 2] - 1.0) < 0.15 and armed[-1] and modes[-1] == "guided"
+        # Telemetry asked at 50 Hz (20 000 us) before anything else.
+        intervals = {c.fields["params"][0]: c.fields["params"][1] for c in _cmds(sim, INTERVAL)}
+        assert intervals[32.0] == pytest.approx(20000.0)
+        guided = [c for c in _cmds(sim, SET_MODE) if c.fields["params"][1] == 4.0]
+        assert guided[0].fields["result"] == 4 and guided[-1].fields["result"] == 0
+        assert "PreArm: Need Position Estimate" in sim.texts
+        assert _cmds(sim, ARM)[-1].fields["result"] == 0
+        assert _cmds(sim, ARM)[-1].time_boot_ms >= 600
+        assert _cmds(sim, TAKEOFF)[0].fields["params"][6] == pytest.approx(1.0)
+        assert [c.fields["params"][1] for c in _cmds(sim, SET_MODE)][-1] == 9.0  # LAND
+        assert sim.misaddressed == 0
+        assert all(r.fields["target_component"] == 1 for r in sim.setpoints())
+        assert not sim.armed and sim.mode == "land"
+        assert not velocity_setpoints(sim)[-1].fields["velocity_ned"].any()
+
+
+def test_px4_offboard_after_setpoints_stream_over_udp():
+    with peer(autopilot="px4", transport="udp") as sim:
+        with make_vehicle(f"mavlink:{sim.url}", **FAST) as v:
+            assert v.flavour.name == "px4"
+            v.reset()
+            assert sim.mode == "offboard" and sim.armed
+            _, pos, _, _, _ = truth(sim)
+            assert abs(pos[-1, 2] - 1.0) < 0.15
+        offboard = [c for c in _cmds(sim, SET_MODE) if c.fields["params"][1] == 6.0]
+        assert offboard[0].fields["result"] == 0  # accepted at the first try: stream was on
+        before = [r for r in sim.setpoints() if r.time_boot_ms <= offboard[0].time_boot_ms]
+        assert len(before) >= 5
+        assert _cmds(sim, ARM)[0].time_boot_ms >= offboard[0].time_boot_ms
+        land = _cmds(sim, SET_MODE)[-1].fields["params"][1:3]
+        assert land == [4.0, 6.0]  # AUTO.LAND
+        assert not sim.armed
+
+
+def test_velocity_setpoints_rate_frame_signs_and_fixed_yaw():
+    with peer(yaw_rad=0.3) as sim:
+        with make_vehicle(f"mavlink:{sim.url}", **FAST) as v:
+            v.reset()
+            start = truth(sim)[1][-1]
+            n0, tel0, t0 = len(sim.setpoints()), v.link.telemetry_count, time.monotonic()
+            cmd = np.array([0.5, -0.4, 0.3])  # ENU: East, South, Up
+            for _ in range(50):  # 2.5 s at 20 Hz
+                v.command(cmd)
+                state = v.step()
+            wall = time.monotonic() - t0
+            tel_rate = (v.link.telemetry_count - tel0) / wall
+            moved = truth(sim)[1][-1] - start
+        sent = [r for r in sim.setpoints()[n0:] if r.fields["velocity_ned"].any()]
+        tb = np.array([r.time_boot_ms for r in sent]) / 1e3
+        rate = (len(tb) - 1) / (tb[-1] - tb[0])
+        assert 16.0 <= rate <= 24.0, rate  # 20 Hz +-20 % on the autopilot's clock
+        assert 40.0 <= tel_rate <= 60.0, tel_rate  # LOCAL_POSITION_NED at 50 Hz
+        # NED on the wire: (North, East, Down) = (-0.4, +0.5, -0.3).
+        np.testing.assert_allclose(sent[-1].fields["velocity_ned"], [-0.4, 0.5, -0.3], atol=1e-6)
+        assert all(r.fields["type_mask"] == TYPE_MASK_VELOCITY_YAW for r in sent)
+        assert all(r.fields["yaw"] == pytest.approx(0.3) for r in sent)  # heading at take-off
+        assert sim.yaw == pytest.approx(0.3)  # it did not turn to face its travel
+        assert moved[0] > 0.5 and moved[1] < -0.4 and moved[2] > 0.3
+        # The backend reports ENU too, with the same signs as the truth.
+        assert state.position[0, 0] > 0.5 and state.position[0, 1] < -0.4
+        assert state.velocity[0, 0] > 0.3 and state.velocity[0, 2] > 0.15
+
+
+def test_telemetry_loss_commands_a_hold_within_the_timeout_and_lands():
+    with peer() as sim:
+        v = make_vehicle(f"mavlink:{sim.url}", **FAST)
+        with v, pytest.raises(SafetyStop, match="telemetry lost"):
+            v.reset()
+            for k in range(200):
+                v.command([0.6, 0.0, 0.0])
+                if k == 20:
+                    sim.telemetry_paused = True
+                    paused_ms = sim.time_boot_ms
+                v.step()
+        sp = velocity_setpoints(sim)
+        first_zero = next(
+            r for r in sp if r.time_boot_ms > paused_ms and not r.fields["velocity_ned"].any()
+        )
+        delay = (first_zero.time_boot_ms - paused_ms) / 1e3
+        assert 0.45 <= delay <= 0.5 + 0.06, delay  # 0.5 s timeout, within one slot
+        after = [r for r in sp if r.time_boot_ms >= first_zero.time_boot_ms]
+        assert not any(r.fields["velocity_ned"].any() for r in after)
+        assert _cmds(sim, SET_MODE)[-1].fields["params"][1] == 9.0 and not sim.armed
+
+
+def test_a_command_not_renewed_decays_to_zero_velocity():
+    with peer() as sim:
+        with make_vehicle(f"mavlink:{sim.url}", **FAST) as v:
+            v.reset()
+            for _ in range(5):
+                v.command([0.8, 0.0, 0.0])
+                v.step()
+            last_ms = sim.time_boot_ms
+            time.sleep(1.0)  # the program stalls: nobody calls step()
+            window = [r for r in velocity_setpoints(sim) if r.time_boot_ms > last_ms]
+            moving = [r.time_boot_ms - last_ms for r in window if r.fields["velocity_ned"].any()]
+            zero = [r.time_boot_ms - last_ms for r in window if not r.fields["velocity_ned"].any()]
+            assert max(moving, default=0) <= 560  # command_timeout_s 0.5 (+ one slot)
+            assert len(zero) >= 6 and min(zero) > max(moving, default=0)
+
+
+def test_geofence_breach_holds_then_lands():
+    with peer() as sim:
+        v = make_vehicle(f"mavlink:{sim.url}", **{**FAST, "fence_m": (1.0, 1.0, 1.0)})
+        with v, pytest.raises(SafetyStop, match="geofence breach"):
+            v.reset()
+            for _ in range(200):
+                v.command([1.5, 0.0, 0.0])
+                v.step()
+        t, pos, _, modes, _ = truth(sim)
+        home_x = pos[0, 0]
+        assert pos[:, 0].max() - home_x < 1.0 + 1.5  # stopped within ~a second of travel
+        assert "land" in modes and not sim.armed
+        sp = velocity_setpoints(sim)
+        assert not sp[-1].fields["velocity_ned"].any()
+
+
+class _Boom(RuntimeError):
+    pass
+
+
+@pytest.mark.parametrize("how", ["ctrl-c", "exception"])
+def test_interrupt_or_exception_mid_run_sends_zero_then_lands(how):
+    import os
+    import signal
+    import threading
+
+    with peer() as sim:
+        v = make_vehicle(f"mavlink:{sim.url}", **FAST)
+        expected = KeyboardInterrupt if how == "ctrl-c" else _Boom
+        with pytest.raises(expected):
+            with v:
+                v.reset()
+                if how == "ctrl-c":
+                    threading.Timer(0.8, os.kill, (os.getpid(), signal.SIGINT)).start()
+                t_end = time.monotonic() + 5.0
+                k = 0
+                while time.monotonic() < t_end:
+                    v.command([0.8, 0.0, 0.0])
+                    v.step()
+                    k += 1
+                    if how == "exception" and k == 16:
+                        raise _Boom("controller failed")
+        sp = velocity_setpoints(sim)
+        moving = [i for i, r in enumerate(sp) if r.fields["velocity_ned"].any()]
+        assert moving, "the run had started"
+        last_moving = moving[-1]
+        assert all(not r.fields["velocity_ned"].any() for r in sp[last_moving + 1 :])
+        first_zero = sp[last_moving + 1]
+        land = [c for c in _cmds(sim, SET_MODE) if c.fields["params"][1] == 9.0]
+        assert land and land[0].time_boot_ms >= first_zero.time_boot_ms + 200  # hold, then land
+        assert first_zero.time_boot_ms - sp[last_moving].time_boot_ms <= 100
+        assert not sim.armed
+
+
+def test_signed_link_flies(monkeypatch):
+    key = key_from_text("correct horse battery staple")  # a passphrase: SHA-256 of it
+    monkeypatch.setenv("COTSUAV_TEST_KEY", "correct horse battery staple")
+    with peer(signing_key=key) as sim:
+        with make_vehicle(f"mavlink:{sim.url}", **FAST, signing_key_env="COTSUAV_TEST_KEY") as v:
+            assert v.link.signed
+            v.reset()
+            for _ in range(5):
+                v.command([0.3, 0, 0])
+                v.step()
+        assert sim.rejected == 0 and sim.conn.mav.signing.goodsig_count > 20
+        assert _cmds(sim, ARM)[0].fields["result"] == 0 and not sim.armed
+
+
+@pytest.mark.parametrize(
+    "peer_key, our_key, message",
+    [
+        ("right", None, "does not acknowledge"),  # our commands unsigned: rejected
+        ("right", "wrong", "signature"),  # wrong key both ways
+        (None, "right", "signature"),  # an unsigned autopilot is not trusted either
+    ],
+)
+def test_unsigned_or_wrong_key_commands_are_rejected(tmp_path, peer_key, our_key, message):
+    keys = {"right": key_from_text("a" * 64), "wrong": key_from_text("b" * 64), None: None}
+    opts = {**FAST, "connect_timeout_s": 1.0, "signing_key_env": "COTSUAV_TEST_KEY_UNSET"}
+    if our_key is not None:
+        path = tmp_path / "key.txt"
+        path.write_text(keys[our_key].hex())
+        opts["signing_key_file"] = str(path)
+    with peer(signing_key=keys[peer_key]) as sim:
+        with pytest.raises(VehicleError, match=message):
+            make_vehicle(f"mavlink:{sim.url}", **opts)
+        if peer_key is not None:
+            assert sim.rejected > 0
+        assert not sim.commands() or all(c.fields["command"] == INTERVAL for c in sim.commands())
+        assert not sim.armed and not sim.setpoints()
+
+
+def test_campaign_over_the_speed_limit_is_refused_before_take_off():
+    from cotsuav.experiments import Campaign, acquire
+
+    camp = Campaign(axes=("x",), omegas=(2.0,), sine_amplitudes_xy=(1.0,), step_heights_xy=(1.0,))
+    with peer() as sim:
+        name = f"mavlink:{sim.url}?max_speed_xy_mps=0.5"
+        with pytest.raises(ConfigError, match="exceeds the vehicle's speed limit 0.5"):
+            acquire(camp, vehicle=name, **FAST)
+        assert not _cmds(sim, ARM)
+
+
+def test_options_and_names():
+    from cotsuav.vehicles.mavlink import parse_vehicle_name
+
+    url, opts = parse_vehicle_name("mavlink:tcp:127.0.0.1:5760?altitude_m=3&fence_m=5&fixed_yaw=no")
+    assert url == "tcp:127.0.0.1:5760"
+    assert opts == {"altitude_m": 3.0, "fence_m": (5.0, 5.0, 5.0), "fixed_yaw": False}
+    assert parse_vehicle_name("mavlink:/dev/ttyUSB0,57600") == ("/dev/ttyUSB0,57600", {})
+    with pytest.raises(ConfigError, match="unknown option 'altitude'"):
+        parse_vehicle_name("mavlink:tcp:127.0.0.1:5760?altitude=3")
+    with pytest.raises(ConfigError, match="rate_hz"):
+        MavlinkOptions(rate_hz=60.0)
+    with pytest.raises(ConfigError, match="cannot read the signing key"):
+        MavlinkOptions(signing_key_file="/nonexistent/key").signing_key()
+    assert key_from_text("00" * 32) == bytes(32)
+    assert len(key_from_text("passphrase")) == 32 and key_from_text("x") != key_from_text("y")
+    assert MavlinkVehicle.realtime
+
+
+def test_no_autopilot_listening_is_a_one_line_error():
+    import socket
+
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    with pytest.raises(VehicleError, match="cannot connect"):
+        make_vehicle(f"mavlink:tcp:127.0.0.1:{port}", connect_timeout_s=0.5)
