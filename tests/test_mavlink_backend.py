@@ -33,7 +33,8 @@ def test_ardupilot_handshake_waits_for_the_estimate_then_guided_arm_takeoff_land
             assert v.link.target_component == 1
             state = v.reset()
             assert state.t == 0.0
-            assert np.linalg.norm(state.position) < 0.15
+            # ENU from the start point: hovering 1 m above it.
+            assert np.linalg.norm(state.position - [0.0, 0.0, 1.0]) < 0.15
             _, pos, _, modes, armed = truth(sim)
             assert abs(pos[-1, 2] - 1.0) < 0.15 and armed[-1] and modes[-1] == "guided"
         # Telemetry asked at 50 Hz (20 000 us) before anything else.
@@ -96,6 +97,7 @@ def test_velocity_setpoints_rate_frame_signs_and_fixed_yaw():
         assert moved[0] > 0.5 and moved[1] < -0.4 and moved[2] > 0.3
         # The backend reports ENU too, with the same signs as the truth.
         assert state.position[0, 0] > 0.5 and state.position[0, 1] < -0.4
+        assert state.position[0, 2] > 1.3
         assert state.velocity[0, 0] > 0.3 and state.velocity[0, 2] > 0.15
 
 
@@ -139,7 +141,7 @@ def test_a_command_not_renewed_decays_to_zero_velocity():
 
 def test_geofence_breach_holds_then_lands():
     with peer() as sim:
-        v = make_vehicle(f"mavlink:{sim.url}", **{**FAST, "fence_m": (1.0, 1.0, 1.0)})
+        v = make_vehicle(f"mavlink:{sim.url}", **{**FAST, "fence_xy_m": 1.0})
         with v, pytest.raises(SafetyStop, match="geofence breach"):
             v.reset()
             for _ in range(200):
@@ -243,9 +245,11 @@ def test_campaign_over_the_speed_limit_is_refused_before_take_off():
 def test_options_and_names():
     from cotsuav.vehicles.mavlink import parse_vehicle_name
 
-    url, opts = parse_vehicle_name("mavlink:tcp:127.0.0.1:5760?altitude_m=3&fence_m=5&fixed_yaw=no")
+    url, opts = parse_vehicle_name(
+        "mavlink:tcp:127.0.0.1:5760?altitude_m=3&fence_xy_m=5&fixed_yaw=no"
+    )
     assert url == "tcp:127.0.0.1:5760"
-    assert opts == {"altitude_m": 3.0, "fence_m": (5.0, 5.0, 5.0), "fixed_yaw": False}
+    assert opts == {"altitude_m": 3.0, "fence_xy_m": 5.0, "fixed_yaw": False}
     assert parse_vehicle_name("mavlink:/dev/ttyUSB0,57600") == ("/dev/ttyUSB0,57600", {})
     with pytest.raises(ConfigError, match="unknown option 'altitude'"):
         parse_vehicle_name("mavlink:tcp:127.0.0.1:5760?altitude=3")

@@ -1,7 +1,7 @@
 """Options of the MAVLink backend: flight, safety and signing, with their defaults.
 
 A vehicle name ``mavlink:URL`` may carry options after a ``?``, e.g.
-``mavlink:tcp:127.0.0.1:5760?altitude_m=3&fence_m=15,15,5&max_speed_xy_mps=2``;
+``mavlink:tcp:127.0.0.1:5760?altitude_m=3&fence_xy_m=15&max_speed_xy_mps=2``;
 the same names are keyword arguments of :class:`~cotsuav.vehicles.mavlink.MavlinkVehicle`.
 """
 
@@ -25,7 +25,7 @@ MAX_RATE_HZ = 50.0
 
 @dataclass(frozen=True)
 class MavlinkOptions:
-    """Flight and safety options (SI units; ENU boxes are relative to the start point).
+    """Flight and safety options (SI units; positions are ENU from the start point).
 
     Attributes
     ----------
@@ -35,8 +35,8 @@ class MavlinkOptions:
     telemetry_hz : float
         LOCAL_POSITION_NED rate asked for with SET_MESSAGE_INTERVAL (Hz).
     altitude_m : float
-        Take-off height above the start point (m). The ENU origin of the backend is the
-        start point lifted by this height.
+        Take-off height above the start point (m); ``reset()`` with no position hovers there.
+        The ENU origin of the backend is the start point (where the vehicle armed).
     fixed_yaw : bool
         Send velocity plus a fixed yaw (type_mask 2503) so the vehicle keeps its heading;
         False sends velocity only (3527).
@@ -44,11 +44,13 @@ class MavlinkOptions:
         The fixed heading (deg, clockwise from North); None keeps the heading at take-off.
     max_speed_xy_mps, max_speed_z_mps : float
         Speed limits (m/s): horizontal speed (norm) and vertical speed; commands are clipped.
-    fence_m : tuple of 3 floats
-        Half-sizes (m) of the geofence box (East, North, Up) around the ENU origin; leaving it
-        commands a hold, then a landing.
+    fence_xy_m : float
+        Half-size (m) of the geofence box around the start point, East and North; leaving
+        the box commands a hold, then a landing.
+    fence_height_m : float
+        The box's ceiling: the highest height above the start point allowed (m).
     min_height_m : float
-        The fence floor: the lowest height above the start point allowed (m).
+        The box's floor: the lowest height above the start point allowed in flight (m).
     telemetry_timeout_s : float
         Telemetry older than this (s) -> zero velocity, and the run stops.
     command_timeout_s : float
@@ -80,7 +82,8 @@ class MavlinkOptions:
     yaw_deg: float | None = None
     max_speed_xy_mps: float = 5.0
     max_speed_z_mps: float = 3.0
-    fence_m: tuple[float, float, float] = (20.0, 20.0, 10.0)
+    fence_xy_m: float = 20.0
+    fence_height_m: float = 10.0
     min_height_m: float = 0.5
     telemetry_timeout_s: float = 0.5
     command_timeout_s: float = 0.5
@@ -114,18 +117,15 @@ class MavlinkOptions:
             "command_timeout_s",
             "connect_timeout_s",
             "settle_tolerance_m",
+            "fence_xy_m",
         )
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ConfigError(f"mavlink: {name} must be > 0, got {getattr(self, name)}")
-        if len(self.fence_m) != 3 or min(self.fence_m) <= 0:
+        if not 0 <= self.min_height_m < self.altitude_m < self.fence_height_m:
             raise ConfigError(
-                f"mavlink: fence_m must be three positive half-sizes, got {self.fence_m}"
-            )
-        if not 0 <= self.min_height_m < self.altitude_m:
-            raise ConfigError(
-                f"mavlink: min_height_m must be in [0, altitude_m={self.altitude_m:g}), "
-                f"got {self.min_height_m}"
+                "mavlink: need 0 <= min_height_m < altitude_m < fence_height_m, got "
+                f"{self.min_height_m:g}, {self.altitude_m:g}, {self.fence_height_m:g} m"
             )
 
     @property
@@ -187,9 +187,6 @@ def coerce_options(raw: dict[str, object]) -> dict[str, object]:
 def _coerce(key: str, value: str) -> object:
     default = _FIELDS[key].default
     try:
-        if key == "fence_m":
-            parts = [float(p) for p in value.split(",")]
-            return tuple(parts * 3) if len(parts) == 1 else tuple(parts)
         if isinstance(default, bool):
             if value.lower() not in ("1", "0", "true", "false", "yes", "no"):
                 raise ValueError(value)

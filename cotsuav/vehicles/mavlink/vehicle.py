@@ -9,10 +9,11 @@ newest telemetry; :meth:`~MavlinkVehicle.close` (or leaving a ``with`` block, by
 normal, exception, Ctrl-C) commands zero velocity, holds, then lands and waits until the
 autopilot disarms.
 
-Frames: ENU inside (x East, y North, z Up), relative to the **start point lifted by the
-take-off height** (so ``reset()`` with no position hovers above the take-off point);
-NED only on the wire. Times: ``State.t`` is the autopilot's ``time_boot_ms`` since the last
-reset (s), so recorded runs carry the measured time base.
+Frames: ENU inside (x East, y North, z Up), relative to the **start point** (where the
+vehicle armed, on the ground); ``reset()`` with no position hovers at ``altitude_m`` above
+it, since a flying vehicle cannot rest on the ground. NED only on the wire. Times:
+``State.t`` is the autopilot's ``time_boot_ms`` since the last reset (s), so recorded runs
+carry the measured time base.
 """
 
 from __future__ import annotations
@@ -85,10 +86,13 @@ class MavlinkVehicle(Vehicle):
         return (o.max_speed_xy_mps, o.max_speed_xy_mps, o.max_speed_z_mps)
 
     def reset(self, position: np.ndarray | None = None) -> State:
-        """Take off if needed, fly to ``position`` (ENU, m; default the origin), wait there
-        at rest for ``settle_s`` and start a new run clock (t = 0)."""
+        """Take off if needed, fly to ``position`` (ENU from the start point, m; default
+        ``(0, 0, altitude_m)``), wait there at rest for ``settle_s`` and start a new run
+        clock (t = 0)."""
         self._check_usable()
-        target = np.zeros(3) if position is None else as_batch(position, 1)[0]
+        target = np.array([0.0, 0.0, self.opts.altitude_m])
+        if position is not None:
+            target = as_batch(position, 1)[0]
         self._check_in_fence(target)
         if not self._flying:
             self._take_off()
@@ -127,11 +131,10 @@ class MavlinkVehicle(Vehicle):
             )
         if link.fence_breach is not None:
             where = ned_to_enu(link.fence_breach - self._origin_ned)
+            o = self.opts
             self._safety_stop(
-                "geofence breach at ENU ({:.2f}, {:.2f}, {:.2f}) m (box +-{:g}, +-{:g}, "
-                "+-{:g} m, floor {:g} m above the start)".format(
-                    *where, *self.opts.fence_m, self.opts.min_height_m
-                )
+                "geofence breach at ENU ({:.2f}, {:.2f}, {:.2f}) m (box +-{:g} m, heights "
+                "{:g}-{:g} m)".format(*where, o.fence_xy_m, o.min_height_m, o.fence_height_m)
             )
         return self.read()
 
@@ -230,13 +233,13 @@ class MavlinkVehicle(Vehicle):
         self._until_accepted("command", lambda: self._set_mode("command"), deadline)
         self._until_accepted("arming", self._arm, deadline)
         self._flying = True
-        self._origin_ned = start + np.array([0.0, 0.0, -o.altitude_m])
+        self._origin_ned = start
         if fl.name == "ardupilot":
             result = link.command_long(mav.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, 0, 0, 0, o.altitude_m))
             if result != RESULT_ACCEPTED:
                 raise VehicleError(f"mavlink:{self.url}: take-off refused{self._last_text()}")
         else:
-            link.stream_position(self._origin_ned)
+            link.stream_position(start + enu_to_ned(np.array([0.0, 0.0, o.altitude_m])))
         climbed = link.wait_for(
             lambda: start[2] - link.telemetry.position_ned[2] >= 0.95 * o.altitude_m - 0.05,
             o.takeoff_timeout_s,
@@ -278,23 +281,25 @@ class MavlinkVehicle(Vehicle):
                 )
             self.link.wait_for(lambda: False, _RETRY_S)
 
-    def _set_fence(self) -> None:
+    def _fence_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """The geofence box (ENU from the start point, m): low and high corners."""
         o = self.opts
-        fx, fy, fz = o.fence_m
-        lo_enu = np.array([-fx, -fy, max(-fz, o.min_height_m - o.altitude_m)])
-        hi_enu = np.array([fx, fy, fz])
-        a, b = self._origin_ned + enu_to_ned(lo_enu), self._origin_ned + enu_to_ned(hi_enu)
+        return (
+            np.array([-o.fence_xy_m, -o.fence_xy_m, o.min_height_m]),
+            np.array([o.fence_xy_m, o.fence_xy_m, o.fence_height_m]),
+        )
+
+    def _set_fence(self) -> None:
+        lo, hi = self._fence_box()
+        a, b = self._origin_ned + enu_to_ned(lo), self._origin_ned + enu_to_ned(hi)
         self.link.fence_ned = (np.minimum(a, b), np.maximum(a, b))
 
     def _check_in_fence(self, p: np.ndarray) -> None:
-        o = self.opts
-        lo = np.array(
-            [-o.fence_m[0], -o.fence_m[1], max(-o.fence_m[2], o.min_height_m - o.altitude_m)]
-        )
-        hi = np.asarray(o.fence_m, float)
+        lo, hi = self._fence_box()
         if np.any(p < lo) or np.any(p > hi):
             raise ConfigError(
-                f"mavlink: start point {tuple(np.round(p, 2))} m is outside the fence"
+                f"mavlink: start point {tuple(np.round(p, 2).tolist())} m is outside the "
+                f"geofence (+-{self.opts.fence_xy_m:g} m, heights {lo[2]:g}-{hi[2]:g} m)"
             )
 
     def _settle_at(self, target_ned: np.ndarray) -> None:
