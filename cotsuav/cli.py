@@ -82,6 +82,26 @@ def acquire_cmd(
     console.print(f"wrote {path}")
 
 
+@app.command("import")
+@friendly
+def import_cmd(
+    log: Path = typer.Argument(..., help="Flight log: PX4 .ulg, ArduPilot .bin or wide .csv."),
+    out: Path = typer.Option(..., "--out", help="Dataset file to write (.parquet or .csv)."),
+    frame: str = typer.Option("enu", help="Frame of a CSV log: enu or ned."),
+    command: str = typer.Option(
+        "desired", help="ArduPilot: desired (DV*) or target (TV*, after shaping) velocity."
+    ),
+) -> None:
+    """Import a flight log: sine and step runs detected from the command, in the dataset
+    schema (ENU)."""
+    from .stages import import_stage
+
+    path, n, notes = import_stage(log, out, frame.lower(), command.lower())
+    for note in notes:
+        err_console.print(f"note: {note}", highlight=False, soft_wrap=True)
+    console.print(f"wrote {path} ({n} runs)")
+
+
 @app.command("identify")
 @friendly
 def identify_cmd(

@@ -32,6 +32,23 @@ def acquire_stage(
     return write_dataset(df, out)
 
 
+def import_stage(
+    log: str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    frame: str = "enu",
+    command: str = "desired",
+) -> tuple[Path, int, list[str]]:
+    """Import a flight log (ULog, DataFlash, wide CSV) into a dataset file.
+
+    Returns the path written, the number of runs and the notes on what was read / skipped.
+    """
+    from .logs import import_log
+
+    result = import_log(log, frame=frame, command=command)
+    path = write_dataset(result.frame, out)
+    return path, int(result.frame["run"].nunique()), result.notes
+
+
 def identify_stage(
     data: str | os.PathLike[str],
     out: str | os.PathLike[str],

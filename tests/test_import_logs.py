@@ -1,0 +1,284 @@
+"""Flight-log import: ULog, DataFlash and wide CSV -> runs in the dataset schema (ENU)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy.signal import lsim
+from typer.testing import CliRunner
+
+from cotsuav.cli import app
+from cotsuav.dataset import iter_runs, read_dataset
+from cotsuav.errors import LogError
+from cotsuav.experiments import Campaign
+from cotsuav.identification import ModelIdentifier
+from cotsuav.logs import import_log
+
+from .logwriters import DataFlashWriter, write_ulog
+
+K, TAU = (1.1, 1.1, 0.9), (0.6, 0.6, 0.3)
+GAP_S = 3.0
+
+
+def _schedule(experiments, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """One long flight: every experiment's command in turn, 3 s of rest between them (ENU)."""
+    parts = []
+    for e in experiments:
+        t = np.arange(int(round(e.duration_s / dt)) + 1) * dt
+        block = np.zeros((len(t), 3))
+        block[:, e.axis_index] = e.command(t)
+        parts += [block, np.zeros((int(GAP_S / dt), 3))]
+    cmd = np.vstack([np.zeros((int(GAP_S / dt), 3)), *parts])
+    return np.arange(len(cmd)) * dt, cmd
+
+
+def _respond(t: np.ndarray, cmd: np.ndarray, seed: int = 0) -> np.ndarray:
+    """First-order velocity response per axis, with 0.02 m/s sensor noise."""
+    rng = np.random.default_rng(seed)
+    vel = np.column_stack([lsim(([K[i]], [TAU[i], 1.0]), cmd[:, i], t)[1] for i in range(3)])
+    return vel + 0.02 * rng.standard_normal(vel.shape)
+
+
+SMALL = Campaign(
+    axes=("x", "y", "z"),
+    omegas=(1.0, 4.0),
+    sine_amplitudes_xy=(1.0,),
+    sine_amplitudes_z=(0.5,),
+    step_heights_xy=(2.0,),
+    step_heights_z=(1.0,),
+    settle_s=2.0,
+    periods=3,
+    min_sine_s=6.0,
+    step_at_s=1.0,
+    step_hold_s=5.0,
+)
+
+
+def _check_small(df: pd.DataFrame) -> None:
+    runs = list(iter_runs(df))
+    found = sorted((r.axis, r.kind, round(r.amplitude, 2), round(r.omega, 2)) for r in runs)
+    want = sorted(
+        (e.axis, e.kind, e.amplitude, round(e.omega, 2) if e.kind == "sine" else np.nan)
+        for e in SMALL.experiments()
+    )
+    assert [f[:3] for f in found] == [w[:3] for w in want]
+    for r in runs:
+        if r.kind == "sine":
+            assert r.omega == pytest.approx(1.0 if r.omega < 2 else 4.0, rel=0.005)
+            assert r.amplitude == pytest.approx(1.0 if r.axis != "z" else 0.5, rel=0.01)
+            assert r.t[-1] * r.omega / (2 * np.pi) >= 2.0
+        else:
+            assert r.cmd[0] == 0.0 and r.cmd[-1] == pytest.approx(r.amplitude)
+        assert _follows(r)
+
+
+def _follows(r) -> bool:
+    """The measured velocity follows the command with the right sign (ENU): a first-order
+    lag, so the response's phasor at the command's frequency lies within 90 deg of it."""
+    if r.kind == "step":
+        tail = r.t > r.t[-1] - 1.0
+        return bool(np.sign(r.vel[tail].mean()) == np.sign(r.cmd[-1]))
+    basis = np.column_stack([np.sin(r.omega * r.t), np.cos(r.omega * r.t), np.ones_like(r.t)])
+    (ua, ub, _), *_ = np.linalg.lstsq(basis, r.cmd, rcond=None)
+    (ya, yb, _), *_ = np.linalg.lstsq(basis, r.vel, rcond=None)
+    return bool(((ya + 1j * yb) / (ua + 1j * ub)).real > 0)
+
+
+def test_wide_csv_enu_and_ned(tmp_path):
+    t, cmd = _schedule(SMALL.experiments(), 0.02)
+    vel = _respond(t, cmd)
+    for frame, conv in (("enu", lambda v: v), ("ned", lambda v: v[:, [1, 0, 2]] * [1, 1, -1])):
+        c, v = conv(cmd), conv(vel)
+        path = tmp_path / f"{frame}.csv"
+        cols = {"t": t} | {f"cmd_v{a}": c[:, i] for i, a in enumerate("xyz")}
+        pd.DataFrame(cols | {f"v{a}": v[:, i] for i, a in enumerate("xyz")}).to_csv(
+            path, index=False
+        )
+        _check_small(import_log(path, frame=frame).frame)
+
+
+def test_ulog_trajectory_setpoint_ned_to_enu_and_pyulog_round_trip(tmp_path):
+    t, cmd = _schedule(SMALL.experiments(), 0.01)
+    vel = _respond(t, cmd, seed=1)
+    ned = lambda v: np.column_stack([v[:, 1], v[:, 0], -v[:, 2]])  # noqa: E731
+    sp, lp = slice(None, None, 5), slice(None, None, 2)  # setpoints 20 Hz, position 50 Hz
+    us = (t * 1e6).astype(np.int64) + 1_000_000
+    c, v = ned(cmd), ned(vel)
+    path = write_ulog(
+        tmp_path / "flight.ulg",
+        {
+            "trajectory_setpoint": {"timestamp": us[sp]}
+            | {f"velocity[{i}]": c[sp, i] for i in range(3)},
+            "vehicle_local_position": {"timestamp": us[lp]}
+            | {k: v[lp, i] for i, k in enumerate(("vx", "vy", "vz"))},
+        },
+    )
+    result = import_log(path)
+    _check_small(result.frame)
+    assert any("trajectory_setpoint" in n and "50 Hz" in n for n in result.notes)
+    # The same file re-written by pyulog's own writer imports identically.
+    from pyulog import ULog
+
+    again = tmp_path / "again.ulg"
+    ULog(str(path)).write_ulog(str(again))
+    pd.testing.assert_frame_equal(import_log(again).frame, result.frame)
+
+
+def test_ulog_older_setpoint_topic_and_missing_topics(tmp_path):
+    t, cmd = _schedule(SMALL.experiments()[:1], 0.02)
+    vel = _respond(t, cmd)
+    us = (t * 1e6).astype(np.int64)
+    ned = {"vx": 1, "vy": 0, "vz": 2}
+    old = write_ulog(
+        tmp_path / "old.ulg",
+        {
+            "vehicle_local_position_setpoint": {"timestamp": us}
+            | {k: cmd[:, i] for k, i in ned.items()},
+            "vehicle_local_position": {"timestamp": us} | {k: vel[:, i] for k, i in ned.items()},
+        },
+    )
+    runs = list(iter_runs(import_log(old).frame))
+    assert [(r.axis, r.kind) for r in runs] == [("x", "sine")]
+    bare = write_ulog(
+        tmp_path / "bare.ulg",
+        {"vehicle_local_position": {"timestamp": us} | {k: vel[:, i] for k, i in ned.items()}},
+    )
+    with pytest.raises(LogError, match="trajectory_setpoint .*vehicle_local_position_setpoint"):
+        import_log(bare)
+
+
+def _psc_log(t, cmd_ned, vel_ned, w: DataFlashWriter) -> None:
+    cols = "TimeUS,TP{a},P{a},DV{a},TV{a},V{a},DA{a},TA{a},A{a}"
+    for a in "NED":
+        w.define(f"PSC{a}", "Qffffffff", cols.format(a=a))
+    for k in range(len(t)):
+        for i, a in enumerate("NED"):
+            w.add(
+                f"PSC{a}",
+                **{"TimeUS": t[k] * 1e6 + 3 * i, f"TP{a}": 0, f"P{a}": 0, f"DV{a}": cmd_ned[k, i]}
+                | {
+                    f"TV{a}": cmd_ned[k, i],
+                    f"V{a}": vel_ned[k, i],
+                    f"DA{a}": 0,
+                    f"TA{a}": 0,
+                    f"A{a}": 0,
+                },
+            )
+
+
+def test_dataflash_psc_at_10_hz_and_systemid_velocity_chirp(tmp_path):
+    slow = Campaign(
+        axes=("y",),
+        omegas=(0.8,),
+        sine_amplitudes_xy=(1.0,),
+        step_heights_xy=(1.5,),
+        settle_s=1.0,
+        periods=3,
+        min_sine_s=5.0,
+        step_at_s=1.0,
+        step_hold_s=5.0,
+    )
+    t, cmd = _schedule(slow.experiments(), 0.1)  # PSC* at 10 Hz
+    vel = _respond(t, cmd, seed=2)
+    ned = lambda v: np.column_stack([v[:, 1], v[:, 0], -v[:, 2]])  # noqa: E731
+    w = DataFlashWriter()
+    # A SystemID longitudinal-velocity test (SID_AXIS 19) heading East, logged fast, after
+    # the PSC flight: 1 s of nothing (SystemID's start delay), 2 cycles at 1 Hz, then a
+    # sweep up to 2 Hz over 20 s (SIDD.F is the instantaneous frequency).
+    t_sid = np.arange(0.0, 23.0, 0.01) + t[-1] + 2.0
+    tau_ = t_sid - t_sid[0]
+    f = np.where(tau_ < 3.0, 1.0, np.exp(np.log(2.0) * np.clip((tau_ - 3.0) / 20.0, 0, 1)))
+    phase = 2 * np.pi * np.cumsum(np.where(tau_ < 1.0, 0.0, f)) * 0.01
+    targ = np.where(tau_ < 1.0, 0.0, 0.8 * np.sin(phase))
+    cmd_enu = np.vstack([cmd, np.column_stack([targ, 0 * targ, 0 * targ])])
+    vel_enu = np.vstack(
+        [vel, _respond(t_sid - t_sid[0], np.column_stack([targ, 0 * targ, 0 * targ]), seed=3)]
+    )
+    psc_t = np.concatenate([t, t_sid])
+    _psc_log(psc_t, ned(cmd_enu), ned(vel_enu), w)
+    w.define("SIDS", "QBfffffff", "TimeUS,Ax,Mag,FSt,FSp,TFin,TC,TR,TFout")
+    w.define("SIDD", "Qfffffffff", "TimeUS,Time,Targ,F,Gx,Gy,Gz,Ax,Ay,Az")
+    w.define("ATT", "Qffffff", "TimeUS,DesRoll,Roll,DesPitch,Pitch,DesYaw,Yaw")
+    w.add(
+        "ATT",
+        TimeUS=t_sid[0] * 1e6 - 5000,
+        DesRoll=0,
+        Roll=0,
+        DesPitch=0,
+        Pitch=0,
+        DesYaw=90,
+        Yaw=90,
+    )
+    w.add(
+        "SIDS",
+        TimeUS=t_sid[0] * 1e6 - 1000,
+        Ax=19,
+        Mag=0.8,
+        FSt=1,
+        FSp=2,
+        TFin=0,
+        TC=2,
+        TR=6,
+        TFout=0,
+    )
+    for k in range(len(t_sid)):
+        w.add(
+            "SIDD",
+            TimeUS=t_sid[k] * 1e6,
+            Time=tau_[k],
+            Targ=targ[k],
+            F=f[k],
+            Gx=0,
+            Gy=0,
+            Gz=0,
+            Ax=0,
+            Ay=0,
+            Az=0,
+        )
+    result = import_log(w.write(tmp_path / "flight.bin"))
+    runs = list(iter_runs(result.frame))
+    psc = [r for r in runs if r.axis == "y"]
+    assert sorted(r.kind for r in psc) == ["sine", "step"]
+    assert next(r for r in psc if r.kind == "sine").omega == pytest.approx(0.8, rel=0.01)
+    assert next(r for r in psc if r.kind == "step").amplitude == pytest.approx(1.5)
+    assert any("10 Hz" in n for n in result.notes)
+    sid = [r for r in runs if r.axis == "x"]  # longitudinal at heading 90 deg = East = x
+    assert sid and all(r.kind == "sine" for r in sid)
+    assert sid[0].omega == pytest.approx(2 * np.pi * 1.0, rel=0.02)  # the constant start
+    assert all(2 * np.pi * 0.95 <= r.omega <= 2 * np.pi * 2.05 for r in sid)
+    assert all(_follows(r) for r in sid)
+    assert any("SystemID axis 19" in n and "heading 90" in n for n in result.notes)
+    # A log without the position controller's messages names them.
+    bare = DataFlashWriter()
+    bare.define("ATT", "Qffffff", "TimeUS,DesRoll,Roll,DesPitch,Pitch,DesYaw,Yaw")
+    bare.add("ATT", TimeUS=1, DesRoll=0, Roll=0, DesPitch=0, Pitch=0, DesYaw=0, Yaw=0)
+    with pytest.raises(LogError, match="no PSCN, PSCE, PSCD messages"):
+        import_log(bare.write(tmp_path / "bare.bin"))
+
+
+def test_cli_import_then_identify_recovers_the_model(tmp_path):
+    camp = Campaign.quick(axes=("x",))
+    t, cmd = _schedule(camp.experiments(), 0.02)
+    vel = _respond(t, cmd, seed=4)
+    log = tmp_path / "flight.csv"
+    cols = {"t": t} | {f"cmd_v{a}": cmd[:, i] for i, a in enumerate("xyz")}
+    pd.DataFrame(cols | {f"v{a}": vel[:, i] for i, a in enumerate("xyz")}).to_csv(log, index=False)
+    out = tmp_path / "data.parquet"
+    result = CliRunner().invoke(app, ["import", str(log), "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    df = read_dataset(out)
+    assert df["run"].nunique() == len(camp.experiments())
+    model = ModelIdentifier(gain_method="joint").fit(df).model_
+    assert model["axes"]["x"]["gain"] == pytest.approx(K[0], rel=0.05)
+    assert model["axes"]["x"]["time_constant_s"] == pytest.approx(TAU[0], rel=0.1)
+    # A log with no experiment in it: one line, exit 2, nothing written.
+    empty = tmp_path / "hover.csv"
+    pd.DataFrame(
+        {c: np.zeros(100) for c in ("cmd_vx", "cmd_vy", "cmd_vz", "vx", "vy", "vz")}
+        | {"t": np.arange(100) * 0.02}
+    ).to_csv(empty, index=False)
+    bad = CliRunner().invoke(app, ["import", str(empty), "--out", str(tmp_path / "none.parquet")])
+    assert bad.exit_code == 2 and "no sine or step runs" in bad.output
+    assert len(bad.output.strip().splitlines()) == 1
+    assert not (tmp_path / "none.parquet").exists()
