@@ -77,7 +77,7 @@ class MavlinkOptions:
 
     rate_hz: float = 20.0
     telemetry_hz: float = 50.0
-    altitude_m: float = 2.0
+    altitude_m: float = 1.5
     fixed_yaw: bool = True
     yaw_deg: float | None = None
     max_speed_xy_mps: float = 5.0
