@@ -18,9 +18,9 @@ def test_acquire_over_mavlink_records_the_measured_time_base_in_one_flight():
         step_heights_xy=(0.5,),
         settle_s=0.5,
         periods=2,
-        min_sine_s=3.5,
+        min_sine_s=3.2,
         step_at_s=0.5,
-        step_hold_s=3.0,
+        step_hold_s=2.5,
     )
     with peer() as sim:
         df = acquire(camp, vehicle=f"mavlink:{sim.url}", **FAST)
@@ -38,10 +38,10 @@ def test_acquire_over_mavlink_records_the_measured_time_base_in_one_flight():
         assert 0.035 <= np.median(np.diff(r.t)) <= 0.065  # 20 Hz slots
     sine = runs["sine"]
     np.testing.assert_allclose(sine.cmd, 0.5 * np.sin(4.0 * sine.t), atol=1e-9)
-    assert sine.t[-1] >= 3.4
+    assert sine.t[-1] >= 3.1
     step = runs["step"]
     assert np.all(step.cmd[step.t < 0.5] == 0.0) and np.all(step.cmd[step.t >= 0.5] == 0.5)
     # The built-in stabilizer's steady gain is about 1.16 on y (North): the velocity read back
     # in ENU reaches it with the right sign.
-    tail = step.vel[step.t > 2.5]
+    tail = step.vel[step.t > 2.2]
     assert 0.45 < tail.mean() < 0.7
