@@ -37,6 +37,9 @@ def test_ardupilot_handshake_waits_for_the_estimate_then_guided_arm_takeoff_land
             assert np.linalg.norm(state.position - [0.0, 0.0, 1.0]) < 0.15
             _, pos, _, modes, armed = truth(sim)
             assert abs(pos[-1, 2] - 1.0) < 0.15 and armed[-1] and modes[-1] == "guided"
+            # A start point on the ground (as a simulated mission asks) hovers above it.
+            state = v.reset([0.3, 0.0, 0.0])
+            assert np.linalg.norm(state.position - [0.3, 0.0, 1.0]) < 0.15
         # Telemetry asked at 50 Hz (20 000 us) before anything else.
         intervals = {c.fields["params"][0]: c.fields["params"][1] for c in _cmds(sim, INTERVAL)}
         assert intervals[32.0] == pytest.approx(20000.0)
@@ -84,6 +87,9 @@ def test_velocity_setpoints_rate_frame_signs_and_fixed_yaw():
             wall = time.monotonic() - t0
             tel_rate = (v.link.telemetry_count - tel0) / wall
             moved = truth(sim)[1][-1] - start
+            v.command([10.0, 10.0, -9.0])  # speed limits: 5 m/s horizontal, 3 m/s vertical
+            np.testing.assert_allclose(v.commanded, [[5 / 2**0.5, 5 / 2**0.5, -3.0]])
+            v.command([0.0, 0.0, 0.0])
         sent = [r for r in sim.setpoints()[n0:] if r.fields["velocity_ned"].any()]
         tb = np.array([r.time_boot_ms for r in sent]) / 1e3
         rate = (len(tb) - 1) / (tb[-1] - tb[0])

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import atexit
 import time
+import warnings
 
 import numpy as np
 
@@ -88,11 +89,15 @@ class MavlinkVehicle(Vehicle):
     def reset(self, position: np.ndarray | None = None) -> State:
         """Take off if needed, fly to ``position`` (ENU from the start point, m; default
         ``(0, 0, altitude_m)``), wait there at rest for ``settle_s`` and start a new run
-        clock (t = 0)."""
+        clock (t = 0). A position below ``min_height_m`` (on the ground, as a simulated
+        mission starts) means ``altitude_m`` above that point: a flying vehicle cannot rest on
+        the ground."""
         self._check_usable()
         target = np.array([0.0, 0.0, self.opts.altitude_m])
         if position is not None:
-            target = as_batch(position, 1)[0]
+            target = as_batch(position, 1)[0].copy()
+            if target[2] < self.opts.min_height_m:
+                target[2] = self.opts.altitude_m
         self._check_in_fence(target)
         if not self._flying:
             self._take_off()
@@ -146,6 +151,15 @@ class MavlinkVehicle(Vehicle):
         vel = ned_to_enu(tel.velocity_ned)
         t = (tel.time_boot_ms - self._t0_ms) / 1e3
         return State(t, pos[None, :], vel[None, :])
+
+    def set_payload(self, mass_kg: np.ndarray | float) -> None:
+        """No effect: a real vehicle carries what it really carries (a mission's simulated
+        gripper cannot load it); warns once."""
+        if not getattr(self, "_payload_warned", False):
+            warnings.warn(
+                "mavlink vehicle: set_payload has no effect on a real vehicle", stacklevel=2
+            )
+            self._payload_warned = True
 
     def land(self) -> None:
         """Zero velocity, hold ``hold_before_land_s``, land, and wait until disarmed."""
