@@ -5,6 +5,9 @@
 * ``builtin`` -- the reduced-order COTS multirotor (fast, vectorised over ``n``);
 * ``model`` -- per-axis transfer functions simulated exactly (option ``models``: a dict of
   ``control.TransferFunction`` or a model-file path), vectorised too;
+* ``rotorpy`` -- a heavy-lift quadrotor on RotorPy's 6-DOF physics behind an opaque stabilizer
+  (option ``params``: a :class:`~cotsuav.vehicles.rotorpy_params.RotorPyParams`); one vehicle
+  per instance, so ``n`` must be 1. Needs the ``rotorpy`` extra; imported only when asked for;
 * ``mavlink:URL[?option=value&...]`` -- one ArduPilot or PX4 multirotor over MAVLink 2
   (:mod:`cotsuav.vehicles.mavlink`); a real-time backend that keeps one flight (one take-off)
   for a whole campaign.
@@ -19,6 +22,22 @@ from .model import ModelVehicle
 
 #: Backends that can step many vehicles in one batch.
 BATCHED = {"builtin", "model"}
+#: Every backend name ``make_vehicle`` knows.
+VEHICLES = ("builtin", "model", "rotorpy")
+
+
+def check_vehicle_name(name: str) -> None:
+    """Raise :class:`ConfigError` for a backend name no factory knows (a ``mavlink:URL``
+    name has its options checked too, without connecting)."""
+    if name.startswith("mavlink:"):
+        from .mavlink.options import parse_vehicle_name
+
+        parse_vehicle_name(name)
+        return
+    if name not in VEHICLES:
+        raise ConfigError(
+            f"unknown vehicle {name!r} (available: {', '.join(VEHICLES)}, mavlink:URL)"
+        )
 
 
 def keeps_session(name: str) -> bool:
@@ -43,6 +62,14 @@ def make_vehicle(name: str, n: int = 1, seed: int | None = None, **options: obje
 
             models = load_model(models)  # type: ignore[arg-type]
         return ModelVehicle(models, n=n, seed=seed, **options)  # type: ignore[arg-type]
+    if name == "rotorpy":
+        from .rotorpy_params import DEFAULT_ROTORPY_PARAMS
+        from .rotorpy_vehicle import RotorPyVehicle
+
+        params = options.pop("params", DEFAULT_ROTORPY_PARAMS)
+        if options:
+            raise ConfigError(f"rotorpy vehicle: unknown option(s) {', '.join(options)}")
+        return RotorPyVehicle(params=params, seed=seed, n=n)  # type: ignore[arg-type]
     if name.startswith("mavlink:"):
         if n != 1:
             raise ConfigError(f"mavlink vehicle: flies one vehicle, not a batch of {n}")
@@ -50,7 +77,8 @@ def make_vehicle(name: str, n: int = 1, seed: int | None = None, **options: obje
 
         url, url_options = parse_vehicle_name(name)
         return MavlinkVehicle(url, seed=seed, **{**url_options, **options})
-    raise ConfigError(f"unknown vehicle {name!r} (available: builtin, model, mavlink:URL)")
+    check_vehicle_name(name)
+    raise ConfigError(f"vehicle {name!r} cannot be built here")
 
 
 __all__ = [
@@ -60,6 +88,7 @@ __all__ = [
     "BuiltinVehicle",
     "ModelVehicle",
     "State",
+    "VEHICLES",
     "Vehicle",
     "keeps_session",
     "make_vehicle",
