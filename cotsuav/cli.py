@@ -69,7 +69,9 @@ def parse_axes(axes: str) -> tuple[str, ...]:
 @friendly
 def acquire_cmd(
     out: Path = typer.Option(..., "--out", help="Dataset file to write (.parquet or .csv)."),
-    vehicle: str = typer.Option("builtin", help="Vehicle backend: builtin or rotorpy."),
+    vehicle: str = typer.Option(
+        "builtin", help="Vehicle backend: builtin, rotorpy or mavlink:URL."
+    ),
     axes: str = typer.Option("x,y,z", help="Axes to excite, comma separated."),
     seed: int = typer.Option(0, help="Random seed (sensor noise)."),
     quick: bool = typer.Option(False, help="Shortened campaign (fewer, shorter runs)."),
@@ -83,6 +85,26 @@ def acquire_cmd(
     with progress_bar("acquire") as update:
         path = acquire_stage(out, vehicle, axes_t, seed, quick, update)
     console.print(f"wrote {path}")
+
+
+@app.command("import")
+@friendly
+def import_cmd(
+    log: Path = typer.Argument(..., help="Flight log: PX4 .ulg, ArduPilot .bin or wide .csv."),
+    out: Path = typer.Option(..., "--out", help="Dataset file to write (.parquet or .csv)."),
+    frame: str = typer.Option("enu", help="Frame of a CSV log: enu or ned."),
+    command: str = typer.Option(
+        "desired", help="ArduPilot: desired (DV*) or target (TV*, after shaping) velocity."
+    ),
+) -> None:
+    """Import a flight log: sine and step runs detected from the command, in the dataset
+    schema (ENU)."""
+    from .stages import import_stage
+
+    path, n, notes = import_stage(log, out, frame.lower(), command.lower())
+    for note in notes:
+        err_console.print(f"note: {note}", highlight=False, soft_wrap=True)
+    console.print(f"wrote {path} ({n} runs)")
 
 
 @app.command("identify")

@@ -11,7 +11,8 @@ import numpy as np
 import pandas as pd
 
 from ..dataset import Run, runs_to_frame
-from ..vehicles import BATCHED, Vehicle, make_vehicle
+from ..errors import ConfigError
+from ..vehicles import BATCHED, Vehicle, keeps_session, make_vehicle
 from .campaign import Campaign, Experiment
 
 Progress = Callable[[int, int], None]
@@ -53,6 +54,58 @@ def fly_batch(
     ]
 
 
+def fly_timed(vehicle: Vehicle, experiment: Experiment, progress: Progress | None = None) -> Run:
+    """Fly one experiment on a real-time vehicle, recording the measured time base.
+
+    ``vehicle.reset()`` starts the run clock; each ``step()`` blocks until the vehicle's next
+    command slot and returns a state stamped by the vehicle's own clock (for MAVLink, the
+    autopilot's ``time_boot_ms``). Sample ``k`` is ``(t_k, cmd_k, vel_k)``: the measured time
+    and velocity, and the command computed at ``t_k`` and sent at that slot (after the
+    vehicle's speed limits, as ``vehicle.commanded`` reports it). A slot that brought no new
+    telemetry (a lost packet) is not recorded, so ``t`` stays strictly increasing.
+    """
+    e = experiment
+    axis = e.axis_index
+    state = vehicle.reset()
+    t0 = state.t
+    full = np.zeros((1, 3))
+    ts: list[float] = []
+    cmds: list[float] = []
+    vels: list[float] = []
+    while (tk := state.t - t0) <= e.duration_s + 1e-9:
+        full[0, axis] = float(e.command(tk))
+        vehicle.command(full)
+        sent = np.asarray(getattr(vehicle, "commanded", full))[0, axis]
+        if not ts or tk > ts[-1]:
+            ts.append(tk)
+            cmds.append(float(sent))
+            vels.append(float(state.velocity[0, axis]))
+        state = vehicle.step()
+        if progress is not None and len(ts) % 20 == 0:
+            progress(int(round(1000 * min(tk / e.duration_s, 1.0))), 1000)
+    vehicle.command(np.zeros(3))
+    if progress is not None:
+        progress(1000, 1000)
+    return Run(
+        e.run, e.kind, e.axis, e.amplitude, e.omega, np.array(ts), np.array(cmds), np.array(vels)
+    )
+
+
+def _check_speed_limits(vehicle: Vehicle, experiments: Sequence[Experiment]) -> None:
+    """Refuse a campaign whose commands exceed the vehicle's speed limits (they would be
+    clipped, and the clipped runs would not be the experiments asked for)."""
+    limits = getattr(vehicle, "max_speed_mps", None)
+    if limits is None:
+        return
+    for e in experiments:
+        limit = limits[e.axis_index]
+        if e.amplitude > limit + 1e-9:
+            raise ConfigError(
+                f"run {e.run}: {e.amplitude:g} m/s exceeds the vehicle's speed limit "
+                f"{limit:g} m/s on {e.axis} (lower the campaign's amplitudes or raise the limit)"
+            )
+
+
 def acquire(
     campaign: Campaign | None = None,
     vehicle: str = "builtin",
@@ -63,7 +116,10 @@ def acquire(
 ) -> pd.DataFrame:
     """Run a campaign on a vehicle backend and return the dataset table.
 
-    Batched backends fly every run at once. The others fly one vehicle per run, each seeded
+    Batched backends fly every run at once. Session backends (a real aircraft over MAVLink)
+    keep one vehicle for the whole campaign: one take-off, each run started at rest from
+    ``reset()`` and recorded on the vehicle's clock (:func:`fly_timed`), one landing at the
+    end (also on Ctrl-C or an error). The others fly one vehicle per run, each seeded
     ``seed + i`` (run ``i``), in ``workers`` processes (default: the CPUs this process may
     use); the data do not depend on ``workers``. The processes are spawned, so a script that
     calls this with ``workers > 1`` needs the usual ``if __name__ == "__main__":`` guard.
@@ -73,6 +129,8 @@ def acquire(
     if vehicle in BATCHED:
         with make_vehicle(vehicle, n=len(experiments), seed=seed, **vehicle_options) as v:
             return runs_to_frame(fly_batch(v, experiments, progress))
+    if keeps_session(vehicle):
+        return runs_to_frame(_fly_session(vehicle, seed, vehicle_options, experiments, progress))
     seeds = [None if seed is None else seed + i for i in range(len(experiments))]
     workers = min(workers or available_cpus(), len(experiments))
     if workers <= 1:
@@ -91,6 +149,28 @@ def acquire(
             vehicle, seeds, vehicle_options, experiments, workers, progress, campaign.sample_rate_hz
         )
     )
+
+
+def _fly_session(
+    vehicle: str,
+    seed: int | None,
+    options: dict,
+    experiments: Sequence[Experiment],
+    progress: Progress | None,
+) -> list[Run]:
+    """Fly every experiment on one vehicle, one after the other (see :func:`acquire`)."""
+    runs = []
+    total = len(experiments)
+    with make_vehicle(vehicle, n=1, seed=seed, **options) as v:
+        _check_speed_limits(v, experiments)
+        for i, e in enumerate(experiments):
+
+            def sub(k: int, n: int, i: int = i) -> None:
+                if progress is not None:
+                    progress(i * n + k, total * n)
+
+            runs.append(fly_timed(v, e, sub))
+    return runs
 
 
 def fly_one(

@@ -7,7 +7,10 @@
   ``control.TransferFunction`` or a model-file path), vectorised too;
 * ``rotorpy`` -- a heavy-lift quadrotor on RotorPy's 6-DOF physics behind an opaque stabilizer
   (option ``params``: a :class:`~cotsuav.vehicles.rotorpy_params.RotorPyParams`); one vehicle
-  per instance, so ``n`` must be 1. Needs the ``rotorpy`` extra; imported only when asked for.
+  per instance, so ``n`` must be 1. Needs the ``rotorpy`` extra; imported only when asked for;
+* ``mavlink:URL[?option=value&...]`` -- one ArduPilot or PX4 multirotor over MAVLink 2
+  (:mod:`cotsuav.vehicles.mavlink`); a real-time backend that keeps one flight (one take-off)
+  for a whole campaign.
 """
 
 from __future__ import annotations
@@ -24,9 +27,23 @@ VEHICLES = ("builtin", "model", "rotorpy")
 
 
 def check_vehicle_name(name: str) -> None:
-    """Raise :class:`ConfigError` for a backend name no factory knows."""
+    """Raise :class:`ConfigError` for a backend name no factory knows (a ``mavlink:URL``
+    name has its options checked too, without connecting)."""
+    if name.startswith("mavlink:"):
+        from .mavlink.options import parse_vehicle_name
+
+        parse_vehicle_name(name)
+        return
     if name not in VEHICLES:
-        raise ConfigError(f"unknown vehicle {name!r} (available: {', '.join(VEHICLES)})")
+        raise ConfigError(
+            f"unknown vehicle {name!r} (available: {', '.join(VEHICLES)}, mavlink:URL)"
+        )
+
+
+def keeps_session(name: str) -> bool:
+    """Whether backend ``name`` flies a whole campaign in one session (a real aircraft: one
+    take-off, every run started from ``reset()``), instead of one vehicle per run."""
+    return name.startswith("mavlink:")
 
 
 def make_vehicle(name: str, n: int = 1, seed: int | None = None, **options: object) -> Vehicle:
@@ -53,6 +70,13 @@ def make_vehicle(name: str, n: int = 1, seed: int | None = None, **options: obje
         if options:
             raise ConfigError(f"rotorpy vehicle: unknown option(s) {', '.join(options)}")
         return RotorPyVehicle(params=params, seed=seed, n=n)  # type: ignore[arg-type]
+    if name.startswith("mavlink:"):
+        if n != 1:
+            raise ConfigError(f"mavlink vehicle: flies one vehicle, not a batch of {n}")
+        from .mavlink import MavlinkVehicle, parse_vehicle_name
+
+        url, url_options = parse_vehicle_name(name)
+        return MavlinkVehicle(url, seed=seed, **{**url_options, **options})
     check_vehicle_name(name)
     raise ConfigError(f"vehicle {name!r} cannot be built here")
 
@@ -66,5 +90,6 @@ __all__ = [
     "State",
     "VEHICLES",
     "Vehicle",
+    "keeps_session",
     "make_vehicle",
 ]
