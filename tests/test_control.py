@@ -241,8 +241,11 @@ def test_campaign_runs_both_controllers_on_the_same_cases(tmp_path):
 
 def test_higher_order_model_falls_back_to_its_dominant_pole_with_a_warning():
     model = paper_model()
-    model["axes"]["x"] |= {"relative_order": 2, "time_constants_s": [0.75, 0.1],
-                           "den": [0.075, 0.85, 1.0]}
+    model["axes"]["x"] |= {
+        "relative_order": 2,
+        "time_constants_s": [0.75, 0.1],
+        "den": [0.075, 0.85, 1.0],
+    }
     with pytest.warns(UserWarning, match="dominant pole K=1.16, tau=0.75"):
         smc = design_smc(model)
     assert smc["profiles"]["unladen"]["x"] == design_smc(paper_model())["profiles"]["unladen"]["x"]

@@ -221,3 +221,115 @@ def test_fast_descending_diagonal_move_keeps_control():
         heights.append(s.position[0, 2])
     assert min(heights) > 0.6
     assert np.abs(s.position[0] - target[0]).max() < 0.1
+
+
+def test_smc_lands_on_rotorpy_in_wind_with_a_2kg_payload(tmp_path):
+    """The issue's field test on the 6-DOF vehicle, with the model the default rotorpy
+    campaign identifies (README: Gx = Gy = 1.00/(1+0.64 s), Gz = 1.03/(1+0.30 s))."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from cotsuav.cli import app
+    from cotsuav.identification import write_model
+    from cotsuav.identification.model_file import first_order_model
+
+    model = {
+        "axes": {
+            "x": first_order_model(1.0, 0.64),
+            "y": first_order_model(1.0, 0.64),
+            "z": first_order_model(1.03, 0.30),
+        }
+    }
+    path = tmp_path / "model.json"
+    write_model(model, path)
+    out = tmp_path / "fly"
+    result = CliRunner().invoke(
+        app,
+        [
+            "fly",
+            "--model",
+            str(path),
+            "--controller",
+            "smc",
+            "--vehicle",
+            "rotorpy",
+            "--target",
+            "10,5,3",
+            "--wind-speed",
+            "1.3889",
+            "--gusts",
+            "--payload",
+            "2",
+            "--seed",
+            "2",
+            "--out",
+            str(out),
+        ],
+    )
+    assert result.exit_code == 0, result.output
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["landed"] is True
+    assert 1.0 < metrics["settle_to_bound_ratio"] < 3.0
+
+
+def test_mixer_gives_up_yaw_before_roll_and_pitch():
+    from cotsuav.vehicles.rotorpy_vehicle import desaturate
+
+    veh = RotorPyVehicle(seed=0)
+    mr = veh.stabilizer
+    k = mr.k_eta
+    hover = mr.mass * GRAVITY
+    wrench = np.array([hover, 0.5, -0.3, 3.0])  # a yaw moment far beyond what the motors give
+    speeds = np.sign(f := mr.TM_to_f @ wrench) * np.sqrt(np.abs(f) / k)
+    out = desaturate(mr, speeds)
+    assert np.all(out >= mr.rotor_speed_min - 1e-9) and np.all(out <= mr.rotor_speed_max + 1e-9)
+    got = mr.f_to_TM @ (k * out**2)
+    np.testing.assert_allclose(got[:3], wrench[:3], rtol=1e-9, atol=1e-9)  # thrust, roll, pitch
+    assert 0 < got[3] < wrench[3]  # yaw reduced, same sign
+    # A wrench the motors can give passes unchanged.
+    easy = np.array([hover, 0.2, 0.1, 0.02])
+    f = mr.TM_to_f @ easy
+    np.testing.assert_allclose(desaturate(mr, np.sqrt(f / k)), np.sqrt(f / k))
+
+
+def test_mission_on_rotorpy_places_bricks_in_wind(tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from cotsuav.cli import app
+    from cotsuav.identification import write_model
+    from cotsuav.identification.model_file import first_order_model
+
+    model = {
+        "axes": {
+            "x": first_order_model(1.0, 0.64),
+            "y": first_order_model(1.0, 0.64),
+            "z": first_order_model(1.03, 0.30),
+        }
+    }
+    path = tmp_path / "model.json"
+    write_model(model, path)
+    out = tmp_path / "mission"
+    result = CliRunner().invoke(
+        app,
+        [
+            "mission",
+            "--model",
+            str(path),
+            "--vehicle",
+            "rotorpy",
+            "--bricks",
+            "3",
+            "--wind-speed",
+            "1.3889",
+            "--gusts",
+            "--out",
+            str(out),
+        ],
+    )
+    assert result.exit_code == 0, result.output
+    tot = json.loads((out / "mission.json").read_text())["totals"]
+    assert tot["placed"] == 3 and tot["dropped"] == 0
+    assert tot["max_abs_placement_error_m"] <= 0.08

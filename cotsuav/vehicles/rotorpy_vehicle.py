@@ -96,6 +96,46 @@ def _build(params: RotorPyParams, payload_kg: float) -> Multirotor:
     )
 
 
+def _fit(base: np.ndarray, d: np.ndarray, lo: float, hi: float) -> float:
+    """Largest ``a`` in [0, 1] with ``lo <= base + a d <= hi`` on every rotor (0 if none)."""
+    a = 1.0
+    for b, di in zip(base, d, strict=True):
+        if di > 0:
+            a = min(a, (hi - b) / di)
+            if b < lo:
+                a = min(a, 0.0)
+        elif di < 0:
+            a = min(a, (lo - b) / di)
+            if b > hi:
+                a = min(a, 0.0)
+    return max(a, 0.0)
+
+
+def desaturate(vehicle: Multirotor, speeds: np.ndarray) -> np.ndarray:
+    """Motor speeds within the rotors' limits, giving up yaw first, then roll and pitch.
+
+    RotorPy's allocation returns whatever speeds the wrench needs, even beyond the motors'
+    range; clipping each motor then distorts the roll and pitch moments too, and a large yaw
+    demand in fast flight can tumble the vehicle. A flight controller's mixer instead keeps the
+    thrust, scales the yaw moment down until every motor fits, and only then the roll and
+    pitch moments.
+    """
+    k = vehicle.k_eta
+    lo, hi = k * vehicle.rotor_speed_min**2, k * vehicle.rotor_speed_max**2
+    forces = k * np.sign(speeds) * speeds**2
+    tm = vehicle.f_to_TM @ forces
+    inv = vehicle.TM_to_f
+    thrust_only = inv[:, 0] * tm[0]
+    roll_pitch = inv[:, 1:3] @ tm[1:3]
+    yaw = inv[:, 3] * tm[3]
+    if not np.all((thrust_only + roll_pitch + yaw >= lo) & (thrust_only + roll_pitch + yaw <= hi)):
+        a_rp = _fit(thrust_only, roll_pitch, lo, hi)
+        a_yaw = _fit(thrust_only + a_rp * roll_pitch, yaw, lo, hi) if a_rp == 1.0 else 0.0
+        forces = thrust_only + a_rp * roll_pitch + a_yaw * yaw
+    forces = np.clip(forces, lo, hi)
+    return np.sqrt(forces / k)
+
+
 def rk4_step(f: Callable[[np.ndarray], np.ndarray], s: np.ndarray, h: float) -> np.ndarray:
     """One classical fourth-order Runge-Kutta step of ``s' = f(s)`` over ``h``."""
     k1 = f(s)
@@ -192,7 +232,7 @@ class RotorPyVehicle(Vehicle):
         v_sp = self.shaper.setpoint(self._cmd, s[_VEL], h)
         state = Multirotor._unpack_state(s)
         cmd = self.stabilizer.get_cmd_motor_speeds(state, {"cmd_v": v_sp})
-        self._rotor_cmd = np.clip(cmd, self.plant.rotor_speed_min, self.plant.rotor_speed_max)
+        self._rotor_cmd = desaturate(self.stabilizer, cmd)
         s = self.integrate(s, self._rotor_cmd, h)
         s[_QUAT] /= np.linalg.norm(s[_QUAT])  # as Multirotor.step does after its solver
         self._s = s
