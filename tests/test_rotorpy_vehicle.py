@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
+from typer.testing import CliRunner
 
+from cotsuav.cli import app
 from cotsuav.errors import ConfigError
 from cotsuav.experiments import Campaign
 from cotsuav.experiments.runner import acquire, fly_one
@@ -223,14 +227,8 @@ def test_fast_descending_diagonal_move_keeps_control():
     assert np.abs(s.position[0] - target[0]).max() < 0.1
 
 
-def test_smc_lands_on_rotorpy_in_wind_with_a_2kg_payload(tmp_path):
-    """The issue's field test on the 6-DOF vehicle, with the model the default rotorpy
-    campaign identifies (README: Gx = Gy = 1.00/(1+0.64 s), Gz = 1.03/(1+0.30 s))."""
-    import json
-
-    from typer.testing import CliRunner
-
-    from cotsuav.cli import app
+def _identified_model_file(tmp_path):
+    """The model the default rotorpy campaign identifies (README), as a model file."""
     from cotsuav.identification import write_model
     from cotsuav.identification.model_file import first_order_model
 
@@ -243,6 +241,13 @@ def test_smc_lands_on_rotorpy_in_wind_with_a_2kg_payload(tmp_path):
     }
     path = tmp_path / "model.json"
     write_model(model, path)
+    return path
+
+
+def test_smc_lands_on_rotorpy_in_wind_with_a_2kg_payload(tmp_path):
+    """The issue's field test on the 6-DOF vehicle, with the model the default rotorpy
+    campaign identifies (README: Gx = Gy = 1.00/(1+0.64 s), Gz = 1.03/(1+0.30 s))."""
+    path = _identified_model_file(tmp_path)
     out = tmp_path / "fly"
     result = CliRunner().invoke(
         app,
@@ -294,23 +299,7 @@ def test_mixer_gives_up_yaw_before_roll_and_pitch():
 
 
 def test_mission_on_rotorpy_places_bricks_in_wind(tmp_path):
-    import json
-
-    from typer.testing import CliRunner
-
-    from cotsuav.cli import app
-    from cotsuav.identification import write_model
-    from cotsuav.identification.model_file import first_order_model
-
-    model = {
-        "axes": {
-            "x": first_order_model(1.0, 0.64),
-            "y": first_order_model(1.0, 0.64),
-            "z": first_order_model(1.03, 0.30),
-        }
-    }
-    path = tmp_path / "model.json"
-    write_model(model, path)
+    path = _identified_model_file(tmp_path)
     out = tmp_path / "mission"
     result = CliRunner().invoke(
         app,
