@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -57,6 +58,22 @@ def progress_bar(label: str) -> Iterator[Callable[[int, int], None]]:
         yield update
 
 
+def check_option(name: str, value: float, minimum: float = 0.0, strict: bool = False) -> None:
+    """Refuse a non-finite option value, or one below ``minimum`` (or equal, if ``strict``)."""
+    ok = math.isfinite(value) and (value > minimum if strict else value >= minimum)
+    if not ok:
+        raise CotsuavError(
+            f"{name} must be a finite number {'>' if strict else '>='} {minimum:g}, got {value}"
+        )
+
+
+def parse_kinds(controller: str) -> list[str]:
+    kinds = [k.strip().lower() for k in controller.split(",") if k.strip()]
+    if not kinds or any(k not in ("smc", "pd") for k in kinds) or len(set(kinds)) != len(kinds):
+        raise CotsuavError(f"--controller: expected smc, pd or smc,pd, got {controller!r}")
+    return kinds
+
+
 def parse_axes(axes: str) -> tuple[str, ...]:
     out = tuple(a.strip().lower() for a in axes.split(",") if a.strip())
     bad = [a for a in out if a not in ("x", "y", "z")]
@@ -81,6 +98,9 @@ def acquire_cmd(
     from .vehicles import check_vehicle_name
 
     check_vehicle_name(vehicle)
+    check_option("--seed", seed)
+    if out.suffix.lower() not in (".csv", ".parquet", ".pq"):
+        raise CotsuavError(f"{out}: unknown file type '{out.suffix}' (use .csv or .parquet)")
     axes_t = parse_axes(axes)
     with progress_bar("acquire") as update:
         path = acquire_stage(out, vehicle, axes_t, seed, quick, update)
@@ -122,6 +142,8 @@ def identify_cmd(
     from .report.tables import model_table
     from .stages import identify_stage
 
+    if settle_s is not None:
+        check_option("--settle-s", settle_s)
     model = identify_stage(data, out, plots, settle_s, gain_method)
     console.print(model_table(model))
     console.print(f"wrote {out}")
@@ -191,18 +213,23 @@ def fly_cmd(
     from .report.tables import flight_table
     from .simulation.fly import Environment
 
-    kinds = [k.strip().lower() for k in controller.split(",") if k.strip()]
-    if not kinds or any(k not in ("smc", "pd") for k in kinds):
-        raise CotsuavError(f"--controller: expected smc, pd or smc,pd, got {controller!r}")
+    kinds = parse_kinds(controller)
     for name, value in (
         ("--wind-speed", wind_speed),
         ("--payload", payload),
+        ("--payload-at", payload_at),
+        ("--hold", hold),
+        ("--gust-intensity", gust_intensity),
+        ("--seed", seed),
+    ):
+        check_option(name, value)
+    for name, value in (
         ("--duration", duration),
         ("--band", band),
-        ("--hold", hold),
+        ("--takeoff-height", takeoff_height),
     ):
-        if not value >= 0:
-            raise CotsuavError(f"{name} must be >= 0, got {value}")
+        check_option(name, value, strict=True)
+    check_option("--wind-dir", wind_dir, -math.inf)
     env = Environment(
         wind_speed, wind_dir, gust_intensity if gusts else 0.0, payload, payload_at, seed=seed
     )
@@ -240,9 +267,9 @@ def campaign_cmd(
     from .report.tables import campaign_table
     from .simulation.campaign import campaign_stage
 
-    if cases < 1:
-        raise CotsuavError(f"--cases must be >= 1, got {cases}")
-    kinds = [k.strip().lower() for k in controller.split(",") if k.strip()]
+    check_option("--cases", cases, 1)
+    check_option("--seed", seed)
+    kinds = parse_kinds(controller)
     summary = campaign_stage(model, cases, kinds, out, controller_file, seed, progress_bar)
     console.print(campaign_table(summary))
     console.print(f"wrote {out}")
@@ -270,8 +297,10 @@ def mission_cmd(
     from .mission.stage import mission_stage
     from .report.tables import mission_table
 
-    if not wind_speed >= 0:
-        raise CotsuavError(f"--wind-speed must be >= 0, got {wind_speed}")
+    check_option("--wind-speed", wind_speed)
+    check_option("--wind-dir", wind_dir, -math.inf)
+    check_option("--gate-hold", gate_hold)
+    check_option("--seed", seed)
     report = mission_stage(
         model,
         out,
@@ -309,6 +338,7 @@ def demo_cmd(
     vs PD -> a shortened brick-wall mission; compared with the paper."""
     from .demo import run_demo
 
+    check_option("--seed", seed)
     run_demo(out, seed=seed, quick=quick, console=console, progress=progress_bar, vehicle=vehicle)
 
 

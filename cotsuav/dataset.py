@@ -97,7 +97,8 @@ def read_dataset(path: str | os.PathLike[str]) -> pd.DataFrame:
     except pd.errors.EmptyDataError:
         raise DataError(f"{name}: file is empty") from None
     except Exception as exc:  # pandas/pyarrow parse errors vary by version
-        raise DataError(f"{name}: cannot be read ({type(exc).__name__}: {exc})") from None
+        first = (str(exc).strip().splitlines() or [""])[0]
+        raise DataError(f"{name}: cannot be read ({type(exc).__name__}: {first})") from None
     return validate_dataset(df, name)
 
 

@@ -19,9 +19,10 @@ from .control.design import AXES
 from .errors import ConfigError
 from .fileio import write_atomic, write_json
 from .identification import read_model
+from .identification.model_file import require_all_axes
 from .simulation.bounds import min_time_3d
 from .simulation.fly import Environment, FlightPlan, fly_batch
-from .vehicles import check_vehicle_name, make_vehicle
+from .vehicles import check_vehicle_name, keeps_session, make_vehicle
 
 
 def design_stage(
@@ -35,8 +36,14 @@ def design_stage(
     ``progress`` is a label -> progress-bar context factory for the PD tuning flights.
     """
     model = read_model(model_path)
+    require_all_axes(model, model_path)
     if tune_pd_on is not None:
         check_vehicle_name(tune_pd_on)
+        if keeps_session(tune_pd_on):
+            raise ConfigError(
+                f"--tune-pd-on {tune_pd_on}: the PD tuning flies dozens of test "
+                "flights at once; tune on a simulator (builtin, rotorpy)"
+            )
     bar = progress or (lambda label: nullcontext(None))
     with bar(f"tune PD on {tune_pd_on}") if tune_pd_on else nullcontext(None) as update:
         ctrl = design_controller(model, tune_pd_on=tune_pd_on, progress=update)
@@ -81,8 +88,17 @@ def fly_stage(
     """Fly each controller on the same seed and conditions; write metrics and trajectories."""
     check_vehicle_name(vehicle)
     model = read_model(model_path)
+    require_all_axes(model, model_path)
     if controller_file is not None:
         ctrl = read_controller(controller_file)
+        for kind in controllers:
+            if kind not in ctrl:
+                raise ConfigError(f"{controller_file}: no '{kind}' section")
+        if "smc" in controllers and profile is not None and profile not in ctrl["smc"]["profiles"]:
+            raise ConfigError(
+                f"{controller_file}: unknown profile {profile!r} (have: "
+                f"{', '.join(ctrl['smc']['profiles'])})"
+            )
     else:
         need_pd = "pd" in controllers
         ctrl = design_controller(model, tune_pd_on="builtin" if need_pd else None, seed=seed)
@@ -98,12 +114,13 @@ def fly_stage(
     bar = progress or (lambda label: nullcontext(None))
     results: dict[str, dict] = {}
     trajectories = {}
-    for kind in controllers:
-        controller = build_controller(ctrl, kind, profile)
+    # Every controller is built (and so checked) before anything flies or is written.
+    built = {kind: build_controller(ctrl, kind, profile) for kind in controllers}
+    for kind, controller in built.items():
         with make_vehicle(vehicle, n=1, seed=seed) as veh, bar(f"fly {kind}") as update:
             res = fly_batch(veh, controller, plan, env, progress=update)
         section = (
-            ctrl["smc"]["profiles"][profile or ctrl["smc"]["default_profile"]]
+            ctrl["smc"]["profiles"][profile or ctrl["smc"].get("default_profile", "unladen")]
             if kind == "smc"
             else ctrl["pd"]["axes"]
         )

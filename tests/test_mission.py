@@ -166,3 +166,35 @@ def test_malformed_scene_refused(tmp_path, model_file, scene, needle):
     )
     _one_line_error(result, str(path), needle)
     assert not out.exists()
+
+
+def test_a_slow_climb_after_a_placement_moves_on_to_the_next_brick(ctrl):
+    # A climb to 10 m cannot finish within 6 s: the mission must still take the next brick,
+    # not fly the one it has just placed again.
+    r = _mission(ctrl, wind=False, max_bricks=2, cruise_height_m=10.0, vertical_timeout_s=6.0)
+    placed = [b for b in r["bricks"] if b["outcome"] == "placed"]
+    assert len(placed) == 2
+    assert len({b["brick_id"] for b in placed}) == 2
+    assert all(b["time_s"] < 120 for b in placed)
+
+
+def test_a_stalled_descent_retries_at_most_max_retries(ctrl):
+    r = _mission(ctrl, wind=False, max_bricks=1, vertical_timeout_s=1.0, max_retries=2)
+    first = next(b for b in r["bricks"] if b["reason"] and "descent" in b["reason"])
+    assert first["retries"] == 3
+    assert first["reason"] == "descent timeout after 3 retries"
+
+
+def test_placement_check_sees_the_vehicle_off_the_slot(ctrl):
+    veh = BuiltinVehicle(seed=0)
+    m = Mission(veh, ctrl, default_scene(), DEFAULT_PATTERN, MissionConfig(), seed=0)
+    job = next(j for j in m.jobs if j.outcome == "pending")
+    slot = np.array([job.slot.x, job.slot.y])
+    true = np.array([*(slot + [0.15, 0.0]), job.slot.z_top])
+    # A perfect camera: the slot estimate is the slot; the vehicle is 15 cm East of it.
+    m._measured_xy = true[:2]
+    phase, _, carrying = m._contact(job, "descend_place", true, slot.copy(), 0.0, True)
+    assert (phase, carrying, job.retries, job.outcome) == ("ascend", True, 1, "pending")
+    m._measured_xy = slot + [0.03, -0.02]
+    phase, _, carrying = m._contact(job, "descend_place", true, slot.copy(), 1.0, True)
+    assert (phase, carrying, job.outcome) == ("ascend_after", False, "placed")

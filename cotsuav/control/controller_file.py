@@ -61,8 +61,13 @@ def _check_gains(
                 f"{where}: gain '{key}' must be {'> 0' if key in positive else '>= 0'}, got {v}"
             )
     a_max = entry.get("a_max")
-    if a_max is not None and (not isinstance(a_max, int | float) or a_max <= 0):
-        raise ConfigError(f"{where}: a_max must be null or > 0, got {a_max!r}")
+    if a_max is not None and (
+        not isinstance(a_max, int | float)
+        or isinstance(a_max, bool)
+        or not math.isfinite(a_max)
+        or a_max <= 0
+    ):
+        raise ConfigError(f"{where}: a_max must be null or a finite number > 0, got {a_max!r}")
 
 
 def check_controller(ctrl: object, name: str = "<controller>") -> None:
@@ -84,6 +89,12 @@ def check_controller(ctrl: object, name: str = "<controller>") -> None:
         profiles = ctrl["smc"].get("profiles") if isinstance(ctrl["smc"], dict) else None
         if not isinstance(profiles, dict) or not profiles:
             raise ConfigError(f"{name}: smc has no profiles")
+        default = ctrl["smc"].get("default_profile", "unladen")
+        if not isinstance(default, str) or default not in profiles:
+            raise ConfigError(
+                f"{name}: smc default_profile {default!r} is not one of the "
+                f"profiles ({', '.join(profiles)})"
+            )
         for prof, axes in profiles.items():
             for axis in AXES:
                 entry = axes.get(axis) if isinstance(axes, dict) else None

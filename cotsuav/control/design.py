@@ -12,8 +12,11 @@ Design rule, per axis, for a model ``K / (1 + tau s)`` with an effective loop de
   final approach rate; ``lambda = f_lambda * min(1/tau, G/3)`` (no faster than the vehicle,
   and a third of the loop budget).
 * **q** from the profile: ``q = f_q * G``; **phi** so that the layer takes the rest of the
-  budget: ``phi = k_s / ((1 - f_q) G)``. A constant disturbance ``|d| < k_s`` then leaves a
-  steady error ``|e| <= phi / lambda`` inside the layer.
+  budget: ``phi = k_s / ((1 - f_q) G)``. Inside the layer ``s' = -G s + d``, so a constant
+  disturbance ``|d| < k_s`` leaves ``|s| <= k_s / G`` and a steady position error
+  ``|e| <= k_s / (G lambda)``: with the paper's models and the 0.1 s default delay about 7 cm
+  on x/y unladen, 12 cm laden, 14 and 24 cm on z. The vehicle's own integrator removes
+  constant disturbances in practice; this bound is what the SMC guarantees alone.
 
 Profiles (``f_lambda``, ``f_q``, command-rate bound ``a_max``):
 
@@ -29,6 +32,8 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass, field
+
+from ..errors import ModelError
 
 AXES = ("x", "y", "z")
 DEFAULT_DELAY_S = 0.1
@@ -72,7 +77,7 @@ def dominant_first_order(entry: dict, axis: str = "?") -> tuple[float, float]:
     if entry.get("delay_s", 0.0) > 0:
         warnings.warn(
             f"axis {axis}: model delay {entry['delay_s']} s is not in the SMC's model; the "
-            "design accounts for it only through the loop budget",
+            "design accounts for it through the loop budget only",
             stacklevel=2,
         )
     return gain, tau
@@ -101,12 +106,22 @@ def design_smc(model: dict, spec: DesignSpec | None = None) -> dict:
     """The ``smc`` section of a controller file: every profile, per axis."""
     spec = spec or DesignSpec()
     profiles: dict[str, dict] = {name: {} for name in PROFILES}
+    missing = [a for a in AXES if a not in model["axes"]]
+    if missing:
+        raise ModelError(
+            f"{model.get('source', '<model>')}: no model for axis "
+            f"{', '.join(missing)}; the position controller needs x, y and z"
+        )
     for axis in AXES:
         entry = model["axes"][axis]
         gain, tau = dominant_first_order(entry, axis)
         delay = spec.delay_s
         if delay is None:
-            delay = float(entry.get("phase_delay_estimate_s") or DEFAULT_DELAY_S)
+            # The loop delay: what the phase says, and at least the model's own delay.
+            est = entry.get("phase_delay_estimate_s")
+            delay = max(
+                DEFAULT_DELAY_S if est is None else float(est), float(entry.get("delay_s", 0.0))
+            )
         delay = max(delay, 0.02)
         for name, prof in PROFILES.items():
             profiles[name][axis] = smc_axis_gains(gain, tau, delay, prof, axis, spec)

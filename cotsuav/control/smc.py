@@ -108,7 +108,7 @@ class SlidingModeController:
         raw = np.clip(raw, -self.u_max, self.u_max)
         step = self.a_max * self.dt
         u = np.clip(np.clip(raw, self.u - step, self.u + step), -self.u_max, self.u_max)
-        u[bad] = 0.0  # lost or corrupt state: hold at once, whatever the rate bound
+        u[bad | ~np.all(np.isfinite(u), axis=1)] = 0.0  # corrupt state or gains: hold at once
         self.s, self.u = s, u
         return u.copy()
 

@@ -51,10 +51,41 @@ def read_model(path: str | os.PathLike[str]) -> dict:
                 or not all(isinstance(c, int | float) and math.isfinite(c) for c in coeffs)
             ):
                 raise ModelError(f"{path}: axis {axis}: {key} must be a list of numbers")
-        delay = entry.get("delay_s", 0.0)
-        if not isinstance(delay, int | float) or not math.isfinite(delay) or delay < 0:
-            raise ModelError(f"{path}: axis {axis}: delay_s must be >= 0")
+        if not any(c != 0 for c in entry["den"]):
+            raise ModelError(f"{path}: axis {axis}: den is all zeros")
+        for key in ("delay_s", "phase_delay_estimate_s"):
+            value = entry.get(key, 0.0)
+            if value is None and key == "phase_delay_estimate_s":
+                continue
+            if (
+                not isinstance(value, int | float)
+                or isinstance(value, bool)
+                or not math.isfinite(value)
+                or value < 0
+            ):
+                raise ModelError(f"{path}: axis {axis}: {key} must be a number >= 0")
+        order = entry.get("relative_order", 1)
+        if not isinstance(order, int) or isinstance(order, bool) or order < 1:
+            raise ModelError(f"{path}: axis {axis}: relative_order must be an integer >= 1")
+        taus = entry.get("time_constants_s", [entry["time_constant_s"]])
+        if (
+            not isinstance(taus, list)
+            or not taus
+            or not all(isinstance(t, int | float) and math.isfinite(t) and t > 0 for t in taus)
+        ):
+            raise ModelError(f"{path}: axis {axis}: time_constants_s must be positive numbers")
+    model.setdefault("source", str(path))
     return model
+
+
+def require_all_axes(model: dict, path: str | os.PathLike[str]) -> None:
+    """Raise :class:`ModelError` unless the model has x, y and z (what a flight needs)."""
+    missing = [a for a in ("x", "y", "z") if a not in model["axes"]]
+    if missing:
+        raise ModelError(
+            f"{path}: no model for axis {', '.join(missing)}; flying needs "
+            "x, y and z (identify a dataset with all three axes)"
+        )
 
 
 def transfer_functions(model: dict) -> dict[str, ct.TransferFunction]:

@@ -143,6 +143,7 @@ class Mission:
             t = state.t
             pos, vel = state.position[0], state.velocity[0]
             true_pos = _true(veh, "true_position", state.position)[0]
+            self._measured_xy = pos[:2]
             if self.wind is not None:
                 veh.set_wind(self.wind.step())
             target, climb = None, None
@@ -198,22 +199,25 @@ class Mission:
                     )
                     gate_t0 = None
                 elif t - phase_t0 > cfg.vertical_timeout_s:
+                    # The descent stalled: realign from the hover, or give the brick up.
                     job.retries += 1
-                    phase, phase_t0 = (
-                        ("align_brick" if phase == "descend_grip" else "align_slot"),
-                        t,
-                    )
+                    phase_t0, gate_t0 = t, None
+                    if job.retries > cfg.max_retries:
+                        phase = self._fail(job, "descent timeout", carrying, t)
+                        carrying = False
+                    else:
+                        phase = "align_brick" if phase == "descend_grip" else "align_slot"
             elif phase in ("ascend", "ascend_after"):
                 target = np.array([true_pos[0], true_pos[1], cfg.cruise_height_m])
                 if phase == "ascend" and job is not None and job.outcome == "pending":
                     target[:2] = self._hold_xy
-                if pos[2] >= cfg.cruise_height_m - 0.15:
+                # At cruise height, or stalled below it: move on either way (the transit
+                # climbs on its own); after a placement that means the next brick.
+                if pos[2] >= cfg.cruise_height_m - 0.15 or t - phase_t0 > cfg.vertical_timeout_s:
                     if phase == "ascend_after":
                         job = queue.pop(0) if queue else None
                         if job is not None:
                             job.started_s = t
-                    phase, phase_t0 = self._after_ascend(job, carrying, phase), t
-                elif t - phase_t0 > cfg.vertical_timeout_s:
                     phase, phase_t0 = self._after_ascend(job, carrying, phase), t
             elif phase == "land":
                 target = np.array([*self.scene.home, 0.0])
@@ -224,6 +228,8 @@ class Mission:
                 for j in ([job] if job is not None else []) + queue:
                     if j.outcome == "pending":
                         j.outcome, j.reason = "skipped", "time limit"
+                        if carrying and j is job:
+                            j.reason += " (the brick carried was set down off the wall)"
                 queue, job = [], None
                 if carrying:
                     carrying = False
@@ -303,7 +309,9 @@ class Mission:
             job.retries += 1  # the magnet missed the plate: go up and align again
             return self._retry_or_skip(job, "grip failed", carrying, t), t, carrying
         slot_xy = np.array([job.slot.x, job.slot.y])
-        seen = None if est is None else est - slot_xy
+        # The camera sees the slot relative to the vehicle: the vehicle's offset from the slot
+        # is its measured position minus the slot's estimated one.
+        seen = None if est is None else self._measured_xy - est
         if seen is not None and np.all(np.abs(seen) <= self.cfg.gate_band_m):
             off = true_pos[:2] - slot_xy
             job.outcome, job.error_xy = "placed", (float(off[0]), float(off[1]))
@@ -322,6 +330,8 @@ class Mission:
     def _fail(self, job: _Job | None, reason: str, carrying: bool, t: float) -> str:
         if job is not None:
             job.outcome, job.reason = "skipped", f"{reason} after {job.retries} retries"
+            if carrying:
+                job.reason += " (the brick carried was set down off the wall)"
         if carrying:
             self.vehicle.set_payload(0.0)
             self._set_profile(False)
@@ -393,6 +403,8 @@ class Mission:
                 else None,
                 "max_abs_placement_error_m": worst,
                 "within_30_minutes": bool(t_end <= CHALLENGE_TIME_S),
+                "time_limit_s": self.cfg.time_limit_s,
+                "within_time_limit": bool(t_end <= self.cfg.time_limit_s),
                 "landed_home": bool(landed),
             },
         }

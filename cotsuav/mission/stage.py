@@ -12,6 +12,7 @@ from ..control import design_controller, read_controller
 from ..errors import ConfigError
 from ..fileio import write_json
 from ..identification import read_model
+from ..identification.model_file import require_all_axes
 from ..simulation.wind import DrydenWind
 from ..vehicles import check_vehicle_name, make_vehicle
 from .pattern import read_pattern
@@ -47,6 +48,7 @@ def mission_stage(
         raise ConfigError(f"--bricks must be >= 1, got {bricks}")
     check_vehicle_name(vehicle)
     model = read_model(model_path)
+    require_all_axes(model, model_path)
     ctrl = (
         read_controller(controller_file)
         if controller_file is not None
@@ -54,8 +56,12 @@ def mission_stage(
     )
     if "smc" not in ctrl:
         raise ConfigError(f"{controller_file}: the mission flies the SMC; no 'smc' section")
-    if laden_profile not in ctrl["smc"]["profiles"]:
-        raise ConfigError(f"unknown profile {laden_profile!r}")
+    source = controller_file or f"controller designed from {model_path}"
+    for name in (laden_profile, "unladen"):
+        if name not in ctrl["smc"]["profiles"]:
+            raise ConfigError(
+                f"{source}: no SMC profile {name!r} (have: {', '.join(ctrl['smc']['profiles'])})"
+            )
     scene = read_scene(scene_file)
     pattern = read_pattern(pattern_file)
     if layers > len(pattern):

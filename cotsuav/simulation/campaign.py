@@ -19,8 +19,10 @@ import pandas as pd
 
 from ..control import build_controller, design_controller, read_controller
 from ..control.design import AXES
+from ..errors import ConfigError
 from ..fileio import write_atomic, write_json
 from ..identification import read_model
+from ..identification.model_file import require_all_axes
 from ..vehicles import BuiltinVehicle
 from .bounds import min_time_3d
 from .fly import Environment, FlightPlan, fly_batch
@@ -140,11 +142,15 @@ def campaign_stage(
 ) -> dict:
     """Run a campaign and write ``results.parquet`` and ``summary.json`` into ``out``."""
     model = read_model(model_path)
+    require_all_axes(model, model_path)
     ctrl = (
         read_controller(controller_file)
         if controller_file is not None
         else design_controller(model, tune_pd_on="builtin" if "pd" in kinds else None)
     )
+    for kind in kinds:
+        if kind not in ctrl:
+            raise ConfigError(f"{controller_file}: no '{kind}' section")
     results = run_campaign(model, ctrl, sample_cases(n_cases, seed), kinds, seed, progress=progress)
     out = Path(out)
     write_atomic(out / "results.parquet", lambda p: results.to_parquet(p, index=False))

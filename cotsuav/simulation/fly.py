@@ -26,6 +26,7 @@ TAKEOFF, MOVE, LANDED = 0, 1, 2
 TAKEOFF_SPEED_MPS = 1.0
 TAKEOFF_GAIN = 1.5
 TAKEOFF_BAND_M = 0.15
+WIND_STREAM = 0x57494E44  # "WIND": spawns the gusts' stream from the flight's seed
 
 
 @dataclass
@@ -84,10 +85,19 @@ def fly_batch(
     ``controller`` is any object with ``command(position, velocity, target) -> (n, 3)``.
     """
     env = env or Environment()
+    for name, value, strict in (
+        ("duration_s", plan.duration_s, True),
+        ("band_m", plan.band_m, True),
+        ("hold_s", plan.hold_s, False),
+    ):
+        if not np.isfinite(value) or value < 0 or (strict and value == 0):
+            raise ConfigError(
+                f"flight plan: {name} must be a finite number "
+                f"{'>' if strict else '>='} 0, got {value}"
+            )
     n, dt = vehicle.n, vehicle.dt
     target = np.broadcast_to(np.asarray(plan.target, float), (n, 3)).copy()
     steps = int(round(plan.duration_s / dt))
-    hold_steps = int(round(plan.hold_s / dt))
     wind = _make_wind(vehicle, env, n, dt, plan)
     payload = np.broadcast_to(np.asarray(env.payload_kg, float), (n,)).copy()
     payload_at = np.broadcast_to(np.asarray(env.payload_at_s, float), (n,)).copy()
@@ -124,6 +134,10 @@ def fly_batch(
         if moving.any():
             cmd = controller.command(pos, vel, target)
             cmd[~moving] = 0.0
+            # Vehicles not yet handed over start from rest: keep the controller's memory of
+            # the last command (its rate bound) at zero for them.
+            if hasattr(controller, "u"):
+                controller.u[~moving] = 0.0
         climb = np.clip(
             TAKEOFF_GAIN * (hover[:, 2] - pos[:, 2]), -TAKEOFF_SPEED_MPS, TAKEOFF_SPEED_MPS
         )
@@ -142,7 +156,8 @@ def fly_batch(
                 inside[:, None], np.maximum(stats.max_err_hold, np.abs(err)), stats.max_err_hold
             ),
         )
-        done = moving & (streak >= hold_steps)
+        # Landed once the streak has lasted hold_s (the first sample inside counts as 0 s).
+        done = inside & (t - settle_at >= plan.hold_s - 1e-9)
         phase[done] = LANDED
         land_at[done] = t
         stats.sq_err[moving] += err[moving] ** 2
@@ -183,14 +198,10 @@ def _make_wind(
     if not _supports(vehicle, "set_wind"):
         raise ConfigError(f"vehicle {type(vehicle).__name__} does not simulate wind")
     height = float(np.mean(np.broadcast_to(np.asarray(plan.target, float), (n, 3))[:, 2]))
+    # Its own random stream: the vehicle's sensor noise is seeded with the same number.
+    seed = None if env.seed is None else np.random.SeedSequence([env.seed, WIND_STREAM])
     return DrydenWind(
-        speed,
-        env.wind_dir_deg,
-        n=n,
-        dt=dt,
-        altitude_m=max(height, 1.0),
-        intensity=gust,
-        seed=env.seed,
+        speed, env.wind_dir_deg, n=n, dt=dt, altitude_m=max(height, 1.0), intensity=gust, seed=seed
     )
 
 

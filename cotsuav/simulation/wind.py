@@ -91,7 +91,7 @@ def _discrete_filters(
     cov = np.linalg.solve(np.eye(k * k) - kron, rhs[..., None])[..., 0].reshape(n, k, k)
     std = np.sqrt(np.einsum("ni,nij,nj->n", c, cov, c))
     scale = np.divide(sigma, std, out=np.zeros(n), where=std > 0)
-    return ad, bd, c * scale[:, None]
+    return ad, bd, c * scale[:, None], cov
 
 
 class DrydenWind:
@@ -123,7 +123,7 @@ class DrydenWind:
         dt: float = 0.02,
         altitude_m: float = 3.0,
         intensity: float | np.ndarray = 1.0,
-        seed: int | None = None,
+        seed: int | np.random.SeedSequence | None = None,
     ) -> None:
         self.n, self.dt = n, dt
         speed = np.broadcast_to(np.asarray(speed_mps, float), (n,))
@@ -135,8 +135,15 @@ class DrydenWind:
         self._rng = np.random.default_rng(seed)
         w20 = np.broadcast_to(np.asarray(intensity, float), (n,)) * speed
         # Per component, the filters of all vehicles stacked: A (n,k,k), B (n,k), C (n,k).
-        self._filters = [_discrete_filters(c, altitude_m, w20, speed, dt) for c in "uvw"]
-        self._x = [np.zeros(f[1].shape) for f in self._filters]
+        filters = [_discrete_filters(c, altitude_m, w20, speed, dt) for c in "uvw"]
+        self._filters = [f[:3] for f in filters]
+        # Start in the stationary distribution: a gust field is already there when the flight
+        # begins (from zero, the slow along-wind filter would take tens of seconds to build up).
+        self._x = []
+        for _, b, _, cov in filters:
+            k = b.shape[1]
+            chol = np.linalg.cholesky(cov + 1e-12 * np.eye(k))
+            self._x.append(np.einsum("nij,nj->ni", chol, self._rng.standard_normal((n, k))))
         self.gust = np.zeros((n, 3))
 
     def step(self) -> np.ndarray:
