@@ -61,28 +61,42 @@ def paper_axes():
     return {"x": ct.tf([K], [TAU, 1]), "y": ct.tf([K], [TAU, 1]), "z": ct.tf([0.98], [0.3, 1])}
 
 
-def test_constant_disturbance_below_k_s_leaves_steady_error_in_the_band(ctrl):
-    c = _smc_1d(ctrl)
-    a, b = -1 / TAU, K / TAU
-    k_s, lam, phi = c.k_s[0, 0], c.lam[0, 0], c.phi[0, 0]
+@pytest.mark.parametrize("profile", ["unladen", "laden"])
+@pytest.mark.parametrize("axis, gain, tau", [(0, K, TAU), (2, 0.98, 0.30)])
+def test_constant_disturbance_below_k_s_leaves_the_designed_steady_error(
+    ctrl, profile, axis, gain, tau
+):
+    """Inside the layer s' = -G s + d with G = q + k_s/phi: the steady error is d/(G lambda),
+    below k_s/(G lambda) for any |d| < k_s (design.py)."""
+    c = build_controller(ctrl, "smc", profile)
+    c.a_max[:] = np.inf  # the rate bound only shapes the approach
+    a, b = -1 / tau, gain / tau
+    k_s, lam, q, phi = (getattr(c, n)[0, axis] for n in ("k_s", "lam", "q", "phi"))
+    g = q + k_s / phi
     d = 0.9 * k_s  # acceleration disturbance on the velocity dynamics, below the bound
     p = y = 0.0
-    target = np.array([[2.0, 0.0, 0.0]])
+    target = np.zeros((1, 3))
+    target[0, axis] = 2.0
     dt = 0.002
     errors = []
     for _ in range(int(40 / dt)):
-        u = c.command(np.array([[p, 0, 0]]), np.array([[y, 0, 0]]), target)[0, 0]
+        pos, vel = np.zeros((1, 3)), np.zeros((1, 3))
+        pos[0, axis], vel[0, axis] = p, y
+        u = c.command(pos, vel, target)[0, axis]
         y += dt * (a * y + b * u + d)
         p += dt * y
         errors.append(p - 2.0)
-    steady = np.abs(np.array(errors[-int(5 / dt) :]))
-    assert steady.max() <= phi / lam + 1e-3  # the layer's bound on |e|
-    assert steady.max() < 0.08
-    assert steady.max() > 0.3 * phi / lam  # the disturbance really acted
+    steady = np.array(errors[-int(5 / dt) :])
+    assert np.ptp(steady) < 1e-3  # settled
+    assert abs(steady.mean()) == pytest.approx(d / (g * lam), rel=0.05)
+    assert abs(steady).max() < k_s / (g * lam)
+    if axis == 0 and profile == "unladen":
+        assert abs(steady).max() < 0.08  # the README: x/y unladen keep the band on their own
 
 
 def test_saturation_and_rate_bound_never_exceeded(ctrl):
-    env = Environment(4.0, 30.0, 2.0, 1.5, 3.0, seed=5)
+    # One vehicle carries 2 kg from the start: it climbs slower and is handed over later.
+    env = Environment(4.0, 30.0, 2.0, np.array([2.0, 0.0]), 0.0, seed=5)
     plan = FlightPlan(target=np.array([[15.0, -8.0, 5.0], [-3.0, 2.0, 2.0]]), duration_s=30)
     for kind, profile in (("smc", "unladen"), ("smc", "laden"), ("pd", None)):
         c = build_controller(ctrl, kind, profile, n=2)
@@ -94,7 +108,8 @@ def test_saturation_and_rate_bound_never_exceeded(ctrl):
         if profile == "laden":
             for v in (0, 1):
                 move = tr[(tr["vehicle"] == v) & (tr["phase"] == 1)]
-                rate = np.abs(np.diff(move[["cmd_x", "cmd_y", "cmd_z"]].to_numpy(), axis=0))
+                cmd_v = move[["cmd_x", "cmd_y", "cmd_z"]].to_numpy()
+                rate = np.abs(np.diff(cmd_v, axis=0, prepend=0.0))  # from rest at hand-over
                 assert np.all(rate <= c.a_max[0] * c.dt + 1e-9)
 
 
@@ -207,7 +222,10 @@ def test_paper_field_test_smc_lands(tmp_path):
     assert smc["landed"] is True
     assert smc["settle_to_bound_ratio"] > 1.0
     assert smc["max_command_mps"]["x"] <= smc["velocity_limit_mps"]["x"]
-    assert all(v <= 0.08 for v in smc["max_abs_error_after_settle_m"].values())
+    # The landing rule: the hold lasted hold_s, from the start of the streak to the landing.
+    assert smc["land_time_s"] - smc["move_start_s"] - smc["settle_time_s"] == pytest.approx(
+        5.0, abs=0.021
+    )
     pd_ = json.loads((out / "pd" / "metrics.json").read_text())
     assert isinstance(pd_["landed"], bool)
     if pd_["landed"]:

@@ -241,3 +241,167 @@ def test_unknown_vehicle_is_one_line(tmp_path):
     ):
         _one_line_error(_run(*args), "unknown vehicle 'nope'")
     assert not list(tmp_path.glob("d.parquet*")) and not (tmp_path / "f").exists()
+
+
+@pytest.fixture
+def files(tmp_path):
+    from cotsuav.control import design_controller
+    from cotsuav.identification import paper_model, write_model
+
+    model = tmp_path / "model.json"
+    write_model(paper_model(), model)
+    no_y = paper_model()
+    del no_y["axes"]["y"]
+    write_model(no_y, tmp_path / "no_y.json")
+    zero_den = paper_model()
+    zero_den["axes"]["x"]["den"] = [0, 0]
+    write_model(zero_den, tmp_path / "zero_den.json")
+    ctrl = design_controller(paper_model(), tune_pd_on=None)
+    ctrl["smc"]["profiles"]["laden"]["x"]["a_max"] = float("nan")
+    (tmp_path / "nan_amax.json").write_text(json.dumps(ctrl))  # json writes NaN as NaN
+    ctrl["smc"]["profiles"]["laden"]["x"]["a_max"] = 1.0
+    ctrl["smc"]["default_profile"] = "gentle"
+    (tmp_path / "bad_default.json").write_text(json.dumps(ctrl))
+    (tmp_path / "garbage.bin").write_bytes(np.random.default_rng(0).bytes(3000))
+    return tmp_path
+
+
+BAD_COMMANDS = [
+    (["design", "{d}/no_y.json", "--out", "{d}/c.json"], "no model for axis y"),
+    (["fly", "--model", "{d}/no_y.json", "--target", "1,1,2", "--out", "{d}/f"], "axis y"),
+    (["validate", "{d}/zero_den.json", "{data}", "--out", "{d}/v.json"], "den is all zeros"),
+    (
+        [
+            "fly",
+            "--model",
+            "{d}/model.json",
+            "--controller-file",
+            "{d}/nan_amax.json",
+            "--target",
+            "1,1,2",
+            "--out",
+            "{d}/f",
+        ],
+        "a_max must be null or a finite number",
+    ),
+    (
+        [
+            "fly",
+            "--model",
+            "{d}/model.json",
+            "--controller-file",
+            "{d}/bad_default.json",
+            "--target",
+            "1,1,2",
+            "--out",
+            "{d}/f",
+        ],
+        "default_profile 'gentle'",
+    ),
+    (["fly", "--model", "{d}/model.json", "--target", "1,1", "--out", "{d}/f"], "X,Y,Z"),
+    (
+        [
+            "fly",
+            "--model",
+            "{d}/model.json",
+            "--target",
+            "1,1,2",
+            "--duration",
+            "inf",
+            "--out",
+            "{d}/f",
+        ],
+        "--duration must be a finite number > 0",
+    ),
+    (
+        ["fly", "--model", "{d}/model.json", "--target", "1,1,2", "--hold", "-1", "--out", "{d}/f"],
+        "--hold must be",
+    ),
+    (
+        [
+            "fly",
+            "--model",
+            "{d}/model.json",
+            "--target",
+            "1,1,2",
+            "--wind-dir",
+            "nan",
+            "--out",
+            "{d}/f",
+        ],
+        "--wind-dir must be a finite number",
+    ),
+    (
+        [
+            "fly",
+            "--model",
+            "{d}/model.json",
+            "--target",
+            "1,1,2",
+            "--takeoff-height",
+            "-1",
+            "--out",
+            "{d}/f",
+        ],
+        "--takeoff-height",
+    ),
+    (
+        ["fly", "--model", "{d}/model.json", "--target", "1,1,2", "--seed", "-1", "--out", "{d}/f"],
+        "--seed",
+    ),
+    (
+        [
+            "fly",
+            "--model",
+            "{d}/model.json",
+            "--target",
+            "1,1,2",
+            "--profile",
+            "nope",
+            "--controller-file",
+            "{d}/nan_amax.json",
+            "--out",
+            "{d}/f",
+        ],
+        "a_max",
+    ),
+    (
+        ["campaign", "--model", "{d}/model.json", "--controller", "", "--out", "{d}/c"],
+        "--controller",
+    ),
+    (["mission", "--model", "{d}/model.json", "--layers", "3", "--out", "{d}/m"], "--layers"),
+    (["identify", "{data}", "--settle-s", "nan", "--out", "{d}/m.json"], "--settle-s"),
+    (["acquire", "--out", "{d}/data.txt"], "unknown file type"),
+    (
+        [
+            "design",
+            "{d}/model.json",
+            "--tune-pd-on",
+            "mavlink:tcp:127.0.0.1:9",
+            "--out",
+            "{d}/c.json",
+        ],
+        "tune on a simulator",
+    ),
+    (["import", "{d}/garbage.bin", "--out", "{d}/m.json"], "not a DataFlash log"),
+]
+
+
+@pytest.mark.parametrize(
+    "args, needle", BAD_COMMANDS, ids=lambda a: a[0] if isinstance(a, list) else None
+)
+def test_bad_options_and_files_are_one_line_errors(files, quick_builtin_file, args, needle):
+    args = [a.format(d=files, data=quick_builtin_file) for a in args]
+    _one_line_error(_run(*args), needle)
+    for out in ("f", "c", "m", "c.json", "v.json", "m.json", "data.txt"):
+        assert not (files / out).exists(), out
+
+
+def test_outputs_have_the_usual_file_mode(tmp_path, quick_builtin_file):
+    import os
+
+    out = tmp_path / "model.json"
+    assert _run("identify", quick_builtin_file, "--out", str(out)).exit_code == 0
+    umask = os.umask(0)
+    os.umask(umask)
+    assert out.stat().st_mode & 0o777 == 0o666 & ~umask

@@ -14,6 +14,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import math
 from pathlib import Path
 
@@ -25,6 +27,10 @@ from .series import FlightSeries, make_series, ned_to_enu
 PSC = ("PSCN", "PSCE", "PSCD")
 COMMAND_FIELDS = {"desired": "DV", "target": "TV"}
 SID_AXES = {18: "lateral", 19: "longitudinal"}
+
+
+#: Every DataFlash message starts with these two bytes.
+DATAFLASH_MAGIC = bytes([0xA3, 0x95])
 
 
 def read_dataflash(path: str | Path, command: str = "desired") -> list[FlightSeries]:
@@ -84,11 +90,18 @@ def _read(name: str, types: tuple[str, ...]) -> dict[str, list]:
         raise LogError(f"{name}: file not found")
     if path.stat().st_size == 0:
         raise LogError(f"{name}: file is empty")
+    with path.open("rb") as fh:
+        if fh.read(2) != DATAFLASH_MAGIC:
+            raise LogError(
+                f"{name}: not a DataFlash log (no 0xA3 0x95 message header at the start)"
+            )
     out: dict[str, list] = {k: [] for k in types}
     try:
-        log = DFReader.DFReader_binary(name, zero_time_base=False)
-        while (m := log.recv_match(type=list(types))) is not None:
-            out[m.get_type()].append(m)
+        # DFReader prints a line per corrupt byte on stdout; the user gets one error instead.
+        with contextlib.redirect_stdout(io.StringIO()):
+            log = DFReader.DFReader_binary(name, zero_time_base=False)
+            while (m := log.recv_match(type=list(types))) is not None:
+                out[m.get_type()].append(m)
     except Exception as exc:  # DFReader raises several types on a corrupt file
         raise LogError(
             f"{name}: not a readable DataFlash log ({type(exc).__name__}: {exc})"
