@@ -31,7 +31,9 @@ def test_steady_state_gain_and_delay_of_the_default_vehicle():
     # PI stabilizer: the final value is the maker's command scaling.
     np.testing.assert_allclose(vel[-1], QUIET.stabilizer_gain, rtol=1e-3)
     delay_steps = int(round(QUIET.delay_s / QUIET.dt))
-    assert np.all(vel[: delay_steps - 1] == 0.0)
+    # The command acts after the transport delay: exactly delay_steps samples still at rest.
+    assert np.all(vel[:delay_steps] == 0.0)
+    assert np.all(vel[delay_steps] > 0.0)
     # The slight overshoot the paper saw: a few per cent, not more.
     overshoot = vel.max(axis=0) / vel[-1] - 1
     assert np.all((overshoot > 0.01) & (overshoot < 0.10))
