@@ -123,7 +123,7 @@ def test_telemetry_loss_commands_a_hold_within_the_timeout_and_lands():
             r for r in sp if r.time_boot_ms > paused_ms and not r.fields["velocity_ned"].any()
         )
         delay = (first_zero.time_boot_ms - paused_ms) / 1e3
-        assert 0.45 <= delay <= 0.5 + 0.06, delay  # 0.5 s timeout, within one slot
+        assert 0.44 <= delay <= 0.5, delay  # the hold within the 0.5 s timeout of the loss
         after = [r for r in sp if r.time_boot_ms >= first_zero.time_boot_ms]
         assert not any(r.fields["velocity_ned"].any() for r in after)
         assert _cmds(sim, SET_MODE)[-1].fields["params"][1] == 9.0 and not sim.armed

@@ -108,12 +108,16 @@ class Link:
         telemetry_timeout_s: float = 0.5,
         command_timeout_s: float = 0.5,
         key: bytes | None = None,
+        telemetry_hz: float = 50.0,
         source_system: int = 255,
         source_component: int = 190,
     ) -> None:
         self.url = url
         self.dt = 1.0 / rate_hz
         self.telemetry_timeout_s = telemetry_timeout_s
+        # Telemetry is lost once no sample has come for the timeout, counted from when the
+        # next sample was due: so the hold goes out within the timeout of the loss itself.
+        self._stale_after_s = max(telemetry_timeout_s - 1.0 / telemetry_hz, 0.0)
         self.command_timeout_s = command_timeout_s
         self._conn = open_connection(url, source_system, source_component)
         if key is not None:
@@ -287,7 +291,7 @@ class Link:
                     if self._mode is not None:
                         wake = min(wake, self._next_slot_local())
                         if self._mode == "velocity" and self.telemetry is not None:
-                            wake = min(wake, self.telemetry.received + self.telemetry_timeout_s)
+                            wake = min(wake, self.telemetry.received + self._stale_after_s)
                 self._receive(max(0.0, wake - time.monotonic()))
                 self._service()
         except Exception as exc:  # the main thread re-raises it as a VehicleError
@@ -378,9 +382,7 @@ class Link:
             if self._mode is None:
                 return
             now = time.monotonic()
-            stale = (
-                self.telemetry is None or now - self.telemetry.received > self.telemetry_timeout_s
-            )
+            stale = self.telemetry is None or now - self.telemetry.received > self._stale_after_s
             urgent = False
             if self._mode == "velocity" and stale and not self.telemetry_lost:
                 self.telemetry_lost = True

@@ -68,6 +68,7 @@ class MavlinkVehicle(Vehicle):
             rate_hz=self.opts.rate_hz,
             telemetry_timeout_s=self.opts.telemetry_timeout_s,
             command_timeout_s=self.opts.command_timeout_s,
+            telemetry_hz=self.opts.telemetry_hz,
             key=self.opts.signing_key(),
             source_system=self.opts.source_system,
             source_component=self.opts.source_component,
