@@ -100,8 +100,14 @@ def fly_stage(
                 f"{', '.join(ctrl['smc']['profiles'])})"
             )
     else:
-        need_pd = "pd" in controllers
-        ctrl = design_controller(model, tune_pd_on="builtin" if need_pd else None, seed=seed)
+        # The PD is tuned by experiments on the vehicle it will fly, when that is a simulator;
+        # a real aircraft cannot fly the dozens of tuning flights, so it gets the built-in's.
+        tune_on = "builtin" if keeps_session(vehicle) else vehicle
+        bar = progress or (lambda label: nullcontext(None))
+        with bar(f"tune PD on {tune_on}") if "pd" in controllers else nullcontext(None) as up:
+            ctrl = design_controller(
+                model, tune_pd_on=tune_on if "pd" in controllers else None, seed=seed, progress=up
+            )
     env = env or Environment(seed=seed)
     plan = FlightPlan(
         target=np.asarray(target, float),

@@ -38,6 +38,10 @@ PHASES = (
     "done",
 )
 CLIMB_SPEED_MPS = 1.0
+#: Height (m) over home where the mission hands the landing to the vehicle's own.
+LAND_HANDOVER_M = 0.3
+#: Low-pass time constant (s) of a load acceleration estimated from measured velocity.
+ACCEL_FILTER_S = 0.1
 
 
 @dataclass(frozen=True)
@@ -100,6 +104,7 @@ class Mission:
         self.camera = Camera(self.cfg.camera, seed=seed)
         self.jobs = self._plan(pattern)
         self.timeline: list[tuple[float, int, float, float]] = []
+        self._accel = _LoadAcceleration()
 
     # -- planning -------------------------------------------------------------------
     def _plan(self, pattern: tuple[str, ...]) -> list[_Job]:
@@ -141,7 +146,7 @@ class Mission:
         steps = int(cfg.time_limit_s / dt) + int(120 / dt)
         for k in range(steps):
             t = state.t
-            pos, vel = state.position[0], state.velocity[0]
+            pos = state.position[0]
             true_pos = _true(veh, "true_position", state.position)[0]
             self._measured_xy = pos[:2]
             if self.wind is not None:
@@ -220,8 +225,10 @@ class Mission:
                             job.started_s = t
                     phase, phase_t0 = self._after_ascend(job, carrying, phase), t
             elif phase == "land":
+                # Down to a low hover over home; the SDK's or autopilot's own landing takes
+                # it from there (a real aircraft's fence floor sits above the ground).
                 target = np.array([*self.scene.home, 0.0])
-                if pos[2] < 0.05:
+                if pos[2] < LAND_HANDOVER_M:
                     phase = "done"
             # --- time limit: whatever is left is skipped, go home
             if phase not in ("goto_home", "land", "done") and t > cfg.time_limit_s - 90.0:
@@ -247,7 +254,8 @@ class Mission:
             veh.command(cmd)
             state = veh.step()
             # --- the magnet: the brick stays only while the load's acceleration is small
-            if carrying and not self.cfg.gripper.holds(_acceleration(veh, vel, state)):
+            accel = self._accel.update(veh, state)
+            if carrying and not self.cfg.gripper.holds(accel):
                 job.outcome, job.reason = "dropped", "gripper acceleration limit exceeded"
                 carrying = False
                 veh.set_payload(0.0)
@@ -415,9 +423,24 @@ def _true(veh: Vehicle, attr: str, fallback: np.ndarray) -> np.ndarray:
     return fallback if value is None else value
 
 
-def _acceleration(veh: Vehicle, prev_vel: np.ndarray, state) -> np.ndarray:
-    """The load's acceleration: the vehicle's own if it reports one, else from velocity."""
-    acc = getattr(veh, "acceleration", None)
-    if acc is not None:
-        return np.asarray(acc)[0]
-    return (state.velocity[0] - prev_vel) / veh.dt
+class _LoadAcceleration:
+    """The load's acceleration: the vehicle's own if it reports one (simulators), else the
+    measured velocity's rate of change over the real time between samples, low-passed over
+    :data:`ACCEL_FILTER_S` so that sensor noise is not taken for a jerk of the load."""
+
+    def __init__(self) -> None:
+        self._t: float | None = None
+        self._v: np.ndarray | None = None
+        self._a = np.zeros(3)
+
+    def update(self, veh: Vehicle, state) -> np.ndarray:
+        acc = getattr(veh, "acceleration", None)
+        if acc is not None:
+            return np.asarray(acc)[0]
+        v = state.velocity[0]
+        if self._t is not None and state.t > self._t:
+            dt = state.t - self._t
+            raw = (v - self._v) / dt
+            self._a += dt / (ACCEL_FILTER_S + dt) * (raw - self._a)
+        self._t, self._v = state.t, v.copy()
+        return self._a
