@@ -156,7 +156,7 @@ class Mission:
             if phase == "takeoff":
                 climb = cfg.cruise_height_m
                 if pos[2] >= cfg.cruise_height_m - 0.15:
-                    phase, phase_t0 = self._next_job_phase(job, t), t
+                    phase, phase_t0 = ("goto_home" if job is None else "goto_pile"), t
                     if job is not None:
                         job.started_s = t
             elif phase in ("goto_pile", "goto_wall", "goto_home"):
@@ -280,9 +280,6 @@ class Mission:
     def _set_profile(self, laden: bool) -> None:
         name = self.cfg.laden_profile if laden else self.cfg.unladen_profile
         self.controller.set_gains(self.gains[name])
-
-    def _next_job_phase(self, job: _Job | None, t: float) -> str:
-        return "goto_home" if job is None else "goto_pile"
 
     def _goto_target(self, phase: str, job: _Job | None) -> np.ndarray:
         cfg = self.cfg

@@ -13,7 +13,7 @@ the hold completed.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
@@ -58,7 +58,6 @@ class FlightResult:
 
     metrics: list[dict]
     trajectory: pd.DataFrame | None = None
-    extra: dict = field(default_factory=dict)
 
 
 class _Streams:
