@@ -322,6 +322,18 @@ def mission_cmd(
     console.print(f"wrote {out}")
 
 
+@app.command("report")
+@friendly
+def report_cmd(
+    folder: Path = typer.Argument(..., help="A folder the stages wrote into (e.g. the demo's)."),
+    out: Path | None = typer.Option(None, "--out", help="HTML file; default FOLDER/report.html."),
+) -> None:
+    """One HTML page with the tables and figures an engineer shows, from a run folder."""
+    from .report.html import write_report
+
+    console.print(f"wrote {write_report(folder, out)}")
+
+
 @app.command("demo")
 @friendly
 def demo_cmd(

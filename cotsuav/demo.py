@@ -19,6 +19,7 @@ from rich.console import Console
 
 from .flight import design_stage, fly_stage
 from .mission.stage import mission_stage
+from .report.html import write_report
 from .report.tables import (
     field_test_comparison,
     flight_table,
@@ -110,8 +111,11 @@ def run_demo(
         progress=progress,
     )
     console.print(mission_table(mission))
+    report_path = write_report(out)
     console.print(f"outputs in {out}/ (figures in {figs}/, {out / 'fly'}/, {out / 'mission'}/)")
+    console.print(f"report: {report_path}")
     return {
+        "report": report_path,
         "out": out,
         "model": model,
         "validation": report,

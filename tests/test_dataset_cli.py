@@ -405,3 +405,8 @@ def test_outputs_have_the_usual_file_mode(tmp_path, quick_builtin_file):
     umask = os.umask(0)
     os.umask(umask)
     assert out.stat().st_mode & 0o777 == 0o666 & ~umask
+
+
+def test_report_of_an_empty_folder_is_a_one_line_error(tmp_path):
+    _one_line_error(_run("report", str(tmp_path)), str(tmp_path), "no model.json")
+    assert not (tmp_path / "report.html").exists()

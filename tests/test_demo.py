@@ -33,3 +33,13 @@ def test_demo_recovers_the_paper_models_within_10_percent(tmp_path):
     mission = json.loads((tmp_path / "mission" / "mission.json").read_text())
     assert mission["totals"]["placed"] == 4 and mission["totals"]["dropped"] == 0
     assert (tmp_path / "mission" / "wall.png").exists()
+    # The report: one page with the numbers just written and every figure, linked.
+    html = (tmp_path / "report.html").read_text()
+    assert f"{model['axes']['x']['gain']:.3f}" in html
+    assert f"{report['overall']['max_mapd_pct']:.1f}" in html
+    import re
+
+    figures = re.findall(r'<img src="([^"]+)"', html)
+    assert "fly/comparison.png" in figures and "mission/wall.png" in figures
+    assert all((tmp_path / f).is_file() for f in figures)
+    assert len(figures) == 8
