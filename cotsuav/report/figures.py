@@ -35,15 +35,19 @@ def spectral_analysis(fr: pd.DataFrame, path: str | os.PathLike[str]) -> Path:
     fig, ax = plt.subplots(figsize=(6, 5))
     lim = [fr["omega"].min() * 0.8, fr["omega"].max() * 1.2]
     ax.plot(lim, lim, "k--", lw=1, label="output = input")
+    # The axes sit on top of each other when the vehicle is LTI: a marker each that shows
+    # through the others.
+    marker = {"x": ("o", 9, "none"), "y": ("s", 6, "none"), "z": (".", 5, None)}
     for axis, g in fr.groupby("axis"):
+        shape, size, face = marker[axis]
         ax.plot(
             g["omega"],
             g["peak_omega"],
-            "o",
-            ms=4,
+            shape,
+            ms=size,
             color=AXIS_COLORS[axis],
+            mfc=face if face else AXIS_COLORS[axis],
             label=f"{axis} axis",
-            alpha=0.7,
         )
     ax.set(
         xscale="log",
