@@ -6,11 +6,14 @@
      "model": {"x": {"gain": K, "time_constant_s": tau}, "y": ..., "z": ...},
      "smc": {"default_profile": "unladen",
              "profiles": {"unladen": {"x": {"lambda": .., "k_s": .., "q": .., "phi": ..,
-                                            "u_max": .., "a_max": null}, ...},
+                                            "u_max": .., "a_max": null,
+                                            "a_brake": ..}, ...},
                           "laden": {...}}},
      "pd": {"axes": {"x": {"kp": .., "kd": .., "u_max": ..}, ...}, "tuning": {...}}}
 
-``a_max`` null means no bound on the command's rate of change. Every gain must be a finite
+``a_max`` null means no bound on the command's rate of change; ``a_brake`` (m/s^2) is the
+deceleration of the braking surface far from the target, null (or absent, as in files
+written before it existed) for the paper's straight surface. Every gain must be a finite
 number >= 0 (``lambda``, ``k_s``, ``u_max``, ``kp`` > 0).
 """
 
@@ -60,14 +63,17 @@ def _check_gains(
             raise ConfigError(
                 f"{where}: gain '{key}' must be {'> 0' if key in positive else '>= 0'}, got {v}"
             )
-    a_max = entry.get("a_max")
-    if a_max is not None and (
-        not isinstance(a_max, int | float)
-        or isinstance(a_max, bool)
-        or not math.isfinite(a_max)
-        or a_max <= 0
-    ):
-        raise ConfigError(f"{where}: a_max must be null or a finite number > 0, got {a_max!r}")
+    for key in ("a_max", "a_brake"):
+        value = entry.get(key)
+        if value is not None and (
+            not isinstance(value, int | float)
+            or isinstance(value, bool)
+            or not math.isfinite(value)
+            or value <= 0
+        ):
+            raise ConfigError(
+                f"{where}: {key} must be null or a finite number > 0, got {value!r}"
+            )
 
 
 def check_controller(ctrl: object, name: str = "<controller>") -> None:
@@ -132,6 +138,7 @@ def smc_gains(ctrl: dict, profile: str | None = None) -> SMCGains:
         phi=_per_axis(p, "phi"),
         u_max=_per_axis(p, "u_max"),
         a_max=np.array([finite_or_inf(p[a].get("a_max")) for a in AXES]),
+        a_brake=np.array([finite_or_inf(p[a].get("a_brake")) for a in AXES]),
     )
 
 

@@ -1,28 +1,35 @@
 """From a model file to controller gains: the documented design rule and the profiles.
 
-Design rule, per axis, for a model ``K / (1 + tau s)`` with an effective loop delay ``d``
-(the model's ``phase_delay_estimate_s`` if it has one, else :data:`DEFAULT_DELAY_S`):
+Design rule, per axis, for a model ``K / (1 + tau s)``. The loop delay ``d`` is what the model
+says (its ``phase_delay_estimate_s``, at least its ``delay_s``; :data:`DEFAULT_DELAY_S` if it
+says nothing) plus a margin ``delay_margin_s`` (0.1 s) for what it does not, and never less
+than ``min_loop_delay_s`` (0.35 s): what a COTS autopilot's own command shaping (acceleration
+and jerk limits, about 0.2 s of dead time on ArduCopter and PX4 SITL) and its telemetry link
+add to a model identified elsewhere. ``DesignSpec(delay_s=...)`` sets ``d`` outright.
 
 * **loop budget** ``G = 0.5 / d`` (1/s): inside the boundary layer the sliding variable decays
-  at ``q + k_s/phi``; keeping that below ``0.5/d`` keeps the delay's phase lag under ~30 deg.
+  at ``q + k_s/phi = G``; keeping that below ``0.5/d`` keeps the delay's phase lag under ~30 deg.
 * **k_s** from the disturbance the design must reject: a velocity-equivalent disturbance
   ``d_v`` (m/s; wind drift, model error) acts on ``s'`` as ``d_v / tau``, so
   ``k_s = margin * d_v / tau``.
 * **lambda** from the wanted approach: on the surface ``e' = -lambda e``, so ``lambda`` sets the
-  final approach rate; ``lambda = f_lambda * min(1/tau, G/3)`` (no faster than the vehicle,
-  and a third of the loop budget).
+  final approach rate; ``lambda = f_lambda * min(2/tau, G)`` (the surface's pole no faster
+  than the layer's, nor than twice the vehicle's).
 * **q** from the profile: ``q = f_q * G``; **phi** so that the layer takes the rest of the
   budget: ``phi = k_s / ((1 - f_q) G)``. Inside the layer ``s' = -G s + d``, so a constant
   disturbance ``|d| < k_s`` leaves ``|s| <= k_s / G`` and a steady position error
-  ``|e| <= k_s / (G lambda)``: with the paper's models and the 0.1 s default delay about 7 cm
-  on x/y unladen, 12 cm laden, 14 and 24 cm on z. The vehicle's own integrator removes
-  constant disturbances in practice; this bound is what the SMC guarantees alone.
+  ``|e| <= k_s / (G lambda)``. The vehicle's own integrator removes constant disturbances in
+  practice; this bound is what the SMC guarantees alone.
+* **a_brake** from the acceleration limit ``a_lim`` (the model's ``accel_limit_mps2`` if it
+  has one, else :data:`DEFAULT_ACCEL_LIMIT`): ``a_brake = f_brake * a_lim``. Far from the
+  target the surface brakes at ``a_brake`` instead of asking for ``lambda |e'|`` (see
+  :mod:`cotsuav.control.smc`), so the reaching law never fights the autopilot's own limiter.
 
-Profiles (``f_lambda``, ``f_q``, command-rate bound ``a_max``):
+Profiles (``f_lambda``, ``f_q``, ``f_brake``, command-rate bound ``a_max``):
 
-* ``unladen`` -- aggressive: ``f_lambda = 1``, ``f_q = 0.6``, no rate bound;
+* ``unladen`` -- aggressive: ``f_lambda = 1``, ``f_q = 0.6``, ``f_brake = 0.8``, no rate bound;
 * ``laden`` -- gentle, so a magnetically held brick is not shaken off: ``f_lambda = 0.6``,
-  ``f_q = 0.25``, ``a_max = 1.0 m/s^2`` on x/y and 0.8 m/s^2 on z.
+  ``f_q = 0.25``, ``f_brake = 0.5``, ``a_max = 1.0 m/s^2`` on x/y and 0.8 m/s^2 on z.
 
 Command saturation defaults: 3 m/s horizontal, 1.5 m/s vertical.
 """
@@ -37,7 +44,14 @@ from ..errors import ModelError
 
 AXES = ("x", "y", "z")
 DEFAULT_DELAY_S = 0.1
+#: Added to the model's own delay for what it does not know (s).
+DELAY_MARGIN_S = 0.1
+#: The smallest loop delay a design assumes (s): a COTS autopilot's shaping and link.
+MIN_LOOP_DELAY_S = 0.3
 DEFAULT_U_MAX = {"x": 3.0, "y": 3.0, "z": 1.5}
+#: Acceleration limits (m/s^2) assumed when the model has none: at or below ArduCopter's
+#: and PX4's defaults (ArduCopter SITL: 2.5 horizontal, 1.0 vertical measured).
+DEFAULT_ACCEL_LIMIT = {"x": 2.0, "y": 2.0, "z": 1.0}
 
 
 @dataclass(frozen=True)
@@ -46,12 +60,13 @@ class Profile:
 
     f_lambda: float
     f_q: float
+    f_brake: float
     a_max: dict[str, float | None] = field(default_factory=dict)
 
 
 PROFILES = {
-    "unladen": Profile(1.0, 0.6, {"x": None, "y": None, "z": None}),
-    "laden": Profile(0.6, 0.25, {"x": 1.0, "y": 1.0, "z": 0.8}),
+    "unladen": Profile(1.0, 0.6, 0.8, {"x": None, "y": None, "z": None}),
+    "laden": Profile(0.6, 0.25, 0.5, {"x": 1.0, "y": 1.0, "z": 0.8}),
 }
 
 
@@ -61,7 +76,10 @@ class DesignSpec:
 
     disturbance_mps: float = 0.3
     margin: float = 1.2
+    #: The loop delay (s) outright; None: from the model (module docstring).
     delay_s: float | None = None
+    delay_margin_s: float = DELAY_MARGIN_S
+    min_loop_delay_s: float = MIN_LOOP_DELAY_S
     u_max: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_U_MAX))
 
 
@@ -84,14 +102,22 @@ def dominant_first_order(entry: dict, axis: str = "?") -> tuple[float, float]:
 
 
 def smc_axis_gains(
-    gain: float, tau: float, delay_s: float, profile: Profile, axis: str, spec: DesignSpec
+    gain: float,
+    tau: float,
+    delay_s: float,
+    profile: Profile,
+    axis: str,
+    spec: DesignSpec,
+    accel_limit: float | None = None,
 ) -> dict[str, float | None]:
-    """SMC gains of one axis by the design rule (module docstring)."""
+    """SMC gains of one axis by the design rule (module docstring); ``delay_s`` is the loop
+    delay ``d`` (s), ``accel_limit`` the vehicle's (m/s^2; None: the default)."""
     budget = 0.5 / delay_s
     k_s = spec.margin * spec.disturbance_mps / tau
-    lam = profile.f_lambda * min(1.0 / tau, budget / 3.0)
+    lam = profile.f_lambda * min(2.0 / tau, budget)
     q = profile.f_q * budget
     phi = k_s / ((1.0 - profile.f_q) * budget)
+    a_lim = DEFAULT_ACCEL_LIMIT[axis] if accel_limit is None else float(accel_limit)
     return {
         "lambda": lam,
         "k_s": k_s,
@@ -99,7 +125,17 @@ def smc_axis_gains(
         "phi": phi,
         "u_max": spec.u_max[axis],
         "a_max": profile.a_max.get(axis),
+        "a_brake": profile.f_brake * a_lim,
     }
+
+
+def loop_delay(entry: dict, spec: DesignSpec) -> float:
+    """The loop delay ``d`` (s) the design budgets for one model axis (module docstring)."""
+    if spec.delay_s is not None:
+        return max(float(spec.delay_s), 0.02)
+    est = entry.get("phase_delay_estimate_s")
+    own = max(DEFAULT_DELAY_S if est is None else float(est), float(entry.get("delay_s", 0.0)))
+    return max(own + spec.delay_margin_s, spec.min_loop_delay_s)
 
 
 def design_smc(model: dict, spec: DesignSpec | None = None) -> dict:
@@ -115,16 +151,10 @@ def design_smc(model: dict, spec: DesignSpec | None = None) -> dict:
     for axis in AXES:
         entry = model["axes"][axis]
         gain, tau = dominant_first_order(entry, axis)
-        delay = spec.delay_s
-        if delay is None:
-            # The loop delay: what the phase says, and at least the model's own delay.
-            est = entry.get("phase_delay_estimate_s")
-            delay = max(
-                DEFAULT_DELAY_S if est is None else float(est), float(entry.get("delay_s", 0.0))
-            )
-        delay = max(delay, 0.02)
+        delay = loop_delay(entry, spec)
+        accel = entry.get("accel_limit_mps2")
         for name, prof in PROFILES.items():
-            profiles[name][axis] = smc_axis_gains(gain, tau, delay, prof, axis, spec)
+            profiles[name][axis] = smc_axis_gains(gain, tau, delay, prof, axis, spec, accel)
     return {"default_profile": "unladen", "profiles": profiles}
 
 

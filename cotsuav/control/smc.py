@@ -13,6 +13,16 @@ Beyond the paper, as a flying tool needs: ``sign`` replaced by ``sat(s / phi)`` 
 layer of width ``phi`` (against chattering), the command saturated at ``u_max`` per axis, and
 an optional bound ``a_max`` on the command's rate of change (gentle when laden). A NaN in the
 measured state gives a zero (hold) command on that vehicle, never a NaN command.
+
+**Braking surface** (optional, ``a_brake`` finite): far from the target the straight surface
+``e' = -lambda e`` asks for a deceleration ``lambda |e'|`` that a vehicle with an acceleration
+limit does not have: it overshoots the surface and the reaching law then fights its own lag.
+The surface is bent there into the constant-deceleration curve of
+:func:`~cotsuav.kinematics.braking_curve`: ``s = sigma(e) + e'`` with ``sigma(e) = lambda e``
+for ``|e| <= a_brake / lambda^2`` (the paper's surface, unchanged near the target) and
+``sign(e) sqrt(2 a_brake |e| - (a_brake / lambda)^2)`` beyond, which brakes at ``a_brake``.
+The control keeps the paper's form with ``lambda`` replaced by the local slope ``sigma'(e)``:
+``u = (-k_s sat(s/phi) - q s - A y - sigma'(e) y) / B``. ``a_brake = inf`` is the paper's law.
 """
 
 from __future__ import annotations
@@ -20,6 +30,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from ..kinematics import braking_curve, braking_slope
 
 
 def _as(value: object, n: int) -> np.ndarray:
@@ -38,6 +50,7 @@ class SMCGains:
     phi : boundary-layer width (m/s); 0 for the pure ``sign``
     u_max : command saturation (m/s)
     a_max : bound on the command's rate of change (m/s^2); inf for none
+    a_brake : deceleration of the braking surface (m/s^2); inf for the paper's straight one
     """
 
     lam: np.ndarray
@@ -46,6 +59,7 @@ class SMCGains:
     phi: np.ndarray
     u_max: np.ndarray
     a_max: np.ndarray
+    a_brake: np.ndarray | float = np.inf
 
 
 class SlidingModeController:
@@ -84,6 +98,7 @@ class SlidingModeController:
             _as(gains.u_max, n),
             _as(gains.a_max, n),
         )
+        self.a_brake = _as(gains.a_brake, n)
 
     def reset(self) -> None:
         self.u = np.zeros((self.n, 3))
@@ -101,8 +116,9 @@ class SlidingModeController:
         with np.errstate(invalid="ignore", over="ignore"):
             e = position - target
             y = velocity
-            s = self.lam * e + y
-            raw = (-self.k_s * self.switching(s) - self.q * s - self.a * y - self.lam * y) / self.b
+            s = braking_curve(e, self.lam, self.a_brake) + y
+            slope = braking_slope(e, self.lam, self.a_brake)
+            raw = (-self.k_s * self.switching(s) - self.q * s - self.a * y - slope * y) / self.b
         raw[bad] = 0.0
         s[bad] = 0.0
         raw = np.clip(raw, -self.u_max, self.u_max)

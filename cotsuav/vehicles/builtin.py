@@ -3,7 +3,12 @@
 Per axis (ENU; index 0 = x East, 1 = y North, 2 = z Up) the vehicle is
 
 * a **transport delay** of ``delay_s`` on the command, then **saturation** at
-  ``max_cmd_mps`` and an optional **rate limit** (m/s^2) on the velocity reference;
+  ``max_cmd_mps`` and optional autopilot-style **command shaping**: an acceleration limit
+  ``rate_limit_mps2`` (m/s^2) on the velocity reference and, with it, a jerk limit
+  ``jerk_limit_mps3`` (m/s^3): the reference accelerates toward the command along the
+  braking curve of :mod:`cotsuav.kinematics` (so it stops accelerating without overshoot),
+  its acceleration changing at most at the jerk limit, as ArduPilot's and PX4's position
+  controllers shape a velocity setpoint;
 * an opaque **stabilizer**: a PI velocity loop on the scaled reference
   ``r = stabilizer_gain * u`` that computes force with the *nominal* mass ``m0 = mass_kg``:
   ``F_des = m0 (kp (r - v) + ki I)``, ``I' = r - v``;
@@ -36,6 +41,7 @@ import control as ct
 import numpy as np
 from scipy.linalg import expm
 
+from ..kinematics import braking_curve
 from .base import State, Vehicle, as_batch
 
 GRAVITY = 9.81
@@ -68,6 +74,8 @@ class BuiltinParams:
     max_cmd_mps: tuple[float, float, float] = _axes(12.0, 12.0, 6.0)
     #: Optional rate limit on the velocity reference (m/s^2); None for none.
     rate_limit_mps2: tuple[float, float, float] | None = None
+    #: Optional jerk limit of the command shaping (m/s^3); needs ``rate_limit_mps2``.
+    jerk_limit_mps3: tuple[float, float, float] | None = None
     delay_s: float = 0.04
     vel_noise_mps: float = 0.02
     pos_noise_m: float = 0.005
@@ -128,6 +136,9 @@ class BuiltinVehicle(Vehicle):
         self._cmd = np.zeros((self.n, 3))
         self._max = np.asarray(p.max_cmd_mps, dtype=float)
         self._rate = None if p.rate_limit_mps2 is None else np.asarray(p.rate_limit_mps2, float)
+        self._jerk = None if p.jerk_limit_mps3 is None else np.asarray(p.jerk_limit_mps3, float)
+        if self._jerk is not None and self._rate is None:
+            raise ValueError("builtin vehicle: a jerk limit needs an acceleration limit")
         self._mats_for(self._payload)
         self.reset()
 
@@ -161,6 +172,7 @@ class BuiltinVehicle(Vehicle):
             self._x[:, :, 0] = as_batch(position, self.n)
         self._queue = np.zeros((self._delay + 1, self.n, 3))
         self._ref = np.zeros((self.n, 3))
+        self._ref_accel = np.zeros((self.n, 3))
         self._cmd = np.zeros((self.n, 3))
         self._state = self._measure()
         return self._state
@@ -193,11 +205,7 @@ class BuiltinVehicle(Vehicle):
         self._queue[-1] = self._cmd
         u = np.clip(self._queue[0], -self._max, self._max)
         target = u * np.asarray(self.params.stabilizer_gain)
-        if self._rate is None:
-            self._ref = target
-        else:
-            step = self._rate * self.dt
-            self._ref = self._ref + np.clip(target - self._ref, -step, step)
+        self._ref = self._shape(target)
         inputs = np.zeros((self.n, 3, _NU))
         inputs[:, :, 0] = self._ref
         inputs[:, :, 1] = self._wind
@@ -211,6 +219,22 @@ class BuiltinVehicle(Vehicle):
 
     def read(self) -> State:
         return self._state
+
+    def _shape(self, target: np.ndarray) -> np.ndarray:
+        """The velocity reference after the command shaping (module docstring)."""
+        if self._rate is None:
+            return target
+        dt = self.dt
+        if self._jerk is None:
+            step = self._rate * dt
+            return self._ref + np.clip(target - self._ref, -step, step)
+        # Acceleration wanted: what still lets it fall to zero at the jerk limit by the time
+        # the reference reaches the command (slope jerk/accel near zero, as autopilots use).
+        wanted = braking_curve(target - self._ref, self._jerk / self._rate, self._jerk)
+        wanted = np.clip(wanted, -self._rate, self._rate)
+        jstep = self._jerk * dt
+        self._ref_accel = self._ref_accel + np.clip(wanted - self._ref_accel, -jstep, jstep)
+        return self._ref + self._ref_accel * dt
 
     @property
     def true_position(self) -> np.ndarray:
