@@ -71,9 +71,7 @@ def _check_gains(
             or not math.isfinite(value)
             or value <= 0
         ):
-            raise ConfigError(
-                f"{where}: {key} must be null or a finite number > 0, got {value!r}"
-            )
+            raise ConfigError(f"{where}: {key} must be null or a finite number > 0, got {value!r}")
 
 
 def check_controller(ctrl: object, name: str = "<controller>") -> None:
