@@ -22,7 +22,7 @@ from .identification import read_model
 from .identification.model_file import require_all_axes
 from .simulation.bounds import min_time_3d
 from .simulation.fly import Environment, FlightPlan, fly_batch
-from .vehicles import check_vehicle_name, keeps_session, make_vehicle
+from .vehicles import check_vehicle_name, is_sitl_name, keeps_session, make_vehicle
 
 
 def design_stage(
@@ -123,7 +123,10 @@ def fly_stage(
     # Every controller is built (and so checked) before anything flies or is written.
     built = {kind: build_controller(ctrl, kind, profile) for kind in controllers}
     for kind, controller in built.items():
-        with make_vehicle(vehicle, n=1, seed=seed) as veh, bar(f"fly {kind}") as update:
+        folder = out if len(controllers) == 1 else out / kind
+        # A simulator cotsuav launches leaves its onboard log in the output folder.
+        logs = {"keep_logs": str(folder)} if is_sitl_name(vehicle) else {}
+        with make_vehicle(vehicle, n=1, seed=seed, **logs) as veh, bar(f"fly {kind}") as update:
             res = fly_batch(veh, controller, plan, env, progress=update)
         section = (
             ctrl["smc"]["profiles"][profile or ctrl["smc"].get("default_profile", "unladen")]
@@ -138,7 +141,6 @@ def fly_stage(
             "seed": seed,
             "conditions": _conditions(env),
         }
-        folder = out if len(controllers) == 1 else out / kind
         write_json(folder / "metrics.json", metrics)
         traj = res.trajectory
         write_atomic(folder / "trajectory.csv", lambda p, tr=traj: tr.to_csv(p, index=False))

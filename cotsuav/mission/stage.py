@@ -74,7 +74,14 @@ def mission_stage(
     bar = progress or (lambda label: nullcontext(None))
     with make_vehicle(vehicle, n=1, seed=seed) as veh, bar("mission") as update:
         wind = None
-        if wind_speed_mps > 0:
+        if callable(getattr(veh, "configure", None)):  # an autopilot simulator: its own wind
+            from ..simulation.fly import Environment, configure_environment
+
+            gust = 1.0 if gusts else 0.0
+            configure_environment(
+                veh, Environment(wind_speed_mps, wind_dir_deg, gust), cfg.cruise_height_m
+            )
+        elif wind_speed_mps > 0:
             wind = DrydenWind(
                 wind_speed_mps,
                 wind_dir_deg,

@@ -100,6 +100,8 @@ def fly_batch(
     wind = _make_wind(vehicle, env, n, dt, plan)
     payload = np.broadcast_to(np.asarray(env.payload_kg, float), (n,)).copy()
     payload_at = np.broadcast_to(np.asarray(env.payload_at_s, float), (n,)).copy()
+    if _configures(vehicle):
+        payload[:] = 0.0  # the vehicle carries it from take-off (configure_environment)
     attached = np.zeros(n, dtype=bool)
     if np.any(payload > 0) and not _supports(vehicle, "set_payload"):
         raise ConfigError(f"vehicle {type(vehicle).__name__} does not simulate payload")
@@ -187,11 +189,52 @@ def _supports(vehicle: Vehicle, method: str) -> bool:
     return getattr(type(vehicle), method) is not getattr(Vehicle, method)
 
 
+def _configures(vehicle: Vehicle) -> bool:
+    """Whether the vehicle simulates its environment itself (an autopilot simulator):
+    ``configure(wind_speed_mps, wind_dir_deg, turbulence_mps, payload_kg)`` before take-off."""
+    return callable(getattr(vehicle, "configure", None))
+
+
+def configure_environment(vehicle: Vehicle, env: Environment, height_m: float) -> None:
+    """Hand ``env`` to a vehicle that simulates it itself (one vehicle): mean wind, the
+    turbulence of the same Dryden gusts at ``height_m`` (their horizontal sigma, m/s) and the
+    payload, carried from take-off.
+
+    Raises
+    ------
+    ConfigError
+        A payload attached later than take-off (``payload_at_s`` > 0): the simulator carries
+        it as frame mass from launch.
+    """
+    from ..vehicles.sitl import turbulence_mps
+
+    def one(value) -> float:
+        return float(np.mean(np.asarray(value, float)))
+
+    speed, payload, at = one(env.wind_speed_mps), one(env.payload_kg), one(env.payload_at_s)
+    if payload > 0 and at > 0:
+        raise ConfigError(
+            f"vehicle {type(vehicle).__name__}: a payload attached at {at:g} s cannot be "
+            "simulated (it is frame mass from take-off); use --payload-at 0"
+        )
+    turb = turbulence_mps(speed, one(env.gust_intensity), max(height_m, 1.0))
+    vehicle.configure(  # type: ignore[attr-defined]
+        wind_speed_mps=speed,
+        wind_dir_deg=one(env.wind_dir_deg),
+        turbulence_mps=turb,
+        payload_kg=payload,
+    )
+
+
 def _make_wind(
     vehicle: Vehicle, env: Environment, n: int, dt: float, plan: FlightPlan
 ) -> DrydenWind | None:
     speed = np.broadcast_to(np.asarray(env.wind_speed_mps, float), (n,))
     gust = np.broadcast_to(np.asarray(env.gust_intensity, float), (n,))
+    if _configures(vehicle):
+        height = float(np.mean(np.broadcast_to(np.asarray(plan.target, float), (n, 3))[:, 2]))
+        configure_environment(vehicle, env, height)
+        return None
     if not np.any(speed > 0):
         return None
     if not _supports(vehicle, "set_wind"):

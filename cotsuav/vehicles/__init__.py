@@ -10,7 +10,10 @@
   per instance, so ``n`` must be 1. Needs the ``rotorpy`` extra; imported only when asked for;
 * ``mavlink:URL[?option=value&...]`` -- one ArduPilot or PX4 multirotor over MAVLink 2
   (:mod:`cotsuav.vehicles.mavlink`); a real-time backend that keeps one flight (one take-off)
-  for a whole campaign.
+  for a whole campaign;
+* ``sitl[?option=value&...]`` and ``px4-sih[?...]`` -- ArduCopter SITL or PX4 SIH started by
+  cotsuav itself (:mod:`cotsuav.vehicles.sitl`) and flown over MAVLink; one vehicle, one
+  session, like ``mavlink:``.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from .model import ModelVehicle
 #: Backends that can step many vehicles in one batch.
 BATCHED = {"builtin", "model"}
 #: Every backend name ``make_vehicle`` knows.
-VEHICLES = ("builtin", "model", "rotorpy")
+VEHICLES = ("builtin", "model", "rotorpy", "sitl", "px4-sih")
 
 
 def check_vehicle_name(name: str) -> None:
@@ -34,6 +37,11 @@ def check_vehicle_name(name: str) -> None:
 
         parse_vehicle_name(name)
         return
+    if is_sitl_name(name):
+        from .sitl import parse_sitl_name
+
+        parse_sitl_name(name)
+        return
     if name not in VEHICLES:
         raise ConfigError(
             f"unknown vehicle {name!r} (available: {', '.join(VEHICLES)}, mavlink:URL)"
@@ -43,7 +51,12 @@ def check_vehicle_name(name: str) -> None:
 def keeps_session(name: str) -> bool:
     """Whether backend ``name`` flies a whole campaign in one session (a real aircraft: one
     take-off, every run started from ``reset()``), instead of one vehicle per run."""
-    return name.startswith("mavlink:")
+    return name.startswith("mavlink:") or is_sitl_name(name)
+
+
+def is_sitl_name(name: str) -> bool:
+    """Whether ``name`` is a vehicle that launches its autopilot (``sitl``, ``px4-sih``)."""
+    return name.partition("?")[0] in ("sitl", "px4-sih")
 
 
 def make_vehicle(name: str, n: int = 1, seed: int | None = None, **options: object) -> Vehicle:
@@ -77,6 +90,12 @@ def make_vehicle(name: str, n: int = 1, seed: int | None = None, **options: obje
 
         url, url_options = parse_vehicle_name(name)
         return MavlinkVehicle(url, seed=seed, **{**url_options, **options})
+    if is_sitl_name(name):
+        if n != 1:
+            raise ConfigError(f"{name.partition('?')[0]} vehicle: flies one vehicle, not {n}")
+        from .sitl import make_sitl_vehicle
+
+        return make_sitl_vehicle(name, seed=seed, **options)
     check_vehicle_name(name)
     raise ConfigError(f"vehicle {name!r} cannot be built here")
 
@@ -90,6 +109,7 @@ __all__ = [
     "State",
     "VEHICLES",
     "Vehicle",
+    "is_sitl_name",
     "keeps_session",
     "make_vehicle",
 ]

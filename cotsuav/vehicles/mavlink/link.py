@@ -138,6 +138,7 @@ class Link:
         self.statustexts: deque[str] = deque(maxlen=50)
         self.rejected = 0
         self._acks: dict[int, tuple[int, float]] = {}
+        self._params: dict[str, tuple[float, float]] = {}  # name -> (value, received)
         self._offset: float | None = None
         # what we stream
         self._mode: str | None = None  # None, "position" or "velocity"
@@ -195,6 +196,61 @@ class Link:
 
             if self.wait_for(acked, timeout):
                 return self._acks[command][0]
+        return None
+
+    def set_param(
+        self, name: str, value: float, timeout: float = 3.0, param_type: int | None = None
+    ) -> float:
+        """Set autopilot parameter ``name`` (PARAM_SET) and wait for its PARAM_VALUE echo.
+
+        Resent every 0.5 s until the echo comes; returns the value the autopilot reports
+        (it may round). ``param_type`` defaults to MAV_PARAM_TYPE_REAL32. Raises
+        :class:`VehicleError` when no echo comes within ``timeout`` s (unknown parameter?).
+        """
+        kind = mav.MAV_PARAM_TYPE_REAL32 if param_type is None else param_type
+        deadline = time.monotonic() + timeout
+        while True:
+            sent = time.monotonic()
+            self.send(
+                "param_set_send",
+                self.target_system,
+                self.target_component,
+                name.encode("ascii"),
+                float(value),
+                kind,
+            )
+
+            def echoed(sent: float = sent) -> bool:
+                got = self._params.get(name)
+                return got is not None and got[1] >= sent
+
+            if self.wait_for(echoed, min(0.5, max(deadline - sent, 0.0))):
+                return self._params[name][0]
+            if time.monotonic() >= deadline:
+                raise VehicleError(
+                    f"mavlink:{self.url}: no PARAM_VALUE echo for {name}={value:g} within "
+                    f"{timeout:g} s (unknown parameter?)"
+                )
+
+    def get_param(self, name: str, timeout: float = 2.0) -> float | None:
+        """Read autopilot parameter ``name`` (PARAM_REQUEST_READ); None if not answered."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            sent = time.monotonic()
+            self.send(
+                "param_request_read_send",
+                self.target_system,
+                self.target_component,
+                name.encode("ascii"),
+                -1,
+            )
+
+            def answered(sent: float = sent) -> bool:
+                got = self._params.get(name)
+                return got is not None and got[1] >= sent
+
+            if self.wait_for(answered, min(0.5, max(deadline - sent, 0.0))):
+                return self._params[name][0]
         return None
 
     def send(self, method: str, *args: object) -> None:
@@ -330,6 +386,9 @@ class Link:
                 self.yaw_rad = float(msg.yaw)
             elif kind == "COMMAND_ACK":
                 self._acks[int(msg.command)] = (int(msg.result), time.monotonic())
+            elif kind == "PARAM_VALUE":
+                name = str(msg.param_id).rstrip("\x00")
+                self._params[name] = (float(msg.param_value), time.monotonic())
             elif kind == "STATUSTEXT":
                 self.statustexts.append(str(msg.text).rstrip("\x00"))
             else:

@@ -166,13 +166,25 @@ class MavlinkVehicle(Vehicle):
         """Zero velocity, hold ``hold_before_land_s``, land, and wait until disarmed."""
         if not self._flying:
             return
+        gone = self._peer_gone()
+        if gone is not None:  # nothing left to land: say why at once
+            self._flying = False
+            raise VehicleError(gone)
         link = self.link
         try:
             link.hold_zero(timeout=1.0)
             link.wait_for(lambda: False, self.opts.hold_before_land_s)
         finally:  # a second Ctrl-C during the hold still lands
             self._command_land()
-        if not link.wait_for(lambda: not is_armed(link.heartbeat), self.opts.land_timeout_s):
+        landed = link.wait_for(
+            lambda: not is_armed(link.heartbeat) or self._peer_gone() is not None,
+            self.opts.land_timeout_s,
+        )
+        gone = self._peer_gone()
+        if gone is not None:
+            self._flying = False
+            raise VehicleError(gone)
+        if not landed:
             raise VehicleError(
                 f"mavlink:{self.url}: still armed {self.opts.land_timeout_s:g} s after the "
                 "landing command; take over manually"
@@ -190,6 +202,11 @@ class MavlinkVehicle(Vehicle):
         finally:
             self.link.stop_stream()
             self.link.close()
+
+    def _peer_gone(self) -> str | None:
+        """Why the autopilot can no longer answer (a simulator process that ended), or None.
+        A vehicle that launches its autopilot overrides this; a remote one cannot know."""
+        return None
 
     # -- connection and take-off ---------------------------------------------------
     def _connect(self) -> None:

@@ -1,0 +1,439 @@
+"""Vehicles that run the autopilot themselves: ArduCopter SITL (``sitl``) and PX4 SIH
+(``px4-sih``), each a simulator process (:mod:`cotsuav.vehicles.launcher`) flown over
+MAVLink by a :class:`~cotsuav.vehicles.mavlink.MavlinkVehicle` on the process's own URL.
+
+Names carry options after a ``?`` like ``mavlink:URL``, e.g.
+``sitl?speedup=5&instance=1&mass_kg=4&fence_xy_m=30``: the launcher's options (below) and
+every field of :class:`~cotsuav.vehicles.mavlink.options.MavlinkOptions`.
+
+The process is started **lazily**, at the first :meth:`SitlVehicle.reset`: a payload is
+frame mass from launch (ArduCopter SITL reads its frame mass once, from ``frame.json``; a
+restart would throw away the boot and the EKF's convergence), so :meth:`SitlVehicle.configure`
+must come before the first reset to carry one. Wind is applied by PARAM_SET once the
+autopilot answers, before take-off (and again at once if configured while flying).
+
+What maps to what:
+
+* ArduCopter: wind speed -> ``SIM_WIND_SPD`` (m/s), wind direction -> ``SIM_WIND_DIR`` (deg,
+  the direction it blows **from**, like cotsuav's), turbulence -> ``SIM_WIND_TURB`` (m/s);
+  payload -> frame mass ``mass_kg`` (default 3.0 kg, SITL's quad) + payload, at launch.
+* PX4 SIH: wind -> ``SIH_WIND_N``, ``SIH_WIND_E`` (m/s, the air's velocity North and East);
+  payload -> ``SIH_MASS`` (kg, by PARAM_SET before take-off: its frame mass, ``mass_kg`` or
+  the airframe's, plus the payload).
+
+What cannot be mapped: a payload picked up or dropped in flight (a mission's bricks, a
+``payload_at_s`` > 0: the mass is there from take-off; :meth:`SitlVehicle.set_payload` warns
+and does nothing), and gusts on PX4 (this SIH build has no turbulence parameter: refused).
+"""
+
+from __future__ import annotations
+
+import atexit
+import os
+import time
+import warnings
+from urllib.parse import parse_qsl
+
+import numpy as np
+
+from ..errors import ConfigError, VehicleError
+from .base import State, Vehicle
+from .launcher import PX4SIH, ArduCopterSITL, SitlProcess
+from .mavlink.options import MavlinkOptions, coerce_options
+from .mavlink.vehicle import MavlinkVehicle
+
+#: Vehicle names of this module.
+SITL_VEHICLES = ("sitl", "px4-sih")
+#: Longest wait for the simulator to accept the MAVLink connection (s).
+START_TIMEOUT_S = 20.0
+
+_LAUNCHER_OPTIONS = {
+    "sitl": {
+        "binary": str,
+        "defaults": str,
+        "speedup": float,
+        "instance": int,
+        "mass_kg": float,
+        "keep_logs": str,
+    },
+    "px4-sih": {"binary": str, "instance": int, "mass_kg": float, "keep_logs": str},
+}
+
+
+def is_sitl_name(name: str) -> bool:
+    """Whether ``name`` is a ``sitl`` or ``px4-sih`` vehicle name (options allowed)."""
+    return name.partition("?")[0] in SITL_VEHICLES
+
+
+def parse_sitl_name(name: str) -> tuple[str, dict[str, object]]:
+    """Split ``sitl?key=value&...`` into the kind (``sitl`` or ``px4-sih``) and typed options.
+
+    Raises
+    ------
+    ConfigError
+        For an unknown kind or option, or a value of the wrong type.
+    """
+    kind, _, query = name.partition("?")
+    if kind not in SITL_VEHICLES:
+        raise ConfigError(f"not a SITL vehicle name: {name!r} (expected sitl or px4-sih)")
+    raw = dict(parse_qsl(query, keep_blank_values=True)) if query else {}
+    return kind, coerce_sitl_options(kind, raw)
+
+
+def coerce_sitl_options(kind: str, raw: dict[str, object]) -> dict[str, object]:
+    """Check the option names of a ``kind`` vehicle and type string values."""
+    own = _LAUNCHER_OPTIONS[kind]
+    launcher, rest = {}, {}
+    for key, value in raw.items():
+        if key in own:
+            launcher[key] = _typed(kind, key, value, own[key])
+        else:
+            rest[key] = value
+    try:
+        mavlink = coerce_options(rest)
+    except ConfigError as exc:
+        if "unknown option" not in str(exc):
+            raise ConfigError(str(exc).replace("mavlink:", f"{kind}:", 1)) from None
+        bad = next(k for k in rest if k not in MavlinkOptions.__dataclass_fields__)
+        known = ", ".join(sorted([*own, *MavlinkOptions.__dataclass_fields__]))
+        raise ConfigError(f"{kind}: unknown option {bad!r} (known: {known})") from None
+    return {**launcher, **mavlink}
+
+
+def _typed(kind: str, key: str, value: object, kind_of: type) -> object:
+    if not isinstance(value, str):
+        return value
+    if kind_of is str:
+        return value or None
+    try:
+        return kind_of(value)
+    except ValueError:
+        raise ConfigError(f"{kind}: option {key}={value!r} is not a valid value") from None
+
+
+def turbulence_mps(wind_speed_mps: float, gust_intensity: float, height_m: float) -> float:
+    """The horizontal Dryden turbulence sigma (m/s) of cotsuav's gust model at ``height_m``
+    (``W20 = gust_intensity * wind_speed_mps``): what ``SIM_WIND_TURB`` is given."""
+    from ..simulation.wind import dryden_parameters
+
+    if wind_speed_mps <= 0 or gust_intensity <= 0:
+        return 0.0
+    return float(dryden_parameters(height_m, gust_intensity * wind_speed_mps)["u"][0])
+
+
+class _LaunchedMavlink(MavlinkVehicle):
+    """A MAVLink vehicle that knows its autopilot's process (to stop waiting once it died)."""
+
+    def __init__(self, process: SitlProcess, url: str, **options: object) -> None:
+        self._process = process
+        super().__init__(url, **options)
+
+    def _peer_gone(self) -> str | None:
+        return self._process.dead_reason()
+
+
+class SitlVehicle(Vehicle):
+    """ArduCopter SITL as a vehicle: the simulator process plus the MAVLink backend.
+
+    Parameters
+    ----------
+    seed : int, optional
+        Ignored (the simulator has its own noise); accepted for the common signature.
+    binary : str, optional
+        Simulator binary (else ``$COTSUAV_SITL_BINARY``, else ``arducopter`` on PATH).
+    defaults : str, optional
+        Parameter defaults file (default: ``copter.parm`` beside the binary).
+    speedup : float
+        Simulation speed over wall time; 5 by default (10 delays setpoints in vehicle time).
+    instance : int
+        SITL instance N (MAVLink on TCP 127.0.0.1:5760+10N).
+    mass_kg : float, optional
+        Frame mass (kg) without payload; default SITL's quad, 3.0 kg.
+    keep_logs : str, optional
+        Folder the onboard logs are copied to on :meth:`close`.
+    **options
+        Any field of :class:`~cotsuav.vehicles.mavlink.options.MavlinkOptions`.
+    """
+
+    realtime = True
+    #: The vehicle name.
+    kind = "sitl"
+
+    def __init__(
+        self,
+        seed: int | None = None,
+        binary: str | None = None,
+        defaults: str | None = None,
+        speedup: float = 5.0,
+        instance: int = 0,
+        mass_kg: float | None = None,
+        keep_logs: str | os.PathLike[str] | None = None,
+        **options: object,
+    ) -> None:
+        self._closed = True  # until fully built: close() then has nothing to do
+        self.n = 1
+        self.opts = MavlinkOptions(**options)  # type: ignore[arg-type]  (checked now)
+        self._mav_options = options
+        self.dt = self.opts.dt
+        self.keep_logs = None if keep_logs is None else str(keep_logs)
+        self.mass_kg = mass_kg
+        self.process = self._make_process(binary, defaults, speedup, instance)
+        self.vehicle: MavlinkVehicle | None = None
+        self.wind_speed_mps = 0.0
+        self.wind_dir_deg = 0.0
+        self.turbulence_mps = 0.0
+        self.payload_kg = 0.0
+        self._launched_payload_kg: float | None = None
+        self._commanded = np.zeros((1, 3))
+        self._closed = False
+        atexit.register(self.close)
+
+    def _make_process(self, binary, defaults, speedup, instance) -> SitlProcess:
+        return ArduCopterSITL(binary=binary, instance=instance, defaults=defaults, speedup=speedup)
+
+    # -- environment ------------------------------------------------------------------
+    def configure(
+        self,
+        wind_speed_mps: float = 0.0,
+        wind_dir_deg: float = 0.0,
+        turbulence_mps: float = 0.0,
+        payload_kg: float = 0.0,
+    ) -> None:
+        """Set the simulated wind and payload; call before the first :meth:`reset`.
+
+        Parameters
+        ----------
+        wind_speed_mps : float
+            Mean wind speed (m/s).
+        wind_dir_deg : float
+            Direction the wind blows from (deg clockwise from North).
+        turbulence_mps : float
+            Turbulence intensity (m/s, ArduCopter ``SIM_WIND_TURB``).
+        payload_kg : float
+            Payload (kg), added to the frame mass from take-off; the autopilot is not told.
+
+        Raises
+        ------
+        ConfigError
+            A negative value, or a payload changed once the simulator runs.
+        """
+        for name, value in (
+            ("wind_speed_mps", wind_speed_mps),
+            ("turbulence_mps", turbulence_mps),
+            ("payload_kg", payload_kg),
+        ):
+            if not (np.isfinite(value) and value >= 0):
+                raise ConfigError(f"{self.kind}: {name} must be a finite number >= 0, got {value}")
+        self._check_turbulence(float(turbulence_mps))
+        if self._launched_payload_kg is not None and payload_kg != self._launched_payload_kg:
+            raise ConfigError(
+                f"{self.kind}: the payload is frame mass from launch "
+                f"({self._launched_payload_kg:g} kg); it cannot change to {payload_kg:g} kg "
+                "once the simulator runs"
+            )
+        self.wind_speed_mps = float(wind_speed_mps)
+        self.wind_dir_deg = float(wind_dir_deg)
+        self.turbulence_mps = float(turbulence_mps)
+        self.payload_kg = float(payload_kg)
+        if self.vehicle is not None:
+            self._apply_wind()
+
+    def _check_turbulence(self, turbulence: float) -> None:
+        return None
+
+    def _apply_wind(self) -> None:
+        link = self._mav().link
+        link.set_param("SIM_WIND_DIR", self.wind_dir_deg % 360.0)
+        link.set_param("SIM_WIND_TURB", self.turbulence_mps)
+        link.set_param("SIM_WIND_SPD", self.wind_speed_mps)
+
+    def _apply_mass(self) -> None:
+        """Before the launch (ArduCopter: frame.json); after connecting (PX4: SIH_MASS)."""
+        if self.payload_kg > 0 or self.mass_kg is not None:
+            base = ArduCopterSITL.DEFAULT_MASS_KG if self.mass_kg is None else self.mass_kg
+            self.process.mass_kg = base + self.payload_kg  # type: ignore[attr-defined]
+
+    def set_payload(self, mass_kg: np.ndarray | float) -> None:
+        """No effect: the payload is frame mass from launch (:meth:`configure`); warns once."""
+        if not getattr(self, "_payload_warned", False):
+            warnings.warn(
+                f"{self.kind} vehicle: set_payload has no effect (a payload is frame mass from "
+                "launch: configure(payload_kg=...) before the first reset)",
+                stacklevel=2,
+            )
+            self._payload_warned = True
+
+    # -- the Vehicle interface --------------------------------------------------------
+    @property
+    def url(self) -> str:
+        """The simulator's pymavlink connection string."""
+        return self.process.url
+
+    @property
+    def max_speed_mps(self) -> tuple[float, float, float]:
+        """Speed limits (m/s) per ENU axis."""
+        o = self.opts
+        return (o.max_speed_xy_mps, o.max_speed_xy_mps, o.max_speed_z_mps)
+
+    @property
+    def commanded(self) -> np.ndarray:
+        """The last velocity command after clipping (ENU, m/s), shape ``(1, 3)``."""
+        return self.vehicle.commanded if self.vehicle is not None else self._commanded
+
+    def reset(self, position: np.ndarray | None = None) -> State:
+        """Launch the simulator if needed (see module docstring), then
+        :meth:`MavlinkVehicle.reset` (take off, fly to ``position``, settle)."""
+        if self._closed:
+            raise VehicleError(f"{self.kind}: vehicle is closed")
+        if self.vehicle is None:
+            self._launch()
+        return self._guard(lambda: self._mav().reset(position))
+
+    def command(self, velocity: np.ndarray) -> None:
+        """Set the velocity command (ENU, m/s); see :meth:`MavlinkVehicle.command`."""
+        if self.vehicle is None:
+            self._commanded = np.asarray(velocity, float).reshape(1, 3).copy()
+            return
+        self.vehicle.command(velocity)
+
+    def step(self) -> State:
+        """Send the command at the next setpoint slot and return the measured state."""
+        return self._guard(lambda: self._mav().step())
+
+    def read(self) -> State:
+        """The newest measured state."""
+        return self._guard(lambda: self._mav().read())
+
+    def land(self) -> None:
+        """Zero velocity, hold, land and wait until disarmed (the process keeps running)."""
+        if self.vehicle is not None:
+            self._guard(self.vehicle.land)
+
+    def close(self) -> None:
+        """Land (:meth:`MavlinkVehicle.close`), then stop the simulator process, also after an
+        exception or Ctrl-C; copy the onboard logs to ``keep_logs`` first. Safe twice."""
+        if self._closed:
+            return
+        self._closed = True
+        atexit.unregister(self.close)
+        try:
+            if self.vehicle is not None:
+                self._guard(self.vehicle.close)
+        finally:
+            self.process.stop(copy_logs_to=self.keep_logs)
+
+    # -- internals ----------------------------------------------------------------------
+    def _mav(self) -> MavlinkVehicle:
+        if self.vehicle is None:
+            raise VehicleError(f"{self.kind}: not started (reset() launches the simulator)")
+        return self.vehicle
+
+    def _guard(self, action):
+        """Run ``action``; if the simulator process died meanwhile, say that instead."""
+        try:
+            return action()
+        except VehicleError:
+            reason = self.process.dead_reason()
+            if reason is not None:
+                raise VehicleError(f"{self.kind}: {reason}") from None
+            raise
+
+    def _launch(self) -> None:
+        self._apply_mass()
+        self._launched_payload_kg = self.payload_kg
+        self.process.start()
+        deadline = time.monotonic() + START_TIMEOUT_S
+        while True:
+            try:
+                self.vehicle = _LaunchedMavlink(self.process, self.url, **self._mav_options)
+                break
+            except VehicleError as exc:  # the simulator is not listening yet
+                reason = self.process.dead_reason()
+                if reason is not None:
+                    raise VehicleError(f"{self.kind}: {reason}") from None
+                if "cannot connect" not in str(exc) or time.monotonic() > deadline:
+                    raise
+                time.sleep(0.2)
+        self.vehicle.command(self._commanded)
+        self._guard(self._after_connect)
+
+    def _after_connect(self) -> None:
+        if self.wind_speed_mps > 0 or self.turbulence_mps > 0:
+            self._apply_wind()
+
+
+class PX4SIHVehicle(SitlVehicle):
+    """PX4 SITL with SIH as a vehicle (real time; see module docstring).
+
+    Parameters
+    ----------
+    seed : int, optional
+        Ignored; accepted for the common signature.
+    binary : str, optional
+        The ``px4`` binary (else ``$COTSUAV_PX4_BINARY``, else ``px4`` on PATH).
+    instance : int
+        PX4 instance N (cotsuav listens on UDP 127.0.0.1:14540+N).
+    mass_kg : float, optional
+        Vehicle mass ``SIH_MASS`` (kg) without payload; default the airframe's.
+    keep_logs : str, optional
+        Folder the ULog files are copied to on :meth:`close`.
+    **options
+        Any field of :class:`~cotsuav.vehicles.mavlink.options.MavlinkOptions`.
+    """
+
+    kind = "px4-sih"
+
+    def __init__(
+        self,
+        seed: int | None = None,
+        binary: str | None = None,
+        instance: int = 0,
+        mass_kg: float | None = None,
+        keep_logs: str | os.PathLike[str] | None = None,
+        **options: object,
+    ) -> None:
+        if mass_kg is not None and not 0 < mass_kg < 100:
+            raise ConfigError(f"px4-sih: mass_kg must be in (0, 100) kg, got {mass_kg}")
+        super().__init__(
+            seed, binary, instance=instance, mass_kg=mass_kg, keep_logs=keep_logs, **options
+        )
+
+    def _make_process(self, binary, defaults, speedup, instance) -> SitlProcess:
+        return PX4SIH(binary=binary, instance=instance)
+
+    def _check_turbulence(self, turbulence: float) -> None:
+        if turbulence > 0:
+            raise ConfigError(
+                "px4-sih: PX4 SIH has no turbulence parameter (only SIH_WIND_N, SIH_WIND_E); "
+                "fly without gusts"
+            )
+
+    def _apply_mass(self) -> None:
+        return None  # by SIH_MASS once connected
+
+    def _apply_wind(self) -> None:
+        link = self._mav().link
+        toward = np.radians(self.wind_dir_deg + 180.0)  # from -> the air's velocity
+        link.set_param("SIH_WIND_N", self.wind_speed_mps * float(np.cos(toward)))
+        link.set_param("SIH_WIND_E", self.wind_speed_mps * float(np.sin(toward)))
+
+    def _after_connect(self) -> None:
+        if self.payload_kg > 0 or self.mass_kg is not None:
+            link = self._mav().link
+            base = self.mass_kg
+            if base is None:
+                base = link.get_param("SIH_MASS", timeout=3.0)
+                if base is None:
+                    raise VehicleError(f"{self.kind}: SIH_MASS not readable (no PARAM_VALUE)")
+            link.set_param("SIH_MASS", base + self.payload_kg)
+        if self.wind_speed_mps > 0:
+            self._apply_wind()
+
+
+def make_sitl_vehicle(name: str, seed: int | None = None, **options: object) -> SitlVehicle:
+    """Build a ``sitl`` or ``px4-sih`` vehicle from its name (options after ``?``) and
+    keyword options (which win over the name's)."""
+    kind, named = parse_sitl_name(name)
+    extra = coerce_sitl_options(kind, dict(options)) if options else {}
+    cls = SitlVehicle if kind == "sitl" else PX4SIHVehicle
+    return cls(seed=seed, **{**named, **extra})
