@@ -129,7 +129,7 @@ class _LaunchedMavlink(MavlinkVehicle):
         super().__init__(url, **options)
 
     def _peer_gone(self) -> str | None:
-        return self._process.dead_reason()
+        return self._process.dead_reason() or super()._peer_gone()
 
 
 class SitlVehicle(Vehicle):
@@ -321,6 +321,15 @@ class SitlVehicle(Vehicle):
                 self._guard(self.vehicle.close)
         finally:
             self.process.stop(copy_logs_to=self.keep_logs)
+
+    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
+        """Close; a landing that fails while an error is already on its way (a dead link)
+        does not hide that error: the process is stopped all the same."""
+        try:
+            self.close()
+        except VehicleError:
+            if exc_type is None:
+                raise
 
     # -- internals ----------------------------------------------------------------------
     def _mav(self) -> MavlinkVehicle:

@@ -32,6 +32,8 @@ from .link import RESULT_ACCEPTED, Link, mav
 from .options import MavlinkOptions
 
 _RETRY_S = 1.0
+#: No heartbeat for this long (s): the link is lost, and landing commands cannot get through.
+HEARTBEAT_LOSS_S = 3.0
 
 
 class MavlinkVehicle(Vehicle):
@@ -204,8 +206,16 @@ class MavlinkVehicle(Vehicle):
             self.link.close()
 
     def _peer_gone(self) -> str | None:
-        """Why the autopilot can no longer answer (a simulator process that ended), or None.
-        A vehicle that launches its autopilot overrides this; a remote one cannot know."""
+        """Why the autopilot can no longer be reached, or None: no heartbeat for
+        ``HEARTBEAT_LOSS_S`` (the link is lost; the autopilot is on its own). A vehicle that
+        launches its autopilot also reports a process that ended."""
+        hb = self.link.heartbeat
+        age = None if hb is None else time.time() - float(getattr(hb, "_timestamp", time.time()))
+        if age is not None and age > HEARTBEAT_LOSS_S:
+            return (
+                f"mavlink:{self.url}: link lost (no heartbeat for {age:.0f} s); the autopilot is "
+                "on its own (its guided-mode timeout or failsafe holds or lands it)"
+            )
         return None
 
     # -- connection and take-off ---------------------------------------------------
@@ -367,7 +377,7 @@ class MavlinkVehicle(Vehicle):
         try:
             self.land()
         except VehicleError as exc:
-            reason += f"; {exc}"
+            raise SafetyStop(f"mavlink:{self.url}: {reason}; not landed: {exc}") from None
         raise SafetyStop(f"mavlink:{self.url}: {reason}; held, then landed")
 
     def _command_land(self) -> None:
