@@ -87,7 +87,8 @@ def parse_axes(axes: str) -> tuple[str, ...]:
 def acquire_cmd(
     out: Path = typer.Option(..., "--out", help="Dataset file to write (.parquet or .csv)."),
     vehicle: str = typer.Option(
-        "builtin", help="Vehicle backend: builtin, rotorpy or mavlink:URL."
+        "builtin",
+        help="Vehicle backend: builtin, rotorpy, sitl[?...], px4-sih[?...] or mavlink:URL.",
     ),
     axes: str = typer.Option("x,y,z", help="Axes to excite, comma separated."),
     seed: int = typer.Option(0, help="Random seed (sensor noise)."),
