@@ -32,6 +32,8 @@ from .link import RESULT_ACCEPTED, Link, mav
 from .options import MavlinkOptions
 
 _RETRY_S = 1.0
+#: No heartbeat for this long (s): the link is lost, and landing commands cannot get through.
+HEARTBEAT_LOSS_S = 3.0
 
 
 class MavlinkVehicle(Vehicle):
@@ -166,13 +168,25 @@ class MavlinkVehicle(Vehicle):
         """Zero velocity, hold ``hold_before_land_s``, land, and wait until disarmed."""
         if not self._flying:
             return
+        gone = self._peer_gone()
+        if gone is not None:  # nothing left to land: say why at once
+            self._flying = False
+            raise VehicleError(gone)
         link = self.link
         try:
             link.hold_zero(timeout=1.0)
             link.wait_for(lambda: False, self.opts.hold_before_land_s)
         finally:  # a second Ctrl-C during the hold still lands
             self._command_land()
-        if not link.wait_for(lambda: not is_armed(link.heartbeat), self.opts.land_timeout_s):
+        landed = link.wait_for(
+            lambda: not is_armed(link.heartbeat) or self._peer_gone() is not None,
+            self.opts.land_timeout_s,
+        )
+        gone = self._peer_gone()
+        if gone is not None:
+            self._flying = False
+            raise VehicleError(gone)
+        if not landed:
             raise VehicleError(
                 f"mavlink:{self.url}: still armed {self.opts.land_timeout_s:g} s after the "
                 "landing command; take over manually"
@@ -190,6 +204,19 @@ class MavlinkVehicle(Vehicle):
         finally:
             self.link.stop_stream()
             self.link.close()
+
+    def _peer_gone(self) -> str | None:
+        """Why the autopilot can no longer be reached, or None: no heartbeat for
+        ``HEARTBEAT_LOSS_S`` (the link is lost; the autopilot is on its own). A vehicle that
+        launches its autopilot also reports a process that ended."""
+        hb = self.link.heartbeat
+        age = None if hb is None else time.time() - float(getattr(hb, "_timestamp", time.time()))
+        if age is not None and age > HEARTBEAT_LOSS_S:
+            return (
+                f"mavlink:{self.url}: link lost (no heartbeat for {age:.0f} s); the autopilot is "
+                "on its own (its guided-mode timeout or failsafe holds or lands it)"
+            )
+        return None
 
     # -- connection and take-off ---------------------------------------------------
     def _connect(self) -> None:
@@ -350,7 +377,7 @@ class MavlinkVehicle(Vehicle):
         try:
             self.land()
         except VehicleError as exc:
-            reason += f"; {exc}"
+            raise SafetyStop(f"mavlink:{self.url}: {reason}; not landed: {exc}") from None
         raise SafetyStop(f"mavlink:{self.url}: {reason}; held, then landed")
 
     def _command_land(self) -> None:
