@@ -21,8 +21,11 @@ It behaves as the real ones do where the backend depends on it:
 * optional packet loss and one-way delay on every message in both directions, MAVLink 2
   signing, and a switch to pause the telemetry.
 
-The physics is :class:`~cotsuav.vehicles.builtin.BuiltinVehicle` (ENU) stepped in real time;
-the wire is NED, converted here by hand (independently of the backend's conversion).
+The physics is :class:`~cotsuav.vehicles.builtin.BuiltinVehicle` (ENU) stepped in real time,
+by default with an autopilot's own command shaping in front of it (:data:`AUTOPILOT_PARAMS`:
+dead time, acceleration and jerk limits as measured on ArduCopter SITL), so the fast tests see
+what a real autopilot does to a velocity setpoint; the wire is NED, converted here by hand
+(independently of the backend's conversion).
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ import math
 import threading
 import time
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -39,6 +42,17 @@ from ..builtin import DEFAULT_PARAMS, BuiltinParams, BuiltinVehicle
 from .link import AUTOPILOT_ARDUPILOT, AUTOPILOT_PX4, mav, mavutil
 
 _ACCEPTED, _DENIED, _UNSUPPORTED, _FAILED = 0, 2, 3, 4
+
+#: The built-in vehicle behind ArduCopter-like setpoint shaping: a 1 m/s step on ArduCopter
+#: V4.7 SITL (GUIDED, default parameters) starts to move the vehicle about 0.2 s after the
+#: setpoint and accelerates at up to 2.5-2.8 m/s^2 horizontally, 1.1 m/s^2 vertically, its
+#: acceleration ramping in about 0.5 s (jerk ~5 m/s^3).
+AUTOPILOT_PARAMS = replace(
+    DEFAULT_PARAMS,
+    delay_s=0.2,
+    rate_limit_mps2=(2.5, 2.5, 1.0),
+    jerk_limit_mps3=(5.0, 5.0, 5.0),
+)
 _GIMBAL_COMPONENT = 154
 
 
@@ -53,7 +67,7 @@ class PeerConfig:
     loss: float = 0.0
     delay_s: float = 0.0
     signing_key: bytes | None = None
-    params: BuiltinParams = DEFAULT_PARAMS
+    params: BuiltinParams = AUTOPILOT_PARAMS
     seed: int = 0
     #: Where the vehicle stands at boot (NED, m, from the EKF origin) and its heading (rad).
     home_ned: tuple[float, float, float] = (1.5, -0.7, 0.0)
