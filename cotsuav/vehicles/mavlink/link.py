@@ -6,7 +6,9 @@ through one lock. It
 * finds the autopilot (the first heartbeat whose ``autopilot`` is ArduPilot or PX4) and
   remembers its system and component ids, which every command then addresses;
 * keeps the latest LOCAL_POSITION_NED (NED, with its ``time_boot_ms``), ATTITUDE yaw,
-  heartbeat, COMMAND_ACKs and STATUSTEXTs;
+  heartbeat, COMMAND_ACKs and STATUSTEXTs, and records every LOCAL_POSITION_NED sample and
+  every velocity setpoint sent (with its time on the autopilot's clock) in bounded buffers
+  of ``record_s`` seconds, so experiments are logged at the telemetry rate;
 * estimates the offset between the autopilot's clock and the local clock from the
   telemetry (lower envelope of ``receive time - time_boot``), and sends the setpoint stream
   at fixed slots of that clock;
@@ -51,6 +53,8 @@ RESULT_ACCEPTED = mav.MAV_RESULT_ACCEPTED
 RESULT_IN_PROGRESS = mav.MAV_RESULT_IN_PROGRESS
 #: Upward creep (s per sample) of the clock-offset estimate, so it follows clock drift.
 _OFFSET_CREEP_S = 1e-4
+#: Default span (s) of the telemetry and setpoint recording buffers.
+RECORD_S = 1200.0
 
 
 @dataclass(frozen=True)
@@ -99,6 +103,10 @@ class Link:
         without a valid signature are rejected.
     source_system, source_component : int
         Our MAVLink ids.
+    record_s : float
+        Span of the recording buffers (s at the nominal rates): the last
+        ``record_s * telemetry_hz`` telemetry samples and ``2 record_s * rate_hz`` setpoints
+        are kept (see :meth:`recorded_since`).
     """
 
     def __init__(
@@ -111,6 +119,7 @@ class Link:
         telemetry_hz: float = 50.0,
         source_system: int = 255,
         source_component: int = 190,
+        record_s: float = RECORD_S,
     ) -> None:
         self.url = url
         self.dt = 1.0 / rate_hz
@@ -134,6 +143,13 @@ class Link:
         self.heartbeat = None
         self.telemetry: Telemetry | None = None
         self.telemetry_count = 0
+        #: Every LOCAL_POSITION_NED sample kept (bounded), oldest first.
+        self.samples: deque[Telemetry] = deque(maxlen=max(1, int(record_s * telemetry_hz)))
+        #: Every setpoint sent once the autopilot clock is known (bounded), oldest first:
+        #: (autopilot time (s), velocity sent (NED, m/s; zero for a position setpoint)).
+        self.sent: deque[tuple[float, np.ndarray]] = deque(
+            maxlen=max(1, int(2 * record_s * rate_hz))
+        )
         self.yaw_rad: float | None = None
         self.statustexts: deque[str] = deque(maxlen=50)
         self.rejected = 0
@@ -242,6 +258,27 @@ class Link:
         with self._cond:
             self.telemetry_lost = False
             self.fence_breach = None
+
+    def recorded_since(
+        self, time_boot_ms: int
+    ) -> tuple[list[Telemetry], list[tuple[float, np.ndarray]], bool]:
+        """The recorded telemetry samples from ``time_boot_ms`` (ms, autopilot clock) on, the
+        setpoints sent from the last one before that time on, and whether samples of that
+        span were dropped from the full buffer (the span is longer than it holds)."""
+        t0 = time_boot_ms / 1e3
+        with self._cond:
+            samples = [s for s in self.samples if s.time_boot_ms >= time_boot_ms]
+            overflow = (
+                len(self.samples) == self.samples.maxlen
+                and self.samples[0].time_boot_ms > time_boot_ms
+            )
+            sent = list(self.sent)
+        first = 0
+        for i in range(len(sent) - 1, -1, -1):
+            if sent[i][0] <= t0:
+                first = i
+                break
+        return samples, sent[first:], overflow
 
     def autopilot_time_s(self) -> float | None:
         """The autopilot's clock now (s since its boot), from the offset estimate."""
@@ -365,6 +402,7 @@ class Link:
             self._offset += _OFFSET_CREEP_S
         self.telemetry = tel
         self.telemetry_count += 1
+        self.samples.append(tel)
         if self.fence_ned is not None:
             lo, hi = self.fence_ned
             if self.fence_breach is None and (
@@ -399,6 +437,8 @@ class Link:
             if due:
                 self._advance_slot(now)
             message = self._setpoint(now)
+            if self._offset is not None:
+                self.sent.append((now - self._offset, self.last_sent_ned.copy()))
             self.slots += 1
             self._cond.notify_all()
         self.send("set_position_target_local_ned_send", *message)

@@ -153,6 +153,44 @@ class MavlinkVehicle(Vehicle):
         t = (tel.time_boot_ms - self._t0_ms) / 1e3
         return State(t, pos[None, :], vel[None, :])
 
+    def recorded(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Every telemetry sample since the last :meth:`reset`, with the command in force.
+
+        Returns
+        -------
+        t : ndarray, shape (n,)
+            Sample times (s since the reset), from the autopilot's ``time_boot_ms``.
+        command : ndarray, shape (n, 3)
+            Velocity command in force at each sample (ENU, m/s): the last velocity setpoint
+            sent before the sample's time on the autopilot clock, as sent (after the speed
+            limits and the safety rules); zero before the first one and for a position
+            setpoint.
+        velocity : ndarray, shape (n, 3)
+            Measured velocity (ENU, m/s).
+
+        Raises
+        ------
+        VehicleError
+            If the run was longer than the link's recording buffer.
+        """
+        samples, sent, overflow = self.link.recorded_since(self._t0_ms)
+        if overflow:
+            raise VehicleError(
+                f"mavlink:{self.url}: the run outgrew the telemetry buffer (runs up to "
+                f"{self.link.samples.maxlen / self.opts.telemetry_hz:g} s)"
+            )
+        n = len(samples)
+        tb = np.array([s.time_boot_ms for s in samples], dtype=np.int64)
+        t = (tb - self._t0_ms) / 1e3
+        vel = ned_to_enu(np.array([s.velocity_ned for s in samples]).reshape(n, 3))
+        cmd = np.zeros((n, 3))
+        if sent:
+            sent_t = np.array([x[0] for x in sent])
+            sent_v = ned_to_enu(np.array([x[1] for x in sent]))
+            k = np.searchsorted(sent_t, tb / 1e3, side="right") - 1
+            cmd[k >= 0] = sent_v[k[k >= 0]]
+        return t, cmd, vel
+
     def set_payload(self, mass_kg: np.ndarray | float) -> None:
         """No effect: a real vehicle carries what it really carries (a mission's simulated
         gripper cannot load it); warns once."""
