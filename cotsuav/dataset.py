@@ -132,7 +132,7 @@ def validate_dataset(df: pd.DataFrame, name: str = "<data>") -> pd.DataFrame:
     if bad_axis:
         raise DataError(f"{name}: unknown axis {bad_axis[0]!r} (expected x, y or z)")
     for run in iter_runs(df, validate=False):
-        _check_run(run, name)
+        check_run(run, name)
     return df.reset_index(drop=True)
 
 
@@ -154,11 +154,13 @@ def iter_runs(df: pd.DataFrame, validate: bool = False, name: str = "<data>") ->
             vel=g["vel"].to_numpy(dtype=float),
         )
         if validate:
-            _check_run(run, name)
+            check_run(run, name)
         yield run
 
 
-def _check_run(r: Run, name: str) -> None:
+def check_run(r: Run, name: str) -> None:
+    """Apply the dataset checks to one run; raise :class:`DataError` naming ``name`` and the run
+    (what :func:`read_dataset` applies to every run of a file)."""
     where = f"{name}: run {r.run!r}"
     for col in ("t", "cmd", "vel"):
         arr = getattr(r, col)

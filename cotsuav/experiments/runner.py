@@ -4,18 +4,25 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import warnings
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 import numpy as np
 import pandas as pd
 
-from ..dataset import Run, runs_to_frame
-from ..errors import ConfigError
+from ..dataset import Run, check_run, runs_to_frame
+from ..errors import ConfigError, DataError
 from ..vehicles import BATCHED, Vehicle, keeps_session, make_vehicle
 from .campaign import Campaign, Experiment
 
 Progress = Callable[[int, int], None]
+#: Called before each run of a session as ``(index, total, label)``: the run's position in
+#: the campaign (from 0), the number of runs, and its id (with the retry, if it is one).
+RunStart = Callable[[int, int, str], None]
+Note = Callable[[str], None]
+#: Times a session run refused by the dataset checks is flown again.
+RETRIES = 2
 
 
 def fly_batch(
@@ -57,16 +64,23 @@ def fly_batch(
 def fly_timed(vehicle: Vehicle, experiment: Experiment, progress: Progress | None = None) -> Run:
     """Fly one experiment on a real-time vehicle, recording the measured time base.
 
-    ``vehicle.reset()`` starts the run clock; each ``step()`` blocks until the vehicle's next
-    command slot and returns a state stamped by the vehicle's own clock (for MAVLink, the
-    autopilot's ``time_boot_ms``). Sample ``k`` is ``(t_k, cmd_k, vel_k)``: the measured time
-    and velocity, and the command computed at ``t_k`` and sent at that slot (after the
-    vehicle's speed limits, as ``vehicle.commanded`` reports it). A slot that brought no new
-    telemetry (a lost packet) is not recorded, so ``t`` stays strictly increasing.
+    ``vehicle.reset()`` (to the experiment's start point, if it has one) starts the run clock;
+    each ``step()`` blocks until the vehicle's next command slot and returns a state stamped
+    by the vehicle's own clock (for MAVLink, the autopilot's ``time_boot_ms``); the command
+    sent at a slot is the experiment's at the newest state's time.
+
+    A vehicle that records its telemetry (a ``recorded()`` method, as the MAVLink backend
+    has) gives every sample since the reset up to ``duration_s``, each with the command in
+    force at it (the last one sent before it, as sent). Otherwise sample ``k`` is one per
+    slot, ``(t_k, cmd_k, vel_k)``: the measured time and velocity, and the command computed
+    at ``t_k`` and sent at that slot (after the vehicle's speed limits, as
+    ``vehicle.commanded`` reports it); a slot that brought no new telemetry (a lost packet) is
+    not recorded, so ``t`` stays strictly increasing.
     """
     e = experiment
     axis = e.axis_index
-    state = vehicle.reset()
+    state = vehicle.reset() if e.start_m is None else vehicle.reset(np.array(e.start_m))
+    recorded = getattr(vehicle, "recorded", None)
     t0 = state.t
     full = np.zeros((1, 3))
     ts: list[float] = []
@@ -86,6 +100,13 @@ def fly_timed(vehicle: Vehicle, experiment: Experiment, progress: Progress | Non
     vehicle.command(np.zeros(3))
     if progress is not None:
         progress(1000, 1000)
+    if recorded is not None:
+        t, cmd, vel = recorded()
+        keep = (t >= t0 - 1e-9) & (t <= t0 + e.duration_s + 1e-9)
+        return Run(
+            e.run, e.kind, e.axis, e.amplitude, e.omega,
+            t[keep] - t0, cmd[keep, axis], vel[keep, axis],
+        )  # fmt: skip
     return Run(
         e.run, e.kind, e.axis, e.amplitude, e.omega, np.array(ts), np.array(cmds), np.array(vels)
     )
@@ -112,6 +133,9 @@ def acquire(
     seed: int | None = 0,
     progress: Progress | None = None,
     workers: int | None = None,
+    on_run: RunStart | None = None,
+    note: Note | None = None,
+    retries: int = RETRIES,
     **vehicle_options: object,
 ) -> pd.DataFrame:
     """Run a campaign on a vehicle backend and return the dataset table.
@@ -119,10 +143,15 @@ def acquire(
     Batched backends fly every run at once. Session backends (a real aircraft over MAVLink)
     keep one vehicle for the whole campaign: one take-off, each run started at rest from
     ``reset()`` and recorded on the vehicle's clock (:func:`fly_timed`), one landing at the
-    end (also on Ctrl-C or an error). The others fly one vehicle per run, each seeded
-    ``seed + i`` (run ``i``), in ``workers`` processes (default: the CPUs this process may
-    use); the data do not depend on ``workers``. The processes are spawned, so a script that
-    calls this with ``workers > 1`` needs the usual ``if __name__ == "__main__":`` guard.
+    end (also on Ctrl-C or an error). Each session run is checked as ``identify`` would check
+    it (:func:`~cotsuav.dataset.check_run`: a hole in the telemetry of more than 5 median
+    sample periods, a step not settled, ...); a refused run is flown again up to ``retries``
+    times, then left out (the campaign goes on), each time with a note (``note(text)``;
+    default: a warning); ``on_run`` is told which run starts. The others fly one vehicle
+    per run, each seeded ``seed + i`` (run ``i``), in ``workers`` processes (default: the
+    CPUs this process may use); the data do not depend on ``workers``. The processes are
+    spawned, so a script that calls this with ``workers > 1`` needs the usual
+    ``if __name__ == "__main__":`` guard.
     """
     campaign = campaign or Campaign()
     experiments = campaign.experiments()
@@ -130,7 +159,10 @@ def acquire(
         with make_vehicle(vehicle, n=len(experiments), seed=seed, **vehicle_options) as v:
             return runs_to_frame(fly_batch(v, experiments, progress))
     if keeps_session(vehicle):
-        return runs_to_frame(_fly_session(vehicle, seed, vehicle_options, experiments, progress))
+        runs = _fly_session(
+            vehicle, seed, vehicle_options, experiments, progress, on_run, note, retries
+        )
+        return runs_to_frame(runs)
     seeds = [None if seed is None else seed + i for i in range(len(experiments))]
     workers = min(workers or available_cpus(), len(experiments))
     if workers <= 1:
@@ -157,9 +189,15 @@ def _fly_session(
     options: dict,
     experiments: Sequence[Experiment],
     progress: Progress | None,
+    on_run: RunStart | None = None,
+    note: Note | None = None,
+    retries: int = RETRIES,
 ) -> list[Run]:
-    """Fly every experiment on one vehicle, one after the other (see :func:`acquire`)."""
+    """Fly every experiment on one vehicle, one after the other, each checked and flown
+    again when refused (see :func:`acquire`)."""
+    tell = note or _warn
     runs = []
+    left_out = []
     total = len(experiments)
     with make_vehicle(vehicle, n=1, seed=seed, **options) as v:
         _check_speed_limits(v, experiments)
@@ -169,8 +207,30 @@ def _fly_session(
                 if progress is not None:
                     progress(i * n + k, total * n)
 
-            runs.append(fly_timed(v, e, sub))
+            for attempt in range(retries + 1):
+                if on_run is not None:
+                    on_run(i, total, e.run + (f" (retry {attempt})" if attempt else ""))
+                run = fly_timed(v, e, sub)
+                try:
+                    check_run(run, "acquire")
+                except DataError as exc:
+                    if attempt < retries:
+                        tell(f"{exc}; flying it again (retry {attempt + 1} of {retries})")
+                        continue
+                    tell(f"{exc}; run {e.run!r} left out after {retries + 1} attempts")
+                    left_out.append(e.run)
+                    break
+                runs.append(run)
+                break
+    if not runs:
+        raise DataError(f"acquire: every run was refused by the dataset checks ({total} runs)")
+    if left_out:
+        tell(f"{len(left_out)} of {total} runs left out: {', '.join(left_out)}")
     return runs
+
+
+def _warn(text: str) -> None:
+    warnings.warn(text, RuntimeWarning, stacklevel=3)
 
 
 def fly_one(
