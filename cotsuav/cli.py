@@ -40,10 +40,11 @@ def friendly(fn: Callable[..., Any]) -> Callable[..., Any]:
 
 
 @contextmanager
-def progress_bar(label: str) -> Iterator[Callable[[int, int], None]]:
-    """A Rich progress bar; yields a ``(done, total)`` callback."""
+def progress_bar(label: str) -> Iterator[Callable[..., None]]:
+    """A Rich progress bar; yields a ``(done, total, text=None)`` callback (``text``, when
+    given, is shown after the label)."""
     with Progress(
-        TextColumn(label),
+        TextColumn("{task.description}"),
         BarColumn(),
         TextColumn("{task.percentage:>3.0f}%"),
         TimeElapsedColumn(),
@@ -52,8 +53,9 @@ def progress_bar(label: str) -> Iterator[Callable[[int, int], None]]:
     ) as bar:
         task = bar.add_task(label, total=1)
 
-        def update(done: int, total: int) -> None:
-            bar.update(task, completed=done, total=total)
+        def update(done: int, total: int, text: str | None = None) -> None:
+            described = {} if text is None else {"description": f"{label} {text}"}
+            bar.update(task, completed=done, total=total, **described)
 
         yield update
 
@@ -93,7 +95,11 @@ def acquire_cmd(
     seed: int = typer.Option(0, help="Random seed (sensor noise)."),
     quick: bool = typer.Option(False, help="Shortened campaign (fewer, shorter runs)."),
 ) -> None:
-    """Fly the sine-sweep and step campaign and record it in the dataset schema."""
+    """Fly the sine-sweep and step campaign and record it in the dataset schema.
+
+    On an autopilot (mavlink:URL) the campaign is sized for it (Campaign.for_autopilot: one
+    flight inside the default geofence), every telemetry sample is recorded, and a run with a
+    hole is flown again (twice at most), then left out with a note."""
     from .stages import acquire_stage
     from .vehicles import check_vehicle_name
 
@@ -102,8 +108,19 @@ def acquire_cmd(
     if out.suffix.lower() not in (".csv", ".parquet", ".pq"):
         raise CotsuavError(f"{out}: unknown file type '{out.suffix}' (use .csv or .parquet)")
     axes_t = parse_axes(axes)
+
+    def note(text: str) -> None:
+        err_console.print(f"note: {text}", highlight=False, soft_wrap=True)
+
     with progress_bar("acquire") as update:
-        path = acquire_stage(out, vehicle, axes_t, seed, quick, update)
+
+        def on_run(i: int, total: int, name: str) -> None:
+            update(i, total, f"run {i + 1}/{total} {name}")
+
+        def progress(done: int, total: int) -> None:
+            update(done, total)
+
+        path = acquire_stage(out, vehicle, axes_t, seed, quick, progress, on_run, note)
     console.print(f"wrote {path}")
 
 

@@ -12,7 +12,7 @@ from pathlib import Path
 from .dataset import read_dataset, write_dataset
 from .errors import ConfigError
 from .experiments import Campaign, acquire
-from .experiments.runner import Progress
+from .experiments.runner import Note, Progress, RunStart
 from .fileio import write_json
 from .identification import ModelIdentifier, read_model, transfer_functions, write_model
 from .validation import validate
@@ -25,10 +25,22 @@ def acquire_stage(
     seed: int | None = 0,
     quick: bool = False,
     progress: Progress | None = None,
+    on_run: RunStart | None = None,
+    note: Note | None = None,
 ) -> Path:
-    """Fly the identification campaign and write the dataset (CSV or Parquet by suffix)."""
-    campaign = Campaign.quick(axes) if quick else Campaign(axes=axes)
-    df = acquire(campaign, vehicle=vehicle, seed=seed, progress=progress)
+    """Fly the identification campaign and write the dataset (CSV or Parquet by suffix).
+
+    A vehicle that keeps a session (an autopilot) flies :meth:`Campaign.for_autopilot`, the
+    others the paper's campaign (``quick``: the shortened versions); ``on_run`` and ``note``
+    see :func:`~cotsuav.experiments.acquire`.
+    """
+    from .vehicles import keeps_session
+
+    if keeps_session(vehicle):
+        campaign = Campaign.for_autopilot(axes, quick=quick)
+    else:
+        campaign = Campaign.quick(axes) if quick else Campaign(axes=axes)
+    df = acquire(campaign, vehicle=vehicle, seed=seed, progress=progress, on_run=on_run, note=note)
     return write_dataset(df, out)
 
 

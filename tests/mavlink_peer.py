@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 from contextlib import contextmanager
 
 import numpy as np
@@ -46,3 +47,42 @@ def truth(sim: SimulatedAutopilot) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
     pos = np.array([r[1] for r in rows])
     vel = np.array([r[2] for r in rows])
     return t, pos, vel, [r[3] for r in rows], [r[4] for r in rows]
+
+
+@contextmanager
+def telemetry_holes(sim: SimulatedAutopilot, count: int, hole_s: float = 0.2, after_s: float = 0.5):
+    """Pause the peer's telemetry for ``hole_s`` (s), ``after_s`` into each of the first
+    ``count`` runs (a run starts at the first non-zero velocity setpoint after position
+    setpoints, i.e. after a ``reset()``); yields a list that counts the holes made."""
+    made: list[int] = []
+    stop = threading.Event()
+
+    def watch() -> None:
+        seen, after_position = 0, False
+        while not stop.is_set() and len(made) < count:
+            rows = sim.setpoints()
+            for r in rows[seen:]:
+                if r.fields["type_mask"] & 0b111000:  # a position setpoint: a reset
+                    after_position = True
+                elif after_position and np.abs(r.fields["velocity_ned"]).max() > 0.02:
+                    after_position = False
+                    stop.wait(after_s)
+                    sim.telemetry_paused = True
+                    stop.wait(hole_s)
+                    sim.telemetry_paused = False
+                    made.append(r.time_boot_ms)
+                    break
+            else:
+                seen = len(rows)
+                stop.wait(0.02)
+                continue
+            seen = len(sim.setpoints())
+
+    thread = threading.Thread(target=watch, daemon=True)
+    thread.start()
+    try:
+        yield made
+    finally:
+        stop.set()
+        thread.join(timeout=2.0)
+        sim.telemetry_paused = False

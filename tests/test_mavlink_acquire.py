@@ -1,47 +1,193 @@
-"""Experiments flown over MAVLink land in the dataset schema with the autopilot's time base."""
+"""Experiments flown over MAVLink land in the dataset schema with the autopilot's time base:
+every telemetry sample, the command in force at each, holes flown again."""
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
+import pytest
 
 from cotsuav.dataset import iter_runs, validate_dataset
-from cotsuav.experiments import Campaign, acquire
+from cotsuav.experiments import Campaign, Experiment, acquire, fly_timed
+from cotsuav.vehicles import make_vehicle
+from cotsuav.vehicles.mavlink.options import MavlinkOptions
 
-from .mavlink_peer import FAST, peer
+from .mavlink_peer import FAST, peer, telemetry_holes, velocity_setpoints
+
+TELEMETRY_HZ = 50.0
+
+SMALL = Campaign(
+    axes=("y",),
+    omegas=(4.0,),
+    sine_amplitudes_xy=(0.5,),
+    step_heights_xy=(0.5,),
+    settle_s=0.5,
+    periods=2,
+    min_sine_s=3.2,
+    step_at_s=0.5,
+    step_hold_s=2.5,
+)
 
 
-def test_acquire_over_mavlink_records_the_measured_time_base_in_one_flight():
-    camp = Campaign(
-        axes=("y",),
-        omegas=(4.0,),
-        sine_amplitudes_xy=(0.5,),
-        step_heights_xy=(0.5,),
-        settle_s=0.5,
-        periods=2,
-        min_sine_s=3.2,
-        step_at_s=0.5,
-        step_hold_s=2.5,
-    )
+def test_acquire_over_mavlink_records_every_telemetry_sample_in_one_flight():
     with peer() as sim:
-        df = acquire(camp, vehicle=f"mavlink:{sim.url}", **FAST)
+        df = acquire(SMALL, vehicle=f"mavlink:{sim.url}", **FAST)
         arms = [c for c in sim.commands() if c.fields["command"] == 400 and c.fields["params"][0]]
         assert len(arms) == 1  # one take-off for the whole campaign
         assert not sim.armed  # landed at the end
     df = validate_dataset(df, "mavlink")  # what identify / validate read
     runs = {r.kind: r for r in iter_runs(df)}
     assert set(runs) == {"sine", "step"}
-    for r in runs.values():
+    for e in SMALL.experiments():
+        r = runs[e.kind]
         assert r.t[0] == 0.0
         # The simulated autopilot stamps telemetry every 20 ms: the recorded times are its
-        # time_boot_ms, not a local clock (which would not fall on that grid).
+        # time_boot_ms (not a local clock, which would not fall on that grid), every one.
         np.testing.assert_allclose(np.round(r.t / 0.02), r.t / 0.02, atol=1e-6)
-        assert 0.035 <= np.median(np.diff(r.t)) <= 0.065  # 20 Hz slots
+        expected = e.duration_s * TELEMETRY_HZ + 1
+        assert abs(len(r.t) - expected) <= 0.03 * expected, (len(r.t), expected)
+        assert abs(np.median(np.diff(r.t)) - 1 / TELEMETRY_HZ) <= 0.1 / TELEMETRY_HZ
     sine = runs["sine"]
-    np.testing.assert_allclose(sine.cmd, 0.5 * np.sin(4.0 * sine.t), atol=1e-9)
-    assert sine.t[-1] >= 3.1
+    # A zero-order hold of the commands sent at 20 Hz slots, each computed at the newest
+    # sample before its slot: every recorded command is 0.5 sin(4 tau) for a sample time tau
+    # at most ~2 slots before the sample.
+    lags = np.arange(0, 7) * 0.02
+    match = np.abs(sine.cmd[:, None] - 0.5 * np.sin(4.0 * (sine.t[:, None] - lags))) < 1e-9
+    assert match.any(axis=1)[sine.t >= lags[-1]].all()
+    assert np.mean(sine.cmd[1:] != sine.cmd[:-1]) == pytest.approx(20 / 50, abs=0.06)
     step = runs["step"]
-    assert np.all(step.cmd[step.t < 0.5] == 0.0) and np.all(step.cmd[step.t >= 0.5] == 0.5)
+    assert np.all(step.cmd[step.t < 0.5] == 0.0)
+    assert np.all(step.cmd[step.t >= 0.5 + 0.1] == 0.5)
     # The built-in stabilizer's steady gain is about 1.16 on y (North): the velocity read back
     # in ENU reaches it with the right sign.
     tail = step.vel[step.t > 2.2]
     assert 0.45 < tail.mean() < 0.7
+
+
+def test_the_command_in_force_at_each_sample_is_the_last_one_sent_before_it():
+    e = Experiment("x-step", "step", "x", 0.5, float("nan"), 2.0, step_at_s=0.7)
+    with peer() as sim:
+        with make_vehicle(f"mavlink:{sim.url}", **FAST) as v:
+            run = fly_timed(v, e)
+            t0_ms = v._t0_ms
+        got = [(r.time_boot_ms, r.fields["velocity_ned"][1]) for r in velocity_setpoints(sim)]
+    tb = t0_ms + np.round(run.t * 1e3)
+    arrived = np.array([g[0] for g in got])
+    east = np.array([g[1] for g in got])
+    onset = int(np.argmax(run.cmd == 0.5))
+    first = arrived[np.argmax((east == 0.5) & (arrived >= t0_ms))]
+    # The first sample carrying the step is the first one at or after the step's setpoint
+    # reached the autopilot (peer clock: 20 ms ticks; the send time is estimated from the
+    # telemetry, so it may precede the arrival by a few ms).
+    assert -5 <= tb[onset] - first <= 20 + 20 + 5
+    assert np.all(run.cmd[:onset] == 0.0) and np.all(run.cmd[onset:] == 0.5)
+    assert 0.7 <= run.t[onset] <= 0.7 + 0.05 + 0.02 + 0.02
+    # Every sample: the velocity of the last setpoint the autopilot had received, except at
+    # a sample on the very tick a setpoint arrived (its arrival is stamped with the tick).
+    k = np.searchsorted(arrived, tb, side="right") - 1
+    near = np.min(np.abs(tb[:, None] - arrived[None, :]), axis=1) <= 5
+    assert np.all((run.cmd == east[k]) | near)
+    assert near.mean() < 0.6  # the check above is not empty
+
+
+def _ids(df) -> list[str]:
+    return list(dict.fromkeys(df["run"]))
+
+
+def test_a_run_with_a_hole_in_its_telemetry_is_flown_again():
+    notes: list[str] = []
+    with peer() as sim, telemetry_holes(sim, count=1) as holes:
+        df = acquire(SMALL, vehicle=f"mavlink:{sim.url}", note=notes.append, **FAST)
+    assert len(holes) == 1
+    assert len(notes) == 1 and "gap of" in notes[0] and "retry 1 of 2" in notes[0], notes
+    assert "y-sine-w00-a0.5" in notes[0]
+    df = validate_dataset(df, "mavlink")
+    assert _ids(df) == [e.run for e in SMALL.experiments()]
+    for r in iter_runs(df):
+        assert np.diff(r.t).max() <= 0.02 + 1e-9  # the run kept is the one without the hole
+
+
+def test_a_run_still_bad_after_two_retries_is_left_out_and_named():
+    with peer() as sim, telemetry_holes(sim, count=3) as holes:
+        with pytest.warns(RuntimeWarning) as caught:
+            df = acquire(SMALL, vehicle=f"mavlink:{sim.url}", **FAST)
+    assert len(holes) == 3
+    texts = [str(w.message) for w in caught]
+    assert sum("flying it again" in t for t in texts) == 2
+    assert any("'y-sine-w00-a0.5' left out after 3 attempts" in t for t in texts), texts
+    assert any("1 of 2 runs left out: y-sine-w00-a0.5" in t for t in texts), texts
+    df = validate_dataset(df, "mavlink")  # the file identify reads passes the checks
+    assert _ids(df) == ["y-step-0.5"]
+
+
+@pytest.mark.parametrize("quick", [False, True])
+def test_the_autopilot_campaign_stays_well_inside_the_fence_and_speed_limits(quick):
+    o = MavlinkOptions()  # the backend's default limits
+    camp = Campaign.for_autopilot(quick=quick)
+    exps = camp.experiments()
+    assert {e.axis for e in exps} == {"x", "y", "z"}
+    sines = [e for e in exps if e.kind == "sine"]
+    for axis in "xyz":
+        w = sorted({e.omega for e in sines if e.axis == axis})
+        assert w[0] == pytest.approx(0.4) and w[-1] == pytest.approx(15.0) and len(w) >= 6
+    for e in exps:
+        limit = o.max_speed_z_mps if e.axis == "z" else o.max_speed_xy_mps
+        t = np.arange(0.0, e.duration_s, 1e-3)
+        u = e.command(t)
+        assert np.abs(u).max() <= 0.5 * limit
+        # the path of a unit-gain vehicle, integrated from the run's start point
+        path = e.start_m[e.axis_index] + np.concatenate([[0.0], np.cumsum(u[1:] * 1e-3)])
+        if e.axis == "z":
+            assert path.min() >= o.min_height_m + 2.0 and path.max() <= o.fence_height_m - 2.5
+        else:
+            assert np.abs(path).max() <= 0.35 * o.fence_xy_m, e.run
+        if e.kind == "step":  # out and back: it ends near where it started
+            assert abs(path[-1] - path[0]) <= 0.05 * e.travel_m()
+    minutes = camp.flight_time_s() / 60
+    runs_and_rests = minutes + len(exps) * 10 / 60  # ~10 s to return and rest before a run
+    if quick:
+        assert 3 <= minutes <= 6 and runs_and_rests <= 10
+    else:
+        assert 20 <= minutes <= 30 and runs_and_rests <= 45
+
+
+def test_acquire_on_a_session_vehicle_flies_the_autopilot_campaign(monkeypatch, tmp_path):
+    import cotsuav.stages as stages
+
+    seen = {}
+
+    def fake(campaign, vehicle, **kw):
+        seen[vehicle] = campaign
+        kw["on_run"](0, 1, "r")
+        kw["note"]("a note")
+        return SMALL_FRAME
+
+    SMALL_FRAME = _small_frame()
+    monkeypatch.setattr(stages, "acquire", fake)
+    from typer.testing import CliRunner
+
+    from cotsuav.cli import app
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        res = CliRunner().invoke(
+            app, ["acquire", "--out", str(tmp_path / "d.csv"), "--vehicle", "mavlink:tcp:h:1"]
+        )
+        assert res.exit_code == 0, res.output
+        assert "note: a note" in res.output
+        res = CliRunner().invoke(
+            app, ["acquire", "--out", str(tmp_path / "q.csv"), "--quick", "--vehicle", "builtin"]
+        )
+        assert res.exit_code == 0, res.output
+    assert seen["mavlink:tcp:h:1"] == Campaign.for_autopilot()
+    assert seen["builtin"] == Campaign.quick()
+
+
+def _small_frame():
+    from cotsuav.experiments import fly_batch
+
+    with make_vehicle("builtin", n=2, seed=0) as v:
+        from cotsuav.dataset import runs_to_frame
+
+        return runs_to_frame(fly_batch(v, SMALL.experiments()))

@@ -2,11 +2,15 @@
 
 The paper's campaign (Section 4): sine runs over 0.4-15 rad/s at amplitudes 0.5-5 m/s on
 x/y and up to 3 m/s on z, then steps of 1-5 m/s (z: 1-3 m/s), sampled at 50 Hz.
+
+:meth:`Campaign.for_autopilot` sizes the same frequency range for a real (or SITL) autopilot
+flown in one session inside a geofence: smaller amplitudes, every run started where its
+travel stays centred on the middle of the flight volume, and steps that go out and back.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -31,6 +35,11 @@ class Experiment:
         Length of the run (s).
     step_at_s : float
         Time of the step (s), steps only.
+    back_at_s : float
+        Time the step reverses to ``-amplitude`` (s), steps only; infinite: a plain step.
+    start_m : tuple of float, optional
+        Start point of the run (ENU, m, from the vehicle's origin); None: the vehicle's
+        default (session vehicles only: batched simulations always start at the origin).
     """
 
     run: str
@@ -40,6 +49,8 @@ class Experiment:
     omega: float
     duration_s: float
     step_at_s: float = 0.0
+    back_at_s: float = float("inf")
+    start_m: tuple[float, float, float] | None = None
 
     @property
     def axis_index(self) -> int:
@@ -50,7 +61,17 @@ class Experiment:
         t = np.asarray(t, dtype=float)
         if self.kind == "sine":
             return self.amplitude * np.sin(self.omega * t)
-        return np.where(t >= self.step_at_s, self.amplitude, 0.0)
+        a = self.amplitude
+        return np.where(t >= self.back_at_s, -a, np.where(t >= self.step_at_s, a, 0.0))
+
+    def travel_m(self) -> float:
+        """Nominal travel (m) along the axis from the start point, for a unit-gain vehicle:
+        ``2 A / omega`` for a sine started at rest (it swings from 0 to that and back), the
+        height times the hold for a step (out and back, or out only)."""
+        if self.kind == "sine":
+            return 2.0 * self.amplitude / self.omega
+        hold = min(self.back_at_s, self.duration_s) - self.step_at_s
+        return self.amplitude * hold
 
 
 @dataclass(frozen=True)
@@ -72,6 +93,64 @@ class Campaign:
     step_at_s: float = 1.0
     step_hold_s: float = 10.0
     sample_rate_hz: float = SAMPLE_RATE_HZ
+    #: Steps go out and back: ``+h`` for ``step_hold_s``, then ``-h`` for as long.
+    step_out_and_back: bool = False
+    #: Height (m) of the centre of the flight volume; when set, every run starts offset from
+    #: ``(0, 0, start_height_m)`` along its axis by half its travel, so that it swings about
+    #: that centre (session vehicles). None: every run starts at the vehicle's default.
+    start_height_m: float | None = None
+
+    @classmethod
+    def for_autopilot(
+        cls, axes: tuple[str, ...] = ("x", "y", "z"), quick: bool = False
+    ) -> Campaign:
+        """The campaign for a real or SITL autopilot flown in one session (one take-off).
+
+        The paper's range 0.4-15 rad/s (10 frequencies; ``quick``: 6, the fewest
+        ``identify`` accepts); sine amplitudes 0.5 and 1 m/s on x/y, 0.3 and 0.6 m/s on z
+        (``quick``: 1 and 0.5 m/s), so the slowest sine travels at most 2 A / omega = 5 m;
+        steps out and back of 1 and 2 m/s (z: 0.5 and 0.8 m/s; ``quick``: 1 and 0.5 m/s) held
+        6 s each way (``quick``: 5 s), at most 12 m out. Every run is centred on a point 5 m
+        above the take-off point, so nothing goes further than 6 m from it horizontally
+        (the default geofence is +-20 m) or outside 2.6-7.4 m of height (fence 0.5-10 m), and
+        no command exceeds 2 m/s (limits 5 m/s horizontal, 3 m/s vertical). Flight time:
+        about 26 min of runs (``quick``: 5 min), see :meth:`flight_time_s`, plus the return
+        to the start point and the rest there before each run.
+        """
+        common = dict(
+            axes=axes,
+            step_at_s=1.0,
+            step_out_and_back=True,
+            start_height_m=5.0,
+            settle_s=5.0,
+        )
+        if quick:
+            return cls(
+                omegas=tuple(np.geomspace(0.4, 15.0, 6).round(4)),
+                sine_amplitudes_xy=(1.0,),
+                sine_amplitudes_z=(0.5,),
+                step_heights_xy=(1.0,),
+                step_heights_z=(0.5,),
+                periods=2,
+                min_sine_s=8.0,
+                step_hold_s=5.0,
+                **common,
+            )
+        return cls(
+            omegas=tuple(np.geomspace(0.4, 15.0, 10).round(4)),
+            sine_amplitudes_xy=(0.5, 1.0),
+            sine_amplitudes_z=(0.3, 0.6),
+            step_heights_xy=(1.0, 2.0),
+            step_heights_z=(0.5, 0.8),
+            periods=4,
+            min_sine_s=12.0,
+            step_hold_s=6.0,
+            **common,
+        )
+
+    def flight_time_s(self) -> float:
+        """Sum of the run durations (s of vehicle time), without the returns and rests."""
+        return float(sum(e.duration_s for e in self.experiments()))
 
     @classmethod
     def quick(cls, axes: tuple[str, ...] = ("x", "y", "z")) -> Campaign:
@@ -98,20 +177,32 @@ class Campaign:
                 length = max(self.min_sine_s, self.settle_s + self.periods * 2 * np.pi / w)
                 for a in amps:
                     out.append(
-                        Experiment(f"{axis}-sine-w{i:02d}-a{a:g}", "sine", axis, a, w, length)
+                        self._centred(
+                            Experiment(f"{axis}-sine-w{i:02d}-a{a:g}", "sine", axis, a, w, length)
+                        )
                     )
+        back = self.step_at_s + self.step_hold_s
+        end = back + (self.step_hold_s if self.step_out_and_back else 0.0)
         for axis in self.axes:
             heights = self.step_heights_z if axis == "z" else self.step_heights_xy
             for h in heights:
-                out.append(
-                    Experiment(
-                        f"{axis}-step-{h:g}",
-                        "step",
-                        axis,
-                        h,
-                        float("nan"),
-                        self.step_at_s + self.step_hold_s,
-                        step_at_s=self.step_at_s,
-                    )
+                e = Experiment(
+                    f"{axis}-step-{h:g}",
+                    "step",
+                    axis,
+                    h,
+                    float("nan"),
+                    end,
+                    step_at_s=self.step_at_s,
+                    back_at_s=back if self.step_out_and_back else float("inf"),
                 )
+                out.append(self._centred(e))
         return out
+
+    def _centred(self, e: Experiment) -> Experiment:
+        """``e`` started half its travel before the centre of the flight volume (if any)."""
+        if self.start_height_m is None:
+            return e
+        start = np.array([0.0, 0.0, self.start_height_m])
+        start[e.axis_index] -= 0.5 * e.travel_m()
+        return replace(e, start_m=tuple(float(v) for v in start.round(2)))
