@@ -53,17 +53,46 @@ def design_stage(
     return ctrl
 
 
-def flight_metrics(metrics: dict, model: dict, ctrl_section: dict, plan: FlightPlan) -> dict:
-    """Add the velocity limit and the time-optimal bound to one vehicle's metrics."""
+def accel_limits(model: dict, vehicle: object = None) -> np.ndarray:
+    """Per-axis acceleration limits (m/s^2, NaN where unknown) for the time-optimal bound:
+    the model's ``accel_limit_mps2``, else what the vehicle reports (an autopilot's
+    configured limits), else none."""
+    reported = getattr(vehicle, "accel_limits_mps2", None)
+    out = np.full(3, np.nan)
+    for i, a in enumerate(AXES):
+        value = model["axes"][a].get("accel_limit_mps2")
+        if value is None and reported is not None:
+            value = reported[i]
+        if value is not None:
+            out[i] = float(value)
+    return out
+
+
+def flight_metrics(
+    metrics: dict,
+    model: dict,
+    ctrl_section: dict,
+    plan: FlightPlan,
+    accel_limits_mps2: np.ndarray | None = None,
+) -> dict:
+    """Add the velocity limit and the time-optimal bound (under the velocity limit and, where
+    known, the acceleration limits) to one vehicle's metrics."""
     u_max = np.array([float(ctrl_section[a]["u_max"]) for a in AXES])
     gains = np.array([model["axes"][a]["gain"] for a in AXES])
     taus = np.array([model["axes"][a]["time_constant_s"] for a in AXES])
     start = np.array([0.0, 0.0, plan.takeoff_height_m])
-    bound = min_time_3d(np.asarray(metrics["target_m"]) - start, gains, taus, u_max)
+    delta = np.asarray(metrics["target_m"]) - start
+    bound = min_time_3d(delta, gains, taus, u_max, accel_limits_mps2)
     settle = metrics["settle_time_s"]
+    limits = (
+        None
+        if accel_limits_mps2 is None
+        else [None if not np.isfinite(v) else float(v) for v in accel_limits_mps2]
+    )
     return {
         **metrics,
         "velocity_limit_mps": dict(zip(AXES, u_max.tolist(), strict=True)),
+        "accel_limit_mps2": None if limits is None else dict(zip(AXES, limits, strict=True)),
         "time_optimal_bound_s": bound,
         "settle_to_bound_ratio": None if settle is None or bound == 0 else settle / bound,
     }
@@ -128,12 +157,13 @@ def fly_stage(
         logs = {"keep_logs": str(folder)} if is_sitl_name(vehicle) else {}
         with make_vehicle(vehicle, n=1, seed=seed, **logs) as veh, bar(f"fly {kind}") as update:
             res = fly_batch(veh, controller, plan, env, progress=update)
+            limits = accel_limits(model, veh)
         section = (
             ctrl["smc"]["profiles"][profile or ctrl["smc"].get("default_profile", "unladen")]
             if kind == "smc"
             else ctrl["pd"]["axes"]
         )
-        metrics = flight_metrics(res.metrics[0], model, section, plan)
+        metrics = flight_metrics(res.metrics[0], model, section, plan, limits)
         metrics |= {
             "controller": kind,
             "profile": profile if kind == "smc" else None,

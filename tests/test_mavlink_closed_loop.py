@@ -13,6 +13,7 @@ from cotsuav.control.design import DesignSpec
 from cotsuav.identification import paper_model
 from cotsuav.simulation.fly import FlightPlan, fly_batch
 from cotsuav.vehicles import make_vehicle
+from cotsuav.vehicles.mavlink.peer import AUTOPILOT_PARAMS
 
 from .mavlink_peer import FAST, peer, truth
 
@@ -25,7 +26,7 @@ def test_smc_lands_in_the_band_with_20_percent_loss_and_100_ms_delay():
     ctrl = design_controller(paper_model(), tune_pd_on=None, spec=DesignSpec(delay_s=LOOP_DELAY_S))
     target = np.array([0.6, -0.4, 1.2])  # ENU from the start point (m): a short move
     plan = FlightPlan(target=target, takeoff_height_m=1.0, band_m=0.08, hold_s=1.0, duration_s=15)
-    with peer(loss=0.2, delay_s=0.1, seed=3) as sim:
+    with peer(loss=0.2, delay_s=0.1, seed=3, params=AUTOPILOT_PARAMS) as sim:
         with make_vehicle(f"mavlink:{sim.url}", **FAST) as v:
             controller = build_controller(ctrl, "smc", dt=v.dt)
             result = fly_batch(v, controller, plan)
@@ -52,7 +53,7 @@ def _fly_peer(ctrl: dict, target: np.ndarray, duration_s: float) -> dict:
     plan = FlightPlan(
         target=target, takeoff_height_m=1.0, band_m=0.08, hold_s=2.0, duration_s=duration_s
     )
-    with peer(seed=5) as sim:
+    with peer(seed=5, params=AUTOPILOT_PARAMS) as sim:
         with make_vehicle(f"mavlink:{sim.url}", **FAST) as v:
             result = fly_batch(v, build_controller(ctrl, "smc", dt=v.dt), plan)
     return result.metrics[0]

@@ -10,6 +10,12 @@ after a further ``t2 = tau ln(2 - exp(-t1/tau))``. With ``V = K U``::
 
 ``D(t1)`` grows monotonically, so ``t1`` follows by root finding. Axes move independently
 with their own saturation, so a 3-D move's bound is the slowest axis's.
+
+A vehicle whose autopilot also limits the acceleration to ``a`` cannot beat the rest-to-rest
+time of a double integrator with ``|v| <= V`` and ``|v'| <= a`` either:
+``D / V + V / a`` when ``D >= V^2 / a`` (it reaches ``V``), else ``2 sqrt(D / a)``. With an
+acceleration limit the bound is the larger of the two, each a time no vehicle with both
+limits can beat.
 """
 
 from __future__ import annotations
@@ -28,17 +34,38 @@ def _distance(t1: float, v: float, tau: float) -> tuple[float, float]:
     return d1 + d2, t2
 
 
-def min_time_1d(distance: float, gain: float, tau: float, u_max: float) -> float:
-    """Minimum time (s) to move ``|distance|`` (m) from rest to rest on ``K/(1+tau s)``."""
+def min_time_1d(
+    distance: float, gain: float, tau: float, u_max: float, accel_limit: float | None = None
+) -> float:
+    """Minimum time (s) to move ``|distance|`` (m) from rest to rest on ``K/(1+tau s)`` with
+    ``|u| <= u_max`` (m/s) and, if given, ``|y'| <= accel_limit`` (m/s^2)."""
     d = abs(float(distance))
     if d == 0.0:
         return 0.0
     v = gain * u_max
     hi = d / v + 10 * tau
     t1 = brentq(lambda t: _distance(t, v, tau)[0] - d, 1e-12, hi, xtol=1e-10)
-    return t1 + _distance(t1, v, tau)[1]
+    first_order = t1 + _distance(t1, v, tau)[1]
+    if accel_limit is None:
+        return first_order
+    a = float(accel_limit)
+    double_integrator = d / v + v / a if d >= v * v / a else 2.0 * math.sqrt(d / a)
+    return max(first_order, double_integrator)
 
 
-def min_time_3d(delta: np.ndarray, gains: np.ndarray, taus: np.ndarray, u_max: np.ndarray) -> float:
-    """Bound (s) of a 3-D move ``delta`` (m): the slowest axis."""
-    return max(min_time_1d(delta[i], gains[i], taus[i], u_max[i]) for i in range(3))
+def min_time_3d(
+    delta: np.ndarray,
+    gains: np.ndarray,
+    taus: np.ndarray,
+    u_max: np.ndarray,
+    accel_limits: np.ndarray | None = None,
+) -> float:
+    """Bound (s) of a 3-D move ``delta`` (m): the slowest axis (``accel_limits`` per axis,
+    m/s^2, None or NaN for none)."""
+
+    def limit(i: int) -> float | None:
+        if accel_limits is None or not np.isfinite(accel_limits[i]):
+            return None
+        return float(accel_limits[i])
+
+    return max(min_time_1d(delta[i], gains[i], taus[i], u_max[i], limit(i)) for i in range(3))

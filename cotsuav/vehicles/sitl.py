@@ -158,6 +158,14 @@ class SitlVehicle(Vehicle):
     realtime = True
     #: The vehicle name.
     kind = "sitl"
+    #: Parameters of the autopilot's acceleration limits per ENU axis (x, y, z) and their
+    #: scale to m/s^2 (ArduCopter: cm/s^2; GUIDED velocity control uses the WPNAV limits).
+    ACCEL_PARAMS: tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...]] = (
+        ("WPNAV_ACCEL",),
+        ("WPNAV_ACCEL",),
+        ("WPNAV_ACCEL_Z",),
+    )
+    ACCEL_SCALE = 0.01
 
     def __init__(
         self,
@@ -370,6 +378,23 @@ class SitlVehicle(Vehicle):
         if self.wind_speed_mps > 0 or self.turbulence_mps > 0:
             self._apply_wind()
 
+    @property
+    def accel_limits_mps2(self) -> tuple[float, float, float] | None:
+        """The autopilot's configured acceleration limits (m/s^2) per ENU axis, read back
+        from it (the smallest where several apply); None before launch or if unreadable."""
+        if self.vehicle is None:
+            return None
+        if getattr(self, "_accel_limits", None) is None:
+            link = self.vehicle.link
+            out = []
+            for names in self.ACCEL_PARAMS:
+                values = [link.get_param(n, timeout=2.0) for n in names]
+                if any(v is None for v in values):
+                    return None
+                out.append(self.ACCEL_SCALE * min(values))
+            self._accel_limits = tuple(out)
+        return self._accel_limits
+
 
 class PX4SIHVehicle(SitlVehicle):
     """PX4 SITL with SIH as a vehicle (real time; see module docstring).
@@ -391,6 +416,8 @@ class PX4SIHVehicle(SitlVehicle):
     """
 
     kind = "px4-sih"
+    ACCEL_PARAMS = (("MPC_ACC_HOR",), ("MPC_ACC_HOR",), ("MPC_ACC_UP_MAX", "MPC_ACC_DOWN_MAX"))
+    ACCEL_SCALE = 1.0
 
     def __init__(
         self,

@@ -21,11 +21,11 @@ It behaves as the real ones do where the backend depends on it:
 * optional packet loss and one-way delay on every message in both directions, MAVLink 2
   signing, and a switch to pause the telemetry.
 
-The physics is :class:`~cotsuav.vehicles.builtin.BuiltinVehicle` (ENU) stepped in real time,
-by default with an autopilot's own command shaping in front of it (:data:`AUTOPILOT_PARAMS`:
-dead time, acceleration and jerk limits as measured on ArduCopter SITL), so the fast tests see
-what a real autopilot does to a velocity setpoint; the wire is NED, converted here by hand
-(independently of the backend's conversion).
+The physics is :class:`~cotsuav.vehicles.builtin.BuiltinVehicle` (ENU) stepped in real time;
+``PeerConfig(params=AUTOPILOT_PARAMS)`` puts an autopilot's own command shaping in front of it
+(dead time, acceleration and jerk limits as measured on ArduCopter SITL), so the fast
+closed-loop tests see what a real autopilot does to a velocity setpoint. The wire is NED,
+converted here by hand (independently of the backend's conversion).
 """
 
 from __future__ import annotations
@@ -67,7 +67,7 @@ class PeerConfig:
     loss: float = 0.0
     delay_s: float = 0.0
     signing_key: bytes | None = None
-    params: BuiltinParams = AUTOPILOT_PARAMS
+    params: BuiltinParams = DEFAULT_PARAMS
     seed: int = 0
     #: Where the vehicle stands at boot (NED, m, from the EKF origin) and its heading (rad).
     home_ned: tuple[float, float, float] = (1.5, -0.7, 0.0)

@@ -1,0 +1,107 @@
+"""Field numbers on real autopilot firmware: the paper's field test on ArduCopter SITL and PX4 SIH.
+
+Flies, on each autopilot, SMC and PD from the demo (designed and tuned on the built-in
+vehicle's model) and an SMC designed on a model identified on that autopilot itself, to
+(10, 5, 3) m in 5 km/h wind (with turbulence where the simulator has it) and 2 kg the
+autopilot does not know, landing once +-8 cm is held for 5 s; prints settle time, the
+time-optimal bound under the velocity and the autopilot's acceleration limits, and their ratio.
+
+    python benchmarks/field_sitl.py --arducopter PATH [--px4 PATH] [--out DIR]
+
+Wall time: about 3 minutes for ArduCopter (speedup 5), 5 more for PX4 (real time).
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+from cotsuav.control import design_controller, write_controller
+from cotsuav.dataset import write_dataset
+from cotsuav.experiments import Campaign, acquire
+from cotsuav.flight import fly_stage
+from cotsuav.identification import read_model
+from cotsuav.simulation.fly import Environment
+from cotsuav.stages import identify_stage
+
+TARGET = (10.0, 5.0, 3.0)
+WIND_MPS = 5.0 / 3.6
+
+
+def _model(data, path: Path) -> Path:
+    """Write the dataset beside ``path`` and identify the model from that file."""
+    write_dataset(data, path.with_suffix(".parquet"))
+    identify_stage(path.with_suffix(".parquet"), path)
+    return path
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--arducopter", required=True, help="ArduCopter SITL binary")
+    ap.add_argument("--px4", help="PX4 bin/px4 (SIH)")
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args()
+    out = Path(args.out or tempfile.mkdtemp(prefix="cotsuav-field-"))
+    out.mkdir(parents=True, exist_ok=True)
+
+    demo_model = _model(acquire(Campaign(), vehicle="builtin", seed=0), out / "builtin-model.json")
+    demo_ctrl = design_controller(read_model(demo_model), tune_pd_on="builtin")
+    write_controller(demo_ctrl, out / "builtin-controller.json")
+
+    vehicles = {"arducopter": f"sitl?binary={args.arducopter}&instance=4&fence_xy_m=30"}
+    if args.px4:
+        vehicles["px4"] = f"px4-sih?binary={args.px4}&instance=4&fence_xy_m=30&altitude_m=2"
+    rows = []
+    for name, vehicle in vehicles.items():
+        gusts = 1.0 if name == "arducopter" else 0.0  # SIH has no turbulence
+        env = Environment(
+            wind_speed_mps=WIND_MPS,
+            wind_dir_deg=270.0,
+            gust_intensity=gusts,
+            payload_kg=2.0,
+            seed=0,
+        )
+        t0 = time.monotonic()
+        data = acquire(Campaign.for_autopilot(quick=True), vehicle=vehicle)
+        own_model = _model(data, out / f"{name}-model.json")
+        own_ctrl = design_controller(read_model(own_model), tune_pd_on=None)
+        write_controller(own_ctrl, out / f"{name}-controller.json")
+        acquired = time.monotonic() - t0
+        for label, model, ctrl_file, kinds in (
+            ("demo", demo_model, out / "builtin-controller.json", ["smc", "pd"]),
+            (f"{name}-identified", own_model, out / f"{name}-controller.json", ["smc"]),
+        ):
+            res = fly_stage(
+                model,
+                kinds,
+                out / f"{name}-{label}",
+                TARGET,
+                controller_file=ctrl_file,
+                vehicle=vehicle,
+                env=env,
+                seed=0,
+            )
+            for kind, m in res.items():
+                rows.append((name, f"{kind} ({label} model)", m))
+        print(f"{name}: quick campaign acquired and identified in {acquired:.0f} s wall")
+    print(f"\nfield test at {TARGET} m, wind {WIND_MPS:.2f} m/s from 270 deg, +2 kg; out: {out}")
+    print(
+        f"{'autopilot':<11} {'controller':<32} {'landed':<6} {'settle s':>8} {'bound s':>8} "
+        f"{'ratio':>6} {'max err cm':>10}"
+    )
+    for name, label, m in rows:
+        settle = m["settle_time_s"]
+        ratio = m["settle_to_bound_ratio"]
+        err = m["max_abs_error_after_settle_m"]
+        print(
+            f"{name:<11} {label:<32} {'yes' if m['landed'] else 'no':<6} "
+            f"{settle if settle is not None else float('nan'):8.1f} "
+            f"{m['time_optimal_bound_s']:8.2f} {ratio if ratio else float('nan'):6.2f} "
+            f"{100 * max(err.values()) if err else float('nan'):10.1f}"
+        )
+
+
+if __name__ == "__main__":
+    main()
