@@ -8,7 +8,9 @@ time-optimal bound under the velocity and the autopilot's acceleration limits, a
 
     python benchmarks/field_sitl.py --arducopter PATH [--px4 PATH] [--out DIR]
 
-Wall time: about 3 minutes for ArduCopter (speedup 5), 5 more for PX4 (real time).
+ArduCopter flies three tunes: its defaults and two slower ones (:data:`TUNES`), with the same
+controllers (designed on the default tune). Wall time: about 5 minutes for ArduCopter
+(speedup 5), 5 more for PX4 (real time).
 """
 
 from __future__ import annotations
@@ -27,6 +29,13 @@ from cotsuav.simulation.fly import Environment
 from cotsuav.stages import identify_stage
 
 TARGET = (10.0, 5.0, 3.0)
+#: Autopilot tunes flown besides the defaults: slower acceleration, jerk and attitude input
+#: time constant than the campaign was identified on (ArduCopter's units: cm/s^2, m/s^3, s).
+TUNES = {
+    "default": {},
+    "slow": {"WPNAV_ACCEL": 150, "WPNAV_ACCEL_Z": 70, "PSC_JERK_XY": 3, "ATC_INPUT_TC": 0.25},
+    "slower": {"WPNAV_ACCEL": 100, "WPNAV_ACCEL_Z": 50, "PSC_JERK_XY": 2, "ATC_INPUT_TC": 0.4},
+}
 WIND_MPS = 5.0 / 3.6
 
 
@@ -69,22 +78,25 @@ def main() -> None:
         own_ctrl = design_controller(read_model(own_model), tune_pd_on=None)
         write_controller(own_ctrl, out / f"{name}-controller.json")
         acquired = time.monotonic() - t0
-        for label, model, ctrl_file, kinds in (
-            ("demo", demo_model, out / "builtin-controller.json", ["smc", "pd"]),
-            (f"{name}-identified", own_model, out / f"{name}-controller.json", ["smc"]),
-        ):
-            res = fly_stage(
-                model,
-                kinds,
-                out / f"{name}-{label}",
-                TARGET,
-                controller_file=ctrl_file,
-                vehicle=vehicle,
-                env=env,
-                seed=0,
-            )
-            for kind, m in res.items():
-                rows.append((name, f"{kind} ({label} model)", m))
+        tunes = TUNES if name == "arducopter" else {"default": {}}
+        for tune, params in tunes.items():
+            tuned = vehicle + "".join(f"&{k}={v}" for k, v in params.items())
+            for label, model, ctrl_file, kinds in (
+                ("demo", demo_model, out / "builtin-controller.json", ["smc", "pd"]),
+                (f"{name}-identified", own_model, out / f"{name}-controller.json", ["smc"]),
+            ):
+                res = fly_stage(
+                    model,
+                    kinds,
+                    out / f"{name}-{tune}-{label}",
+                    TARGET,
+                    controller_file=ctrl_file,
+                    vehicle=tuned,
+                    env=env,
+                    seed=0,
+                )
+                for kind, m in res.items():
+                    rows.append((f"{name}/{tune}", f"{kind} ({label} model)", m))
         print(f"{name}: quick campaign acquired and identified in {acquired:.0f} s wall")
     print(f"\nfield test at {TARGET} m, wind {WIND_MPS:.2f} m/s from 270 deg, +2 kg; out: {out}")
     print(

@@ -269,3 +269,38 @@ def test_higher_order_model_falls_back_to_its_dominant_pole_with_a_warning():
     with pytest.warns(UserWarning, match="dominant pole K=1.16, tau=0.75"):
         smc = design_smc(model)
     assert smc["profiles"]["unladen"]["x"] == design_smc(paper_model())["profiles"]["unladen"]["x"]
+
+
+def test_braking_is_limited_to_what_the_autopilot_reports():
+    c = build_controller(design_controller(paper_model(), tune_pd_on=None), "smc")
+    assert c.a_brake[0].tolist() == pytest.approx([1.6, 1.6, 0.8])  # 0.8 x the defaults
+    c.limit_braking(np.array([1.0, np.nan, 3.0]))
+    # Slower where known (0.8 of 1.0), unchanged where unknown or already gentler.
+    assert c.a_brake[0].tolist() == pytest.approx([0.8, 1.6, 0.8])
+
+
+def test_a_slow_autopilot_tune_is_flown_with_its_own_braking():
+    """An autopilot re-tuned to 1.0 / 0.5 m/s^2 and 2 m/s^3 behind 0.2 s of dead time: the SMC
+    designed for the default limits (braking at 1.6 m/s^2) overshoots its surface again and
+    again; braking at the limits the vehicle reports lands in well under half the time."""
+    import dataclasses
+
+    from cotsuav.vehicles.builtin import DEFAULT_PARAMS
+
+    slow = dataclasses.replace(
+        DEFAULT_PARAMS, delay_s=0.2, rate_limit_mps2=(1.0, 1.0, 0.5), jerk_limit_mps3=(2.0,) * 3
+    )
+    ctrl = design_controller(paper_model(), tune_pd_on=None)
+    plan = FlightPlan(np.array([10.0, 5.0, 3.0]), duration_s=60.0)
+    env = Environment(wind_speed_mps=1.39, gust_intensity=1.0, seed=1)
+
+    class Unreported(BuiltinVehicle):
+        accel_limits_mps2 = None  # an autopilot that does not say its limits
+
+    settle = {}
+    for cls in (BuiltinVehicle, Unreported):
+        veh = cls(n=1, params=slow, seed=1)
+        m = fly_batch(veh, build_controller(ctrl, "smc", dt=veh.dt), plan, env, record=False)
+        settle[cls] = m.metrics[0]["settle_time_s"] if m.metrics[0]["landed"] else np.inf
+    assert settle[BuiltinVehicle] < 20.0
+    assert settle[BuiltinVehicle] < 0.5 * settle[Unreported]

@@ -100,6 +100,14 @@ class SlidingModeController:
         )
         self.a_brake = _as(gains.a_brake, n)
 
+    def limit_braking(self, accel_limits_mps2: object, fraction: float = 0.8) -> None:
+        """Brake no harder than ``fraction`` of the vehicle's acceleration limits (m/s^2 per
+        axis, NaN where unknown): an autopilot re-tuned slower than the one the design
+        assumed still gets a surface it can follow."""
+        limits = _as(accel_limits_mps2, self.n)
+        known = np.isfinite(limits) & (limits > 0)
+        self.a_brake = np.where(known, np.minimum(self.a_brake, fraction * limits), self.a_brake)
+
     def reset(self) -> None:
         self.u = np.zeros((self.n, 3))
         self.s = np.zeros((self.n, 3))

@@ -114,6 +114,11 @@ def fly_batch(
     stats = _Streams(n)
     rows: list[np.ndarray] = []
     state = vehicle.reset()
+    # An autopilot that reports its acceleration limits (read back from its parameters) gets
+    # a braking surface it can follow, whatever the design assumed.
+    limits = getattr(vehicle, "accel_limits_mps2", None)
+    if limits is not None and hasattr(controller, "limit_braking"):
+        controller.limit_braking(np.asarray(limits, float))
     hover = np.zeros((n, 3))
     hover[:, 2] = plan.takeoff_height_m
     for k in range(steps):

@@ -195,6 +195,13 @@ class BuiltinVehicle(Vehicle):
             self._mats_for(payload, changed)
 
     @property
+    def accel_limits_mps2(self) -> tuple[float, float, float] | None:
+        """The command shaping's acceleration limits (m/s^2) per axis, as an autopilot
+        reports its configured ones; None without shaping."""
+        lim = self.params.rate_limit_mps2
+        return None if lim is None else tuple(float(v) for v in lim)  # type: ignore[return-value]
+
+    @property
     def payload(self) -> np.ndarray:
         """Carried payload (kg) per vehicle."""
         return self._payload.copy()

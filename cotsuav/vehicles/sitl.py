@@ -21,6 +21,11 @@ What maps to what:
   payload -> ``SIH_MASS`` (kg, by PARAM_SET before take-off: its frame mass, ``mass_kg`` or
   the airframe's, plus the payload).
 
+Autopilot parameters: an option named in capitals (``sitl?WPNAV_ACCEL=150&PSC_JERK_XY=2``,
+``px4-sih?MPC_ACC_HOR=1.5``) is set by PARAM_SET (value in the parameter's own units) once the
+autopilot answers, before take-off: a re-tuned autopilot (slower acceleration, jerk, input
+time constant) to fly a controller designed on another tune.
+
 What cannot be mapped: a payload picked up or dropped in flight (a mission's bricks, a
 ``payload_at_s`` > 0: the mass is there from take-off; :meth:`SitlVehicle.set_payload` warns
 and does nothing), and gusts on PX4 (this SIH build has no turbulence parameter: refused).
@@ -30,6 +35,7 @@ from __future__ import annotations
 
 import atexit
 import os
+import re
 import time
 import warnings
 from urllib.parse import parse_qsl
@@ -80,15 +86,28 @@ def parse_sitl_name(name: str) -> tuple[str, dict[str, object]]:
     return kind, coerce_sitl_options(kind, raw)
 
 
+#: An autopilot parameter's name (ArduPilot and PX4 both name them in capitals).
+_PARAM_NAME = re.compile(r"[A-Z][A-Z0-9_]{1,15}")
+
+
 def coerce_sitl_options(kind: str, raw: dict[str, object]) -> dict[str, object]:
-    """Check the option names of a ``kind`` vehicle and type string values."""
+    """Check the option names of a ``kind`` vehicle and type string values; options named in
+    capitals are autopilot parameters, gathered under ``params``."""
     own = _LAUNCHER_OPTIONS[kind]
     launcher, rest = {}, {}
+    params: dict[str, float] = dict(raw.pop("params", None) or {})  # type: ignore[arg-type]
     for key, value in raw.items():
         if key in own:
             launcher[key] = _typed(kind, key, value, own[key])
+        elif _PARAM_NAME.fullmatch(key):
+            number = _typed(kind, key, value, float)
+            if not np.isfinite(number):  # type: ignore[arg-type]
+                raise ConfigError(f"{kind}: parameter {key}={value!r} is not a finite number")
+            params[key] = float(number)  # type: ignore[arg-type]
         else:
             rest[key] = value
+    if params:
+        launcher["params"] = params
     try:
         mavlink = coerce_options(rest)
     except ConfigError as exc:
@@ -176,9 +195,11 @@ class SitlVehicle(Vehicle):
         instance: int = 0,
         mass_kg: float | None = None,
         keep_logs: str | os.PathLike[str] | None = None,
+        params: dict[str, float] | None = None,
         **options: object,
     ) -> None:
         self._closed = True  # until fully built: close() then has nothing to do
+        self.params = dict(params or {})
         self.n = 1
         self.opts = MavlinkOptions(**options)  # type: ignore[arg-type]  (checked now)
         self._mav_options = options
@@ -372,7 +393,13 @@ class SitlVehicle(Vehicle):
                     raise
                 time.sleep(0.2)
         self.vehicle.command(self._commanded)
+        self._guard(self._apply_params)
         self._guard(self._after_connect)
+
+    def _apply_params(self) -> None:
+        link = self._mav().link
+        for name, value in self.params.items():
+            link.set_param(name, value)
 
     def _after_connect(self) -> None:
         if self.wind_speed_mps > 0 or self.turbulence_mps > 0:
@@ -426,12 +453,19 @@ class PX4SIHVehicle(SitlVehicle):
         instance: int = 0,
         mass_kg: float | None = None,
         keep_logs: str | os.PathLike[str] | None = None,
+        params: dict[str, float] | None = None,
         **options: object,
     ) -> None:
         if mass_kg is not None and not 0 < mass_kg < 100:
             raise ConfigError(f"px4-sih: mass_kg must be in (0, 100) kg, got {mass_kg}")
         super().__init__(
-            seed, binary, instance=instance, mass_kg=mass_kg, keep_logs=keep_logs, **options
+            seed,
+            binary,
+            instance=instance,
+            mass_kg=mass_kg,
+            keep_logs=keep_logs,
+            params=params,
+            **options,
         )
 
     def _make_process(self, binary, defaults, speedup, instance) -> SitlProcess:
