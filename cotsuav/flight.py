@@ -39,10 +39,10 @@ def design_stage(
     require_all_axes(model, model_path)
     if tune_pd_on is not None:
         check_vehicle_name(tune_pd_on)
-        if keeps_session(tune_pd_on):
+        if keeps_session(tune_pd_on) and not is_sitl_name(tune_pd_on):
             raise ConfigError(
                 f"--tune-pd-on {tune_pd_on}: the PD tuning flies dozens of test "
-                "flights at once; tune on a simulator (builtin, rotorpy)"
+                "flights; tune on a simulator (builtin, rotorpy, sitl, px4-sih)"
             )
     bar = progress or (lambda label: nullcontext(None))
     with bar(f"tune PD on {tune_pd_on}") if tune_pd_on else nullcontext(None) as update:
@@ -129,9 +129,10 @@ def fly_stage(
                 f"{', '.join(ctrl['smc']['profiles'])})"
             )
     else:
-        # The PD is tuned by experiments on the vehicle it will fly, when that is a simulator;
-        # a real aircraft cannot fly the dozens of tuning flights, so it gets the built-in's.
-        tune_on = "builtin" if keeps_session(vehicle) else vehicle
+        # The PD is tuned by experiments on the vehicle it will fly, when that is a simulator
+        # (an autopilot simulator included); a real aircraft cannot fly the dozens of tuning
+        # flights, so it gets the built-in's.
+        tune_on = "builtin" if keeps_session(vehicle) and not is_sitl_name(vehicle) else vehicle
         bar = progress or (lambda label: nullcontext(None))
         with bar(f"tune PD on {tune_on}") if "pd" in controllers else nullcontext(None) as up:
             ctrl = design_controller(

@@ -6,8 +6,10 @@ into the band soonest. Horizontal gains are tuned on an x move and used for x an
 vertical gains on a z move.
 
 On a batched backend all candidates of one move fly together in one batch (16 x 8 grid).
-Any other backend flies a coarser grid (6 x 4), one process per core, because each
-candidate is a real-time-like single flight there.
+Any other backend flies a coarser grid (6 x 4): a simulator of one vehicle per instance
+(RotorPy) one process per core, an autopilot simulator cotsuav launches (``sitl``,
+``px4-sih``) all candidates in one flight, each from the start point ``reset()`` flies back
+to, within :data:`SESSION_DURATION_S` (a candidate not settled by then is no candidate).
 """
 
 from __future__ import annotations
@@ -26,6 +28,8 @@ KD_GRID = (0.0, 0.05, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0)
 COARSE_KP_GRID = tuple(np.geomspace(0.3, 3.0, 6).round(4))
 COARSE_KD_GRID = (0.0, 0.2, 0.5, 0.8)
 TEST_MOVES = {"x": np.array([5.0, 0.0, 0.0]), "z": np.array([0.0, 0.0, 2.0])}
+#: Longest test flight (s) of one candidate on an autopilot simulator.
+SESSION_DURATION_S = 20.0
 
 
 def _settle_times(
@@ -41,6 +45,31 @@ def _settle_times(
     with make_vehicle(vehicle, n=n, seed=seed) as veh:
         res = fly_batch(veh, ctrl, FlightPlan(target=target, **plan_kw), record=False)
     return np.array([m["settle_time_s"] if m["landed"] else np.inf for m in res.metrics])
+
+
+def _settle_times_session(
+    vehicle: str,
+    grid: np.ndarray,
+    umax: np.ndarray,
+    target: np.ndarray,
+    plan_kw: dict,
+    progress: Callable[[int], None] | None = None,
+) -> np.ndarray:
+    """Settle times of every candidate flown one after the other in one flight of a
+    session vehicle (each from the start point ``reset()`` returns to)."""
+    from ..simulation.fly import FlightPlan, fly_batch
+    from ..vehicles import make_vehicle
+
+    plan = FlightPlan(target=target, **{**plan_kw, "duration_s": SESSION_DURATION_S})
+    settle = np.full(len(grid), np.inf)
+    with make_vehicle(vehicle, n=1) as veh:
+        for i, (kp, kd) in enumerate(grid):
+            ctrl = PDController(np.full(3, kp), np.full(3, kd), umax, n=1, dt=veh.dt)
+            m = fly_batch(veh, ctrl, plan, record=False).metrics[0]
+            settle[i] = m["settle_time_s"] if m["landed"] else np.inf
+            if progress is not None:
+                progress(i + 1)
+    return settle
 
 
 def tune_pd(
@@ -59,7 +88,7 @@ def tune_pd(
     ``progress(done, total)`` counts candidate flights.
     """
     from ..experiments.runner import available_cpus
-    from ..vehicles import BATCHED
+    from ..vehicles import BATCHED, keeps_session
 
     u_max = u_max or dict(DEFAULT_U_MAX)
     umax = np.array([u_max[a] for a in "xyz"])
@@ -80,6 +109,13 @@ def tune_pd(
         total = len(grid) * len(TEST_MOVES)
         if batched:
             settle = _settle_times(vehicle, seed, grid, umax, target, plan_kw)
+        elif keeps_session(vehicle):
+
+            def step(done: int, offset: int = offset, total: int = total) -> None:
+                if progress is not None:
+                    progress(offset + done, total)
+
+            settle = _settle_times_session(vehicle, grid, umax, target, plan_kw, step)
         else:
             ctx = multiprocessing.get_context("spawn")
             settle = np.empty(len(grid))
