@@ -80,6 +80,40 @@ class _Job:
     error_xy: tuple[float, float] | None = None
 
 
+def plan_jobs(scene: Scene, pattern: tuple[str, ...], cfg: MissionConfig) -> list[_Job]:
+    """Which brick goes to which slot, in building order.
+
+    Each red, green or blue slot of the first ``cfg.layers`` layers gets the nearest free
+    brick of its colour on the pile; orange slots, slots with no brick left and those past
+    ``cfg.max_bricks`` are planned as skipped, with the reason.
+    """
+    free = list(scene.pile)
+    jobs = []
+    for slot in scene.slots(pattern, cfg.layers):
+        if slot.colour == "orange":
+            jobs.append(
+                _Job(
+                    slot,
+                    None,
+                    outcome="skipped",
+                    reason="orange bricks need two UAVs (no cooperative carry)",
+                )
+            )
+            continue
+        same = [b for b in free if b.colour == slot.colour]
+        if not same:
+            jobs.append(_Job(slot, None, outcome="skipped", reason="no brick left on pile"))
+            continue
+        brick = min(same, key=lambda b: np.hypot(b.x - slot.x, b.y - slot.y))
+        free.remove(brick)
+        jobs.append(_Job(slot, brick))
+    if cfg.max_bricks is not None:
+        todo = [j for j in jobs if j.outcome == "pending"][cfg.max_bricks :]
+        for j in todo:
+            j.outcome, j.reason = "skipped", "not asked for (--bricks)"
+    return jobs
+
+
 class Mission:
     """Fly a brick-wall mission on ``vehicle`` (``n = 1``) with a controller file's SMC."""
 
@@ -102,37 +136,9 @@ class Mission:
             p: smc_gains(ctrl, p) for p in (self.cfg.laden_profile, self.cfg.unladen_profile)
         }
         self.camera = Camera(self.cfg.camera, seed=seed)
-        self.jobs = self._plan(pattern)
+        self.jobs = plan_jobs(scene, pattern, self.cfg)
         self.timeline: list[tuple[float, int, float, float]] = []
         self._accel = _LoadAcceleration()
-
-    # -- planning -------------------------------------------------------------------
-    def _plan(self, pattern: tuple[str, ...]) -> list[_Job]:
-        free = list(self.scene.pile)
-        jobs = []
-        for slot in self.scene.slots(pattern, self.cfg.layers):
-            if slot.colour == "orange":
-                jobs.append(
-                    _Job(
-                        slot,
-                        None,
-                        outcome="skipped",
-                        reason="orange bricks need two UAVs (no cooperative carry)",
-                    )
-                )
-                continue
-            same = [b for b in free if b.colour == slot.colour]
-            if not same:
-                jobs.append(_Job(slot, None, outcome="skipped", reason="no brick left on pile"))
-                continue
-            brick = min(same, key=lambda b: np.hypot(b.x - slot.x, b.y - slot.y))
-            free.remove(brick)
-            jobs.append(_Job(slot, brick))
-        if self.cfg.max_bricks is not None:
-            todo = [j for j in jobs if j.outcome == "pending"][self.cfg.max_bricks :]
-            for j in todo:
-                j.outcome, j.reason = "skipped", "not asked for (--bricks)"
-        return jobs
 
     # -- flight ---------------------------------------------------------------------
     def run(self, progress: Callable[[int, int], None] | None = None) -> dict:

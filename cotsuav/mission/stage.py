@@ -15,6 +15,7 @@ from ..identification import read_model
 from ..identification.model_file import require_all_axes
 from ..simulation.wind import DrydenWind
 from ..vehicles import check_vehicle_name, make_vehicle
+from .fence import fence_options
 from .pattern import read_pattern
 from .runner import PHASES, Mission, MissionConfig
 from .scene import read_scene
@@ -71,8 +72,11 @@ def mission_stage(
     cfg = MissionConfig(
         layers=layers, max_bricks=bricks, laden_profile=laden_profile, gate_hold_s=gate_hold_s
     )
+    # Before anything flies: the mission must fit the vehicle's geofence box; a simulator
+    # that cotsuav launches gets a box that fits where the user set none.
+    fence = fence_options(vehicle, scene, pattern, cfg)
     bar = progress or (lambda label: nullcontext(None))
-    with make_vehicle(vehicle, n=1, seed=seed) as veh, bar("mission") as update:
+    with make_vehicle(vehicle, n=1, seed=seed, **fence) as veh, bar("mission") as update:
         wind = None
         if callable(getattr(veh, "configure", None)):  # an autopilot simulator: its own wind
             from ..simulation.fly import Environment, configure_environment
@@ -93,6 +97,7 @@ def mission_stage(
             )
         mission = Mission(veh, ctrl, scene, pattern, cfg, wind=wind, seed=seed + 2)
         report = mission.run(update)
+        report["measurement"] = measurement_notes(veh)
     report["conditions"] = {
         "vehicle": vehicle,
         "wind_speed_mps": wind_speed_mps,
@@ -101,6 +106,7 @@ def mission_stage(
         "seed": seed,
         "layers": layers,
         "laden_profile": laden_profile,
+        "fence": fence or None,
     }
     out = Path(out)
     write_json(out / "mission.json", report)
@@ -109,3 +115,35 @@ def mission_stage(
     wall_figure(report, scene, pattern, layers, out / "wall.png")
     timeline_figure(np.array(mission.timeline), PHASES, out / "timeline.png")
     return report
+
+
+def measurement_notes(veh: object) -> dict[str, str]:
+    """What the report's positions come from and how the grip was done, for ``veh``.
+
+    Parameters
+    ----------
+    veh : Vehicle
+        The vehicle flown.
+
+    Returns
+    -------
+    dict
+        ``placements``: the source of the placement errors; ``gripper``: whether the grip
+        loads the vehicle.
+    """
+    if getattr(veh, "true_position", None) is not None:
+        placements = "the simulator's true position at release"
+    else:
+        placements = (
+            "the autopilot's telemetry: the measured position (LOCAL_POSITION_NED) at release"
+        )
+    if not hasattr(veh, "payload"):
+        gripper = (
+            "simulated in cotsuav: grip and release are decided by the mission (magnet "
+            "tolerance, load-acceleration limit); the brick's mass does not load the vehicle "
+            "(ArduCopter SITL's gripper simulation loads only a grab made on the ground, "
+            "not one hovering on a brick)"
+        )
+    else:
+        gripper = "simulated in cotsuav; the brick's mass is added to the vehicle at the grip"
+    return {"placements": placements, "gripper": gripper}
