@@ -58,14 +58,22 @@ def test_a_scene_outside_the_fence_is_refused_naming_the_option(vehicle, option)
     assert "\n" not in msg and f"set the vehicle option {option}" in msg
 
 
-def test_cli_refuses_before_anything_flies(tmp_path):
-    """Over mavlink: nothing listens at the URL, so the refusal cannot come from a flight."""
+@pytest.mark.parametrize(
+    "vehicle",
+    [
+        "mavlink:tcp:127.0.0.1:9?min_height_m=0.05",  # nothing listens there
+        "sitl?binary=/nonexistent/arducopter&fence_xy_m=30",  # no binary to launch
+    ],
+)
+def test_cli_refuses_before_anything_flies(tmp_path, vehicle):
+    """Neither vehicle could fly (no autopilot at the URL, no simulator binary): the refusal
+    comes before the connection and the launch, so it cannot come from a flight."""
     model = tmp_path / "model.json"
     write_model(paper_model(), model)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "cotsuav", "mission", "--model", str(model), "--out", str(out)]
     res = subprocess.run(
-        [*cmd, "--vehicle", "mavlink:tcp:127.0.0.1:9?min_height_m=0.05"],
+        [*cmd, "--vehicle", vehicle],
         cwd=REPO,
         capture_output=True,
         text=True,
