@@ -53,6 +53,8 @@ RESULT_ACCEPTED = mav.MAV_RESULT_ACCEPTED
 RESULT_IN_PROGRESS = mav.MAV_RESULT_IN_PROGRESS
 #: Upward creep (s per sample) of the clock-offset estimate, so it follows clock drift.
 _OFFSET_CREEP_S = 1e-4
+#: How far (s) the clock offset may rise above its estimate before the estimate restarts.
+_OFFSET_RESET_S = 0.25
 #: Default span (s) of the telemetry and setpoint recording buffers.
 RECORD_S = 1200.0
 
@@ -454,8 +456,17 @@ class Link:
             if self.telemetry.time_boot_ms - tel.time_boot_ms < 1000:
                 return  # a late duplicate or reordered sample
             self._offset = None  # the autopilot rebooted: its clock restarted
+            if self._slot_ap is not None:
+                self._slot_ap = tel.time_boot_ms / 1e3
         cand = now - tel.time_boot_ms / 1e3
-        if self._offset is None or cand < self._offset or cand - self._offset > 1.0:
+        if self._offset is not None and cand - self._offset > _OFFSET_RESET_S:
+            # The autopilot's clock fell behind ours (a real-time simulator slowed down, or
+            # paused): restart the estimate and the setpoint schedule from this sample, or
+            # the next slot would lie that far in the future and the stream would stall.
+            self._offset = None
+            if self._slot_ap is not None:
+                self._slot_ap = tel.time_boot_ms / 1e3
+        if self._offset is None or cand < self._offset:
             self._offset = cand
         else:
             self._offset += _OFFSET_CREEP_S
