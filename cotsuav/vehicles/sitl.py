@@ -495,7 +495,15 @@ class PX4SIHVehicle(SitlVehicle):
                 base = link.get_param("SIH_MASS", timeout=3.0)
                 if base is None:
                     raise VehicleError(f"{self.kind}: SIH_MASS not readable (no PARAM_VALUE)")
-            link.set_param("SIH_MASS", base + self.payload_kg)
+            mass = base + self.payload_kg
+            thrust = link.get_param("SIH_T_MAX", timeout=3.0)
+            if thrust is not None and mass * 9.81 >= 0.9 * 4 * thrust:
+                raise ConfigError(
+                    f"{self.kind}: {mass:g} kg is more than the SIH quad lifts with margin "
+                    f"(4 x SIH_T_MAX = {4 * thrust:g} N: at most {0.9 * 4 * thrust / 9.81:.2f} kg);"
+                    " fly a smaller payload or raise SIH_T_MAX"
+                )
+            link.set_param("SIH_MASS", mass)
         if self.wind_speed_mps > 0:
             self._apply_wind()
 
