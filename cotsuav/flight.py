@@ -22,7 +22,13 @@ from .identification import read_model
 from .identification.model_file import require_all_axes
 from .simulation.bounds import min_time_3d
 from .simulation.fly import Environment, FlightPlan, fly_batch
-from .vehicles import check_vehicle_name, is_sitl_name, keeps_session, make_vehicle
+from .vehicles import (
+    check_vehicle_name,
+    is_sitl_name,
+    keeps_session,
+    log_options,
+    make_vehicle,
+)
 
 
 def design_stage(
@@ -155,7 +161,7 @@ def fly_stage(
     for kind, controller in built.items():
         folder = out if len(controllers) == 1 else out / kind
         # A simulator cotsuav launches leaves its onboard log in the output folder.
-        logs = {"keep_logs": str(folder)} if is_sitl_name(vehicle) else {}
+        logs = log_options(vehicle, folder)
         with make_vehicle(vehicle, n=1, seed=seed, **logs) as veh, bar(f"fly {kind}") as update:
             res = fly_batch(veh, controller, plan, env, progress=update)
             limits = accel_limits(model, veh)

@@ -34,13 +34,16 @@ def acquire_stage(
     others the paper's campaign (``quick``: the shortened versions); ``on_run`` and ``note``
     see :func:`~cotsuav.experiments.acquire`.
     """
-    from .vehicles import keeps_session
+    from .vehicles import keeps_session, log_options
 
     if keeps_session(vehicle):
         campaign = Campaign.for_autopilot(axes, quick=quick)
     else:
         campaign = Campaign.quick(axes) if quick else Campaign(axes=axes)
-    df = acquire(campaign, vehicle=vehicle, seed=seed, progress=progress, on_run=on_run, note=note)
+    logs = log_options(vehicle, Path(out).parent / "logs")  # the flight's onboard log
+    df = acquire(
+        campaign, vehicle=vehicle, seed=seed, progress=progress, on_run=on_run, note=note, **logs
+    )
     return write_dataset(df, out)
 
 

@@ -14,7 +14,7 @@ from ..fileio import write_json
 from ..identification import read_model
 from ..identification.model_file import require_all_axes
 from ..simulation.wind import DrydenWind
-from ..vehicles import check_vehicle_name, make_vehicle
+from ..vehicles import check_vehicle_name, log_options, make_vehicle
 from .fence import fence_options
 from .pattern import read_pattern
 from .runner import PHASES, Mission, MissionConfig
@@ -76,7 +76,8 @@ def mission_stage(
     # that cotsuav launches gets a box that fits where the user set none.
     fence = fence_options(vehicle, scene, pattern, cfg)
     bar = progress or (lambda label: nullcontext(None))
-    with make_vehicle(vehicle, n=1, seed=seed, **fence) as veh, bar("mission") as update:
+    logs = log_options(vehicle, out)  # the onboard log of a simulator cotsuav launches
+    with make_vehicle(vehicle, n=1, seed=seed, **fence, **logs) as veh, bar("mission") as update:
         wind = None
         if callable(getattr(veh, "configure", None)):  # an autopilot simulator: its own wind
             from ..simulation.fly import Environment, configure_environment

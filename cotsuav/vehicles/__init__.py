@@ -18,6 +18,8 @@
 
 from __future__ import annotations
 
+import os
+
 from ..errors import ConfigError
 from .base import State, Vehicle
 from .builtin import DEFAULT_PARAMS, BuiltinParams, BuiltinVehicle
@@ -57,6 +59,12 @@ def keeps_session(name: str) -> bool:
 def is_sitl_name(name: str) -> bool:
     """Whether ``name`` is a vehicle that launches its autopilot (``sitl``, ``px4-sih``)."""
     return name.partition("?")[0] in ("sitl", "px4-sih")
+
+
+def log_options(name: str, folder: str | os.PathLike[str]) -> dict[str, str]:
+    """Vehicle options that keep the onboard logs of a simulator cotsuav launches in
+    ``folder`` (nothing for other vehicles)."""
+    return {"keep_logs": str(folder)} if is_sitl_name(name) else {}
 
 
 def make_vehicle(name: str, n: int = 1, seed: int | None = None, **options: object) -> Vehicle:
@@ -111,5 +119,6 @@ __all__ = [
     "Vehicle",
     "is_sitl_name",
     "keeps_session",
+    "log_options",
     "make_vehicle",
 ]
