@@ -3,7 +3,8 @@
 Flies, on each autopilot, SMC and PD from the demo (designed and tuned on the built-in
 vehicle's model) and an SMC designed on a model identified on that autopilot itself, to
 (10, 5, 3) m in 5 km/h wind (with turbulence where the simulator has it) and 2 kg the
-autopilot does not know, landing once +-8 cm is held for 5 s; prints settle time, the
+autopilot does not know (PX4 SIH's 1 kg quad: a third of a kilogram, the same share),
+landing once +-8 cm is held for 5 s; prints settle time, the
 time-optimal bound under the velocity and the autopilot's acceleration limits, and their ratio.
 
     python benchmarks/field_sitl.py --arducopter PATH [--px4 PATH] [--out DIR]
@@ -25,6 +26,7 @@ from cotsuav.dataset import write_dataset
 from cotsuav.experiments import Campaign, acquire
 from cotsuav.flight import fly_stage
 from cotsuav.identification import read_model
+from cotsuav.report.html import write_report
 from cotsuav.simulation.fly import Environment
 from cotsuav.stages import identify_stage
 
@@ -59,17 +61,33 @@ def main() -> None:
     demo_ctrl = design_controller(read_model(demo_model), tune_pd_on="builtin")
     write_controller(demo_ctrl, out / "builtin-controller.json")
 
+    env = Environment(
+        wind_speed_mps=WIND_MPS, wind_dir_deg=270.0, gust_intensity=1.0, payload_kg=2.0, seed=0
+    )
+    rows = []
+    res = fly_stage(
+        demo_model,
+        ["smc", "pd"],
+        out / "builtin",
+        TARGET,
+        controller_file=out / "builtin-controller.json",
+        env=env,
+        seed=0,
+    )
+    rows += [("builtin", f"{kind} (demo model)", m) for kind, m in res.items()]
     vehicles = {"arducopter": f"sitl?binary={args.arducopter}&instance=4&fence_xy_m=30"}
     if args.px4:
         vehicles["px4"] = f"px4-sih?binary={args.px4}&instance=4&fence_xy_m=30&altitude_m=2"
-    rows = []
     for name, vehicle in vehicles.items():
         gusts = 1.0 if name == "arducopter" else 0.0  # SIH has no turbulence
+        # The paper's 2 kg were a third of its vehicle; SIH's 1 kg quad (4 x 5 N of thrust)
+        # cannot lift 2 kg more: it carries the same third.
+        payload = 2.0 if name == "arducopter" else 1.0 / 3.0
         env = Environment(
             wind_speed_mps=WIND_MPS,
             wind_dir_deg=270.0,
             gust_intensity=gusts,
-            payload_kg=2.0,
+            payload_kg=payload,
             seed=0,
         )
         t0 = time.monotonic()
@@ -113,6 +131,8 @@ def main() -> None:
             f"{m['time_optimal_bound_s']:8.2f} {ratio if ratio else float('nan'):6.2f} "
             f"{100 * max(err.values()) if err else float('nan'):10.1f}"
         )
+
+    print(f"report: {write_report(out)}")
 
 
 if __name__ == "__main__":

@@ -55,11 +55,14 @@ def collect(folder: str | os.PathLike[str]) -> dict:
     model_path = _first(folder, "model.json")
     validation_path = _first(folder, "validation.json")
     mission_path = _first(folder, "mission.json")
+    # Every flight of the folder, side by side (vehicles and conditions may differ: the
+    # built-in vehicle next to an autopilot's), labelled by where it was written.
     flights = {}
     for metrics in sorted(folder.rglob("metrics.json")):
         m = _load(metrics)
         if m is not None and "controller" in m:
-            flights[m["controller"]] = m
+            where = metrics.parent.relative_to(folder).as_posix()
+            flights[where if where != "." else m["controller"]] = m
 
     def rel(paths: list[Path]) -> list[str]:
         return [str(p.relative_to(folder)) for p in paths]
@@ -73,7 +76,12 @@ def collect(folder: str | os.PathLike[str]) -> dict:
         "model": _load(model_path) if model_path else None,
         "validation": _load(validation_path) if validation_path else None,
         "mission": _load(mission_path) if mission_path else None,
-        "flights": dict(sorted(flights.items(), key=lambda kv: kv[0] != "smc")),
+        "flights": dict(
+            sorted(
+                flights.items(),
+                key=lambda kv: (kv[0].rsplit("/", 1)[0], kv[1]["controller"] != "smc"),
+            )
+        ),
         "identification_figures": rel(ident),
         "flight_figures": rel(fly_figs),
         "mission_figures": rel(mission_figs),
