@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cotsuav.control import build_controller, design_controller
+from cotsuav.control import build_controller, design_controller, write_controller
 from cotsuav.errors import VehicleError
 from cotsuav.identification import paper_model
 from cotsuav.identification.model_file import write_model
@@ -78,9 +78,14 @@ def test_link_dropped_mid_flight_the_autopilot_holds_and_cotsuav_says_so():
 
 def _cli_fly(tmp_path: Path, instance: int) -> tuple[subprocess.Popen, Path]:
     model = write_model(paper_model(), tmp_path / "model.json")
+    # A controller file: without one, fly would first tune the PD on the SITL itself.
+    ctrl = write_controller(
+        design_controller(paper_model(), tune_pd_on="builtin"), tmp_path / "controller.json"
+    )
     out = tmp_path / "out"
     cmd = [
         sys.executable, "-m", "cotsuav", "fly", "--model", str(model), "--controller", "pd",
+        "--controller-file", str(ctrl),
         "--target", "3,0,2", "--hold", "30", "--duration", "60",
         "--vehicle", sitl_name(instance), "--out", str(out),
     ]  # fmt: skip
