@@ -304,3 +304,28 @@ def test_a_slow_autopilot_tune_is_flown_with_its_own_braking():
         settle[cls] = m.metrics[0]["settle_time_s"] if m.metrics[0]["landed"] else np.inf
     assert settle[BuiltinVehicle] < 20.0
     assert settle[BuiltinVehicle] < 0.5 * settle[Unreported]
+
+
+def test_design_brakes_from_the_models_acceleration_limit():
+    model = paper_model()
+    model["axes"]["x"]["accel_limit_mps2"] = 1.0
+    prof = design_smc(model)["profiles"]
+    assert prof["unladen"]["x"]["a_brake"] == pytest.approx(0.8)  # 0.8 x the model's limit
+    assert prof["laden"]["x"]["a_brake"] == pytest.approx(0.5)
+    assert prof["unladen"]["y"]["a_brake"] == pytest.approx(1.6)  # default 2.0 m/s^2
+    # The loop delay is never below 0.3 s: G = 0.5 / 0.3, lambda = min(2 / tau, G).
+    assert prof["unladen"]["x"]["lambda"] == pytest.approx(min(2 / TAU, 0.5 / 0.3))
+
+
+def test_time_optimal_bound_under_an_acceleration_limit():
+    # Long move: accelerate to V = K u_max, cruise, brake: D / V + V / a.
+    assert min_time_1d(10.0, 1.0, 1e-3, 3.0, accel_limit=2.5) == pytest.approx(
+        10 / 3 + 3 / 2.5, rel=1e-3
+    )
+    # Short move: V is never reached, 2 sqrt(D / a).
+    assert min_time_1d(1.0, 1.0, 1e-3, 3.0, accel_limit=2.5) == pytest.approx(
+        2 * (1 / 2.5) ** 0.5, rel=1e-3
+    )
+    # A slow first-order vehicle is bounded by its own lag, not by a generous limit.
+    lag = min_time_1d(10.0, K, TAU, 3.0)
+    assert min_time_1d(10.0, K, TAU, 3.0, accel_limit=100.0) == pytest.approx(lag)
