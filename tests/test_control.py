@@ -9,7 +9,7 @@ import pytest
 from typer.testing import CliRunner
 
 from cotsuav.cli import app
-from cotsuav.control import build_controller, design_controller
+from cotsuav.control import build_controller, design_controller, smc_gains
 from cotsuav.control.design import design_smc
 from cotsuav.identification import paper_model, write_model
 from cotsuav.simulation.bounds import min_time_1d
@@ -329,3 +329,11 @@ def test_time_optimal_bound_under_an_acceleration_limit():
     # A slow first-order vehicle is bounded by its own lag, not by a generous limit.
     lag = min_time_1d(10.0, K, TAU, 3.0)
     assert min_time_1d(10.0, K, TAU, 3.0, accel_limit=100.0) == pytest.approx(lag)
+
+
+def test_braking_limit_survives_a_profile_switch():
+    ctrl = design_controller(paper_model(), tune_pd_on=None)
+    c = build_controller(ctrl, "smc", "unladen")
+    c.limit_braking(np.array([1.0, 1.0, 0.5]))
+    c.set_gains(smc_gains(ctrl, "laden"))  # laden brakes at 0.5 x 2.0 = 1.0 on x/y
+    assert c.a_brake[0].tolist() == pytest.approx([0.8, 0.8, 0.4])

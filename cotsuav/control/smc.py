@@ -86,6 +86,7 @@ class SlidingModeController:
         tau = _as(tau, n)
         self.a = -1.0 / tau
         self.b = _as(gain, n) / tau
+        self._brake_cap = np.full((n, 3), np.inf)
         self.set_gains(gains)
         self.reset()
 
@@ -98,15 +99,17 @@ class SlidingModeController:
             _as(gains.u_max, n),
             _as(gains.a_max, n),
         )
-        self.a_brake = _as(gains.a_brake, n)
+        # Never brake harder than the vehicle allows (limit_braking), whatever the profile.
+        self.a_brake = np.minimum(_as(gains.a_brake, n), self._brake_cap)
 
     def limit_braking(self, accel_limits_mps2: object, fraction: float = 0.8) -> None:
         """Brake no harder than ``fraction`` of the vehicle's acceleration limits (m/s^2 per
         axis, NaN where unknown): an autopilot re-tuned slower than the one the design
-        assumed still gets a surface it can follow."""
+        assumed still gets a surface it can follow. Kept across :meth:`set_gains`."""
         limits = _as(accel_limits_mps2, self.n)
         known = np.isfinite(limits) & (limits > 0)
-        self.a_brake = np.where(known, np.minimum(self.a_brake, fraction * limits), self.a_brake)
+        self._brake_cap = np.where(known, fraction * limits, np.inf)
+        self.a_brake = np.minimum(self.a_brake, self._brake_cap)
 
     def reset(self) -> None:
         self.u = np.zeros((self.n, 3))

@@ -144,6 +144,9 @@ class Mission:
     def run(self, progress: Callable[[int, int], None] | None = None) -> dict:
         cfg, veh = self.cfg, self.vehicle
         state = veh.reset(np.array([*self.scene.home, 0.0]))
+        limits = getattr(veh, "accel_limits_mps2", None)  # an autopilot's, read back
+        if limits is not None:
+            self.controller.limit_braking(np.asarray(limits, float))
         queue = [j for j in self.jobs if j.outcome == "pending"]
         job = queue.pop(0) if queue else None
         phase, phase_t0, gate_t0, carrying = "takeoff", 0.0, None, False
