@@ -86,7 +86,7 @@ def _cli_fly(tmp_path: Path, instance: int) -> tuple[subprocess.Popen, Path]:
     cmd = [
         sys.executable, "-m", "cotsuav", "fly", "--model", str(model), "--controller", "pd",
         "--controller-file", str(ctrl),
-        "--target", "3,0,2", "--hold", "30", "--duration", "60",
+        "--target", "3,0,2", "--hold", "100", "--duration", "150",
         "--vehicle", sitl_name(instance), "--out", str(out),
     ]  # fmt: skip
     proc = subprocess.Popen(
