@@ -167,6 +167,18 @@ class _Boom(RuntimeError):
 
 @pytest.mark.parametrize("how", ["ctrl-c", "exception"])
 def test_interrupt_or_exception_mid_run_sends_zero_then_lands(how):
+    import signal
+
+    # Python's own Ctrl-C handler, even where the runner was started with SIGINT ignored
+    # (a shell's background job): the test sends a real SIGINT.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        _fly_and_stop(how)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _fly_and_stop(how: str) -> None:
     import os
     import signal
     import threading

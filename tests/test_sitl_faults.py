@@ -89,8 +89,16 @@ def _cli_fly(tmp_path: Path, instance: int) -> tuple[subprocess.Popen, Path]:
         "--target", "3,0,2", "--hold", "100", "--duration", "150",
         "--vehicle", sitl_name(instance), "--out", str(out),
     ]  # fmt: skip
+    # SIGINT at its default in the child: a test runner started in the background by a
+    # shell runs with SIGINT ignored, which the child would inherit (and Ctrl-C would do
+    # nothing).
     proc = subprocess.Popen(
-        cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        cmd,
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     return proc, out
 
