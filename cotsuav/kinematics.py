@@ -18,23 +18,27 @@ from __future__ import annotations
 import numpy as np
 
 
-def braking_curve(x: np.ndarray, k: np.ndarray, a: np.ndarray) -> np.ndarray:
-    """``f(x)`` above (units of ``k x``), elementwise; ``a = inf`` gives the line ``k x``."""
+def _outer(x: np.ndarray, k: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``x, k, a`` as float arrays of one shape, and where ``x`` is on the braking branch."""
     x = np.asarray(x, dtype=float)
     k = np.broadcast_to(np.asarray(k, dtype=float), x.shape)
     a = np.broadcast_to(np.asarray(a, dtype=float), x.shape)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        knee = a / k**2
-        outer = np.sign(x) * np.sqrt(np.maximum(2.0 * a * np.abs(x) - (a / k) ** 2, 0.0))
-    return np.where(np.isfinite(a) & (np.abs(x) > knee), outer, k * x)
+        outer = np.isfinite(a) & (np.abs(x) > a / k**2)
+    return x, k, a, outer
+
+
+def braking_curve(x: np.ndarray, k: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """``f(x)`` above (units of ``k x``), elementwise; ``a = inf`` gives the line ``k x``."""
+    x, k, a, outer = _outer(x, k, a)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        brake = np.sign(x) * np.sqrt(np.maximum(2.0 * a * np.abs(x) - (a / k) ** 2, 0.0))
+    return np.where(outer, brake, k * x)
 
 
 def braking_slope(x: np.ndarray, k: np.ndarray, a: np.ndarray) -> np.ndarray:
     """``f'(x)``: ``k`` on the line, ``a / |f(x)|`` on the braking branch."""
-    x = np.asarray(x, dtype=float)
-    k = np.broadcast_to(np.asarray(k, dtype=float), x.shape)
-    a = np.broadcast_to(np.asarray(a, dtype=float), x.shape)
+    x, k, a, outer = _outer(x, k, a)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        knee = a / k**2
-        outer = a / np.abs(braking_curve(x, k, a))
-    return np.where(np.isfinite(a) & (np.abs(x) > knee), outer, k)
+        slope = a / np.abs(braking_curve(x, k, a))
+    return np.where(outer, slope, k)
