@@ -371,7 +371,13 @@ class SitlVehicle(Vehicle):
         try:
             return action()
         except VehicleError:
+            # A killed simulator resets its socket as it exits: give the exit a moment to
+            # become visible before blaming the link.
             reason = self.process.dead_reason()
+            deadline = time.monotonic() + 1.0
+            while reason is None and time.monotonic() < deadline:
+                time.sleep(0.05)
+                reason = self.process.dead_reason()
             if reason is not None:
                 raise VehicleError(f"{self.kind}: {reason}") from None
             raise
