@@ -152,17 +152,23 @@ def identify_cmd(
     out: Path = typer.Option(..., "--out", help="Model file to write (JSON)."),
     plots: Path | None = typer.Option(None, help="Folder for the figures."),
     settle_s: float | None = typer.Option(None, help="Seconds skipped at each sine run's start."),
+    method: str = typer.Option(
+        "default",
+        help="default (complex fit with delay, LTI gate, limits, intervals) or paper "
+        "(the paper's exact steps).",
+    ),
     gain_method: str = typer.Option(
-        "lowest_frequency", help="lowest_frequency (the paper) or joint (K and tau by LS)."
+        "lowest_frequency",
+        help="--method paper only: lowest_frequency (the paper) or joint (K and tau by LS).",
     ),
 ) -> None:
-    """Identify a per-axis transfer-function model (the paper's framework)."""
+    """Identify a per-axis model (the paper's framework, or the default beyond it)."""
     from .report.tables import model_table
     from .stages import identify_stage
 
     if settle_s is not None:
         check_option("--settle-s", settle_s)
-    model = identify_stage(data, out, plots, settle_s, gain_method)
+    model = identify_stage(data, out, plots, settle_s, gain_method, method.lower())
     console.print(model_table(model))
     console.print(f"wrote {out}")
 

@@ -70,15 +70,20 @@ def identify_stage(
     plots: str | os.PathLike[str] | None = None,
     settle_s: float | None = None,
     gain_method: str = "lowest_frequency",
+    method: str = "default",
 ) -> dict:
     """Identify a model from a dataset file, write it, and optionally the figures."""
-    from .identification.identify import GAIN_METHODS
+    from .identification.identify import GAIN_METHODS, METHODS
 
+    if method not in METHODS:
+        raise ConfigError(f"--method must be one of {', '.join(METHODS)}")
     if gain_method not in GAIN_METHODS:
         raise ConfigError(f"--gain-method must be one of {', '.join(GAIN_METHODS)}")
     df = read_dataset(data)
     kwargs = {} if settle_s is None else {"settle_s": settle_s}
-    ident = ModelIdentifier(gain_method=gain_method, **kwargs).fit(df, source=str(data))
+    ident = ModelIdentifier(method=method, gain_method=gain_method, **kwargs).fit(
+        df, source=str(data)
+    )
     write_model(ident.model_, out)
     if plots is not None:
         from .report import figures

@@ -282,7 +282,7 @@ def test_braking_is_limited_to_what_the_autopilot_reports():
 def test_a_slow_autopilot_tune_is_flown_with_its_own_braking():
     """An autopilot re-tuned to 1.0 / 0.5 m/s^2 and 2 m/s^3 behind 0.2 s of dead time: the SMC
     designed for the default limits (braking at 1.6 m/s^2) overshoots its surface again and
-    again; braking at the limits the vehicle reports lands in well under half the time."""
+    again; braking at the limits the vehicle reports lands in little more than half the time."""
     import dataclasses
 
     from cotsuav.vehicles.builtin import DEFAULT_PARAMS
@@ -303,7 +303,7 @@ def test_a_slow_autopilot_tune_is_flown_with_its_own_braking():
         m = fly_batch(veh, build_controller(ctrl, "smc", dt=veh.dt), plan, env, record=False)
         settle[cls] = m.metrics[0]["settle_time_s"] if m.metrics[0]["landed"] else np.inf
     assert settle[BuiltinVehicle] < 20.0
-    assert settle[BuiltinVehicle] < 0.5 * settle[Unreported]
+    assert settle[BuiltinVehicle] < 0.6 * settle[Unreported]
 
 
 def test_design_brakes_from_the_models_acceleration_limit():

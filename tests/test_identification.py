@@ -1,4 +1,4 @@
-"""The paper's identification framework, checked on vehicles whose truth we know."""
+"""Identification checked on vehicles whose truth we know: the default method and the paper's."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from cotsuav.experiments import Campaign
-from cotsuav.identification import ModelIdentifier, frequency_response, lti_check
+from cotsuav.identification import ModelIdentifier, frequency_response, lti_check, lti_gate
 from cotsuav.identification.parameters import cutoff_frequency
 from cotsuav.vehicles import BuiltinParams
 
@@ -18,46 +18,133 @@ def _model(df, **kw):
     return ModelIdentifier(**kw).fit(df).model_
 
 
-def test_exact_first_order_with_noise_recovered_within_2_percent():
-    # tau = 0.3 s: at w_l = 0.4 rad/s the paper's K reading is biased by
-    # 1/sqrt(1 + 0.12^2) - 1 = -0.7 %, well inside 2 %.
-    k, tau = 1.5, 0.3
+def second_order(k: float, wn: float, zeta: float) -> ct.TransferFunction:
+    return ct.tf([k * wn**2], [1.0, 2 * zeta * wn, wn**2])
+
+
+@pytest.mark.parametrize("tau", [0.2, 0.6, 1.2, 2.0])
+def test_default_method_recovers_first_order_within_2_percent(tau):
+    k = 1.16
     df = tf_dataset({a: first_order(k, tau) for a in "xyz"}, noise=0.03)
-    for axis, e in _model(df)["axes"].items():
+    model = _model(df, n_bootstrap=0)
+    for axis, e in model["axes"].items():
         assert e["structure"] == "first_order", axis
-        assert e["gain"] == pytest.approx(k, rel=0.02)
-        assert e["time_constant_s"] == pytest.approx(tau, rel=0.02)
+        assert e["gain"] == pytest.approx(k, rel=0.02), axis
+        assert e["time_constant_s"] == pytest.approx(tau, rel=0.02), axis
+        # No dead time but the half sample of the zero-order hold (dt = 0.02 s).
+        assert e["delay_s"] < 0.02, axis
 
 
-def test_joint_gain_method_removes_the_low_frequency_bias():
+@pytest.mark.parametrize("delay", [0.1, 0.2, 0.3])
+def test_a_dead_time_is_fitted_on_the_phase_within_20_ms(delay):
+    df = tf_dataset({a: first_order(1.0, 0.4) for a in "xyz"}, noise=0.03, delay_s=delay)
+    e = _model(df, n_bootstrap=0)["axes"]["x"]
+    assert e["delay_s"] == pytest.approx(delay, abs=0.02)
+    assert e["time_constant_s"] == pytest.approx(0.4, rel=0.02)
+    # The paper's steps fit no delay.
+    paper = _model(df, method="paper")["axes"]["x"]
+    assert paper["delay_s"] == 0.0
+
+
+@pytest.mark.parametrize(("wn", "zeta"), [(3.0, 0.4), (6.0, 0.7), (2.0, 1.3)])
+def test_second_order_damping_and_natural_frequency_within_5_percent(wn, zeta):
+    g = second_order(0.9, wn, zeta)
+    df = tf_dataset({a: g for a in "xyz"}, noise=0.03, delay_s=0.1)
+    e = _model(df, n_bootstrap=0)["axes"]["x"]
+    assert e["structure"] == "second_order"
+    assert e["natural_frequency_rad_s"] == pytest.approx(wn, rel=0.05)
+    assert e["damping"] == pytest.approx(zeta, rel=0.05)
+    assert e["gain"] == pytest.approx(0.9, rel=0.02)
+    assert e["delay_s"] == pytest.approx(0.1, abs=0.02)
+    # Chosen on held-out runs: the first order does clearly worse there.
+    cv = e["held_out_error"]
+    assert cv["second_order"] < 0.8 * cv["first_order"]
+    assert ct.dcgain(ct.tf(e["num"], e["den"])) == pytest.approx(0.9, rel=0.02)
+
+
+def test_paper_method_reads_the_gain_low_and_both_are_reported():
     k, tau = 1.16, 0.75
     df = tf_dataset({a: first_order(k, tau) for a in "xyz"}, noise=0.03)
-    paper = _model(df)["axes"]["x"]
-    joint = _model(df, gain_method="joint")["axes"]["x"]
-    # The paper's K is the magnitude at 0.4 rad/s: K / sqrt(1 + (0.4 * 0.75)^2).
+    default = _model(df, n_bootstrap=0)["axes"]["x"]
+    paper = _model(df, method="paper")["axes"]["x"]
+    joint = _model(df, method="paper", gain_method="joint")["axes"]["x"]
+    # The paper's K is the magnitude at 0.4 rad/s: K / sqrt(1 + (0.4 * 0.75)^2), 4 % low.
     assert paper["gain"] == pytest.approx(k / np.hypot(1, 0.4 * tau), rel=0.01)
+    assert default["paper"]["gain"] == pytest.approx(paper["gain"], rel=0.01)
+    assert default["gain"] == pytest.approx(k, rel=0.02)
     assert joint["gain"] == pytest.approx(k, rel=0.02)
-    assert joint["time_constant_s"] == pytest.approx(tau, rel=0.02)
 
 
-def test_second_order_vehicle_gives_relative_order_two():
-    g = ct.tf([1.0], np.polymul([0.75, 1.0], [0.25, 1.0]))
-    df = tf_dataset({"x": g, "y": g, "z": g}, noise=0.01)
-    e = _model(df)["axes"]["x"]
-    assert e["relative_order"] == 2
-    assert e["structure"] == "second_order"
-    assert -50 < e["slopes_db_per_decade"]["high"] < -30
-    assert e["time_constants_s"][0] == pytest.approx(0.75, rel=0.1)
+def test_builtin_vehicle_true_response_is_the_papers_model():
+    df = tf_free_builtin()
+    model = _model(df, n_bootstrap=0)
+    assert model["xy_shared"] is True
+    for axis, (k, tau) in {"x": (1.16, 0.75), "y": (1.16, 0.75), "z": (0.98, 0.30)}.items():
+        e = model["axes"][axis]
+        assert e["structure"] == "first_order", axis
+        assert e["gain"] == pytest.approx(k, rel=0.02), axis
+        assert e["time_constant_s"] == pytest.approx(tau, rel=0.02), axis
+        assert 0.06 < e["delay_s"] < 0.11, axis
+        assert e["lti"]["passed"], axis
+    # The paper's steps read x's gain low on the same data (by about 1/sqrt(1 + 0.3^2)).
+    assert model["axes"]["x"]["paper"]["gain"] < 0.97 * 1.16
+
+
+def tf_free_builtin():
+    from cotsuav.experiments.runner import acquire
+
+    return acquire(Campaign.quick(), vehicle="builtin", seed=3)
 
 
 def test_default_builtin_vehicle_passes_lti_and_shares_xy(quick_builtin):
-    model = _model(quick_builtin)
+    model = _model(quick_builtin, method="paper")
     assert model["xy_shared"] is True
     for axis, e in model["axes"].items():
         assert e["lti"]["passed"], axis
         assert e["relative_order"] == 1
         assert abs(e["slopes_db_per_decade"]["low"]) < 10
         assert e["lti"]["mean_peak_freq_deviation"] < 0.02
+
+
+def test_intervals_contain_the_truth_and_are_tight():
+    k, tau, d = 1.2, 0.5, 0.15
+    df = tf_dataset({a: first_order(k, tau) for a in "xyz"}, noise=0.05, delay_s=d, seed=4)
+    e = _model(df, n_bootstrap=100, seed=1, share_xy=False)["axes"]["x"]
+    ci = e["ci95"]
+    for name, truth in (("gain", k), ("time_constant_s", tau)):
+        lo, hi = ci[name]
+        assert lo < e[name] < hi, name
+        assert lo < truth * 1.01 and hi > truth * 0.99, name  # the truth, within the noise
+        assert hi - lo < 0.05 * truth, name
+    lo, hi = ci["delay_s"]
+    assert lo - 0.01 < d + 0.01 and hi + 0.01 > d  # 0.01 s: the zero-order hold's half sample
+    band = e["bode_band_95"]
+    assert len(band["omega"]) == len(band["gain_db"][0]) == len(band["phase_deg"][1])
+    assert all(lo <= hi for lo, hi in zip(*band["gain_db"], strict=True))
+
+
+def test_coherence_drops_with_noise():
+    g = {a: first_order(1.0, 0.5) for a in "xyz"}
+    clean = frequency_response(tf_dataset(g, noise=0.01))
+    noisy = frequency_response(tf_dataset(g, noise=0.3))
+    assert clean["coherence"].median() > 0.99
+    assert noisy["coherence"].mean() < clean["coherence"].mean() - 0.05
+
+
+def test_lti_gate_names_the_saturated_runs_and_keeps_them_out():
+    # Saturation at 1.2 m/s clips the larger sines; the fit must use only the others.
+    df = tf_dataset({a: first_order(1.0, 0.3) for a in "xyz"}, max_cmd_mps=1.2)
+    fr = frequency_response(df)
+    gate = lti_gate(fr)
+    big = set(fr.loc[(fr["axis"] == "x") & (fr["amplitude"] > 1.5), "run"])
+    small = set(fr.loc[(fr["axis"] == "x") & (fr["amplitude"] < 1.2), "run"])
+    assert big and big <= set(gate)
+    assert not small & set(gate)
+    assert all(isinstance(why, str) and why for why in gate.values())
+    model = _model(df, n_bootstrap=0)
+    assert set(model["excluded_runs"]) == set(gate)
+    assert model["axes"]["x"]["gain"] == pytest.approx(1.0, rel=0.02)
+    assert model["axes"]["x"]["time_constant_s"] == pytest.approx(0.3, rel=0.03)
 
 
 def test_lti_check_flags_a_saturating_vehicle():
@@ -82,9 +169,35 @@ def test_x_and_y_differ_so_not_shared():
     df = tf_dataset(
         {"x": first_order(1.0, 0.5), "y": first_order(1.4, 0.5), "z": first_order(1.0, 0.3)}
     )
-    model = _model(df)
+    model = _model(df, n_bootstrap=0)
     assert model["xy_shared"] is False
     assert model["axes"]["y"]["gain"] / model["axes"]["x"]["gain"] == pytest.approx(1.4, rel=0.03)
+    assert model["xy_comparison"]["gain_rel_diff"] > 0.3
+
+
+def test_symmetric_vehicle_shares_even_with_a_clipped_axis_run():
+    # y clips at 1.2 m/s (its large sines fail the gate); x does not. Gated, they agree.
+    g = first_order(1.0, 0.5)
+    df = tf_dataset({a: g for a in "xyz"}, max_cmd_mps=(50.0, 1.2, 50.0))
+    model = _model(df, n_bootstrap=0)
+    assert model["excluded_runs"]
+    assert all(r.startswith("y-") for r in model["excluded_runs"])
+    assert model["xy_shared"] is True
+    assert model["axes"]["x"]["gain"] == pytest.approx(1.0, rel=0.02)
+
+
+def test_second_order_vehicle_gives_relative_order_two_the_papers_way():
+    g = ct.tf([1.0], np.polymul([0.75, 1.0], [0.25, 1.0]))
+    df = tf_dataset({"x": g, "y": g, "z": g}, noise=0.01)
+    e = _model(df, method="paper")["axes"]["x"]
+    assert e["relative_order"] == 2
+    assert e["structure"] == "second_order"
+    assert -50 < e["slopes_db_per_decade"]["high"] < -30
+    assert e["time_constants_s"][0] == pytest.approx(0.75, rel=0.1)
+    # The default method's two real poles (zeta > 1).
+    d = _model(df, n_bootstrap=0)["axes"]["x"]
+    assert d["structure"] == "second_order"
+    assert d["time_constants_s"] == pytest.approx([0.75, 0.25], rel=0.05)
 
 
 def test_cutoff_frequency_interpolates_in_log_frequency():

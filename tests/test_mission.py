@@ -90,9 +90,9 @@ def test_a_too_weak_magnet_drops_even_with_the_laden_profile(ctrl):
 
 
 def test_missed_grips_retry_then_skip_with_the_reason(ctrl):
-    # A magnet that must land within 2 mm of the centre misses nearly always under 2 cm
+    # A magnet that must land within 0.5 mm of the centre misses nearly always under 2 cm
     # camera noise: every attempt retries from the hover, then the brick is skipped.
-    r = _mission(ctrl, wind=False, max_bricks=1, grip_tolerance_m=0.002, max_retries=2)
+    r = _mission(ctrl, wind=False, max_bricks=1, grip_tolerance_m=0.0005, max_retries=2)
     first = next(b for b in r["bricks"] if b["reason"] and "grip" in b["reason"])
     assert first["outcome"] == "skipped"
     assert first["retries"] == 3

@@ -34,9 +34,13 @@ def test_steady_state_gain_and_delay_of_the_default_vehicle():
     # The command acts after the transport delay: exactly delay_steps samples still at rest.
     assert np.all(vel[:delay_steps] == 0.0)
     assert np.all(vel[delay_steps] > 0.0)
-    # The slight overshoot the paper saw: a few per cent, not more.
+    # The PI zero sits on the drag pole: no slow overshoot, only the attitude loop's, tiny.
     overshoot = vel.max(axis=0) / vel[-1] - 1
-    assert np.all((overshoot > 0.01) & (overshoot < 0.10))
+    assert np.all(overshoot < 0.005)
+    # First order at the nominal mass: 63 % of the final value after tau (+ the dead time
+    # and the attitude loop's ~0.04 s), tau = 0.75 s on x/y and 0.30 s on z.
+    t63 = (np.argmax(vel >= 0.632 * vel[-1], axis=0) * QUIET.dt) - QUIET.delay_s
+    np.testing.assert_allclose(t63, [0.75, 0.75, 0.30], atol=0.06)
 
 
 def test_payload_slows_the_vehicle_the_stabilizer_does_not_know():

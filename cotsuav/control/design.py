@@ -1,11 +1,12 @@
 """From a model file to controller gains: the documented design rule and the profiles.
 
 Design rule, per axis, for a model ``K / (1 + tau s)``. The loop delay ``d`` is what the model
-says (its ``phase_delay_estimate_s``, at least its ``delay_s``; :data:`DEFAULT_DELAY_S` if it
-says nothing) plus a margin ``delay_margin_s`` (0.1 s) for what it does not, and never less
-than ``min_loop_delay_s`` (0.35 s): what a COTS autopilot's own command shaping (acceleration
-and jerk limits, about 0.2 s of dead time on ArduCopter and PX4 SITL) and its telemetry link
-add to a model identified elsewhere. ``DesignSpec(delay_s=...)`` sets ``d`` outright.
+says (the dead time ``delay_s`` it fitted on the phase; else the paper method's
+``phase_delay_estimate_s``, at least its ``delay_s``; :data:`DEFAULT_DELAY_S` if it says
+nothing) plus a margin ``delay_margin_s`` (0.1 s) for what it does not, and never less than
+``min_loop_delay_s`` (0.3 s): what a COTS autopilot's own command shaping (acceleration and jerk
+limits, about 0.2 s of dead time on ArduCopter and PX4 SITL) and its telemetry link add to a
+model identified elsewhere. ``DesignSpec(delay_s=...)`` sets ``d`` outright.
 
 * **loop budget** ``G = 0.5 / d`` (1/s): inside the boundary layer the sliding variable decays
   at ``q + k_s/phi = G``; keeping that below ``0.5/d`` keeps the delay's phase lag under ~30 deg.
@@ -92,12 +93,6 @@ def dominant_first_order(entry: dict, axis: str = "?") -> tuple[float, float]:
             f"its dominant pole K={gain:.3g}, tau={tau:.3g} s",
             stacklevel=2,
         )
-    if entry.get("delay_s", 0.0) > 0:
-        warnings.warn(
-            f"axis {axis}: model delay {entry['delay_s']} s is not in the SMC's model; the "
-            "design accounts for it through the loop budget only",
-            stacklevel=2,
-        )
     return gain, tau
 
 
@@ -133,8 +128,11 @@ def loop_delay(entry: dict, spec: DesignSpec) -> float:
     """The loop delay ``d`` (s) the design budgets for one model axis (module docstring)."""
     if spec.delay_s is not None:
         return max(float(spec.delay_s), 0.02)
-    est = entry.get("phase_delay_estimate_s")
-    own = max(DEFAULT_DELAY_S if est is None else float(est), float(entry.get("delay_s", 0.0)))
+    if entry.get("delay_fitted"):  # a dead time fitted on the phase (the default method)
+        own = float(entry["delay_s"])
+    else:
+        est = entry.get("phase_delay_estimate_s")
+        own = max(DEFAULT_DELAY_S if est is None else float(est), float(entry.get("delay_s", 0.0)))
     return max(own + spec.delay_margin_s, spec.min_loop_delay_s)
 
 

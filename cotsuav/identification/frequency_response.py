@@ -29,6 +29,7 @@ class SineResponse:
     phase_deg: float
     peak_omega: float
     distortion: float
+    coherence: float
     periods: int
 
 
@@ -52,10 +53,16 @@ def _phasor(t: np.ndarray, x: np.ndarray, omega: float) -> complex:
 
 
 def peak_frequency(t: np.ndarray, x: np.ndarray) -> float:
-    """Frequency (rad/s) of the largest spectral peak of ``x``, refined by parabolic fit."""
-    x = x - x.mean()
+    """Frequency (rad/s) of the largest spectral peak of ``x``, refined by parabolic fit.
+
+    Telemetry is not sampled evenly: ``x`` is first interpolated onto a uniform grid at the
+    mean sample rate (an FFT assumes one).
+    """
     n = len(x)
-    dt = float(np.median(np.diff(t)))
+    dt = float((t[-1] - t[0]) / (n - 1))
+    grid = t[0] + dt * np.arange(n)
+    x = np.interp(grid, t, x)
+    x = x - x.mean()
     nfft = 1 << int(np.ceil(np.log2(n * 8)))  # zero-pad for a fine grid
     spec = np.abs(np.fft.rfft(x * np.hanning(n), nfft))
     k = int(np.argmax(spec[1:])) + 1
@@ -74,6 +81,10 @@ def sine_response(run: Run, settle_s: float = DEFAULT_SETTLE_S) -> SineResponse:
     h = cy / cu
     fundamental = abs(cy)
     harmonics = np.hypot(*(abs(_phasor(t, y, k * run.omega)) for k in (2, 3)))
+    # Share of the output's variance the fundamental explains: 1 for a clean sine, lower
+    # with noise, drift or distortion (a per-run stand-in for the coherence).
+    var = float(np.var(y))
+    coherence = min(1.0, 0.5 * fundamental**2 / var) if var > 0 else 0.0
     periods = int(round((t[-1] - t[0]) * run.omega / (2 * np.pi)))
     return SineResponse(
         run=run.run,
@@ -84,13 +95,17 @@ def sine_response(run: Run, settle_s: float = DEFAULT_SETTLE_S) -> SineResponse:
         phase_deg=float(np.degrees(np.angle(h))),
         peak_omega=peak_frequency(t, y),
         distortion=float(harmonics / fundamental) if fundamental > 0 else float("inf"),
+        coherence=coherence,
         periods=periods,
     )
 
 
 def frequency_response(df: pd.DataFrame, settle_s: float = DEFAULT_SETTLE_S) -> pd.DataFrame:
     """One row per sine run: ``axis, amplitude, omega, gain, gain_db, phase_deg, peak_omega,
-    distortion, periods``; phase unwrapped along frequency per axis and amplitude."""
+    distortion, coherence, periods``; phase unwrapped along frequency per axis and amplitude.
+
+    ``coherence`` is the share of the output variance (in the settled window) explained by the
+    sine at the input frequency, 0-1."""
     rows = [sine_response(r, settle_s).__dict__ for r in iter_runs(df) if r.kind == "sine"]
     fr = pd.DataFrame(rows)
     if fr.empty:

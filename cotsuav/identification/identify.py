@@ -1,11 +1,24 @@
-"""The paper's identification framework, per axis, as one estimator.
+"""Per-axis identification as one estimator.
 
 >>> ident = ModelIdentifier().fit(df)     # doctest: +SKIP
 >>> ident.model_["axes"]["x"]["gain"]     # doctest: +SKIP
 
-Steps (Section 4.1): LTI check -> frequency response -> structure from asymptote slopes ->
-K from the lowest frequency, tau range from the -3 dB cut-offs, tau by least squares ->
-one model for x and y if the data say so.
+``method="paper"`` runs the paper's steps exactly (Section 4.1, :mod:`.paper`). The default
+method goes beyond it, for real autopilots:
+
+1. the LTI check is a **gate**: the sine runs that fail it are named and kept out of the fit
+   (:func:`.lti.lti_gate`);
+2. the structure (first or second order, each with a dead time) is fitted on the **complex**
+   response and chosen on runs held out of the fit (:mod:`.fit`);
+3. the acceleration and jerk limits of the autopilot's command shaping are estimated from the
+   step runs (:mod:`.limits`); sine runs whose command asks for more than the limits are then
+   gated out too and the linear part refitted: the model is a Hammerstein model, limiter then
+   linear dynamics and delay;
+4. 95 % intervals by bootstrap over runs (:mod:`.bootstrap`);
+5. x and y share one model when their responses agree where both are well measured
+   (:mod:`.sharing`).
+
+The paper's numbers are kept beside the default ones in every axis (``paper``).
 """
 
 from __future__ import annotations
@@ -13,40 +26,45 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from ..dataset import iter_runs
 from ..errors import DataError
+from .bootstrap import DEFAULT_DRAWS, bootstrap, named
+from .fit import Fit, choose_structure, denominator, fit_structure, log_h_of, time_constants
 from .frequency_response import DEFAULT_SETTLE_S, frequency_response
-from .lti import LTIThresholds, lti_check
-from .parameters import (
-    fit_time_constants,
-    gain_from_lowest_frequency,
-    model_magnitude_db,
-    tau_range,
-)
-from .structure import decide_structure, mean_magnitude
+from .lti import LTIThresholds, lti_check, lti_gate
+from .paper import fit_axis_paper
+from .sharing import compare_xy
 
-#: x and y share one model when their separate fits differ by less than these.
-XY_SHARED_GAIN_REL = 0.05
-XY_SHARED_TAU_REL = 0.10
-XY_SHARED_MEAN_DB = 1.0
 MIN_FREQUENCIES = 6
+METHODS = ("default", "paper")
 GAIN_METHODS = ("lowest_frequency", "joint")
+#: A sine run is kept out of the linear fit when its command asks for more than this share of
+#: the estimated acceleration (K A w) or jerk (K A w^2) limit.
+LIMIT_GATE_FRACTION = 0.9
 
 
 class ModelIdentifier:
-    """Identify a per-axis transfer-function model from a dataset table.
+    """Identify a per-axis model from a dataset table.
 
     Parameters
     ----------
+    method : {"default", "paper"}
+        ``default`` (module docstring) or the paper's exact steps.
     settle_s : float
         Seconds skipped at the start of every sine run before analysis (s).
     lti_thresholds : LTIThresholds, optional
-        Pass limits of the LTI check.
+        Pass limits of the LTI check and gate.
     share_xy : bool or None
         Force (True/False) or let the data decide (None) whether x and y share a model.
     gain_method : {"lowest_frequency", "joint"}
-        ``lowest_frequency`` is the paper's ``K = 10^(M(w_l)/20)`` with ``tau`` by least
-        squares; ``joint`` fits ``K`` and ``tau`` together by least squares (no bias when
-        ``w_l`` is close to the cut-off).
+        Paper method only: the paper's ``K = 10^(M(w_l)/20)``, or ``K`` and ``tau`` together
+        by least squares on the magnitude.
+    n_bootstrap : int
+        Bootstrap draws for the 95 % intervals (0: none).
+    limits : bool
+        Estimate the command-shaping limits from the step runs (default method).
+    seed : int
+        Seed of the bootstrap.
 
     Attributes
     ----------
@@ -54,23 +72,35 @@ class ModelIdentifier:
         One row per sine run (see :func:`frequency_response`).
     lti_ : dict
         LTI check per axis.
+    excluded_runs_ : dict
+        Run id -> why it was kept out of the linear fit.
     model_ : dict
         The model file content (see README, "Model file").
     """
 
     def __init__(
         self,
+        method: str = "default",
         settle_s: float = DEFAULT_SETTLE_S,
         lti_thresholds: LTIThresholds | None = None,
         share_xy: bool | None = None,
         gain_method: str = "lowest_frequency",
+        n_bootstrap: int = DEFAULT_DRAWS,
+        limits: bool = True,
+        seed: int = 0,
     ) -> None:
+        if method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {method!r}")
         if gain_method not in GAIN_METHODS:
             raise ValueError(f"gain_method must be one of {GAIN_METHODS}, got {gain_method!r}")
-        self.gain_method = gain_method
+        self.method = method
         self.settle_s = settle_s
         self.lti_thresholds = lti_thresholds
         self.share_xy = share_xy
+        self.gain_method = gain_method
+        self.n_bootstrap = n_bootstrap
+        self.limits = limits
+        self.seed = seed
 
     def fit(self, df: pd.DataFrame, source: str = "<data>") -> ModelIdentifier:
         fr = frequency_response(df, self.settle_s)
@@ -78,6 +108,8 @@ class ModelIdentifier:
             raise DataError(f"{source}: no sine runs to identify from")
         self.frequency_response_ = fr
         self.lti_ = lti_check(fr, self.lti_thresholds)
+        self.excluded_runs_ = lti_gate(fr, self.lti_thresholds) if self.method == "default" else {}
+        self._to_bootstrap: dict[str, tuple] = {}
         axes: dict[str, dict] = {}
         for axis in ("x", "y", "z"):
             g = fr[fr["axis"] == axis]
@@ -88,101 +120,167 @@ class ModelIdentifier:
                     f"{source}: axis {axis} has sine runs at {g['omega'].nunique()} "
                     f"frequencies; at least {MIN_FREQUENCIES} are needed"
                 )
-            axes[axis] = fit_axis(g, self.gain_method)
+            paper = fit_axis_paper(g, self.gain_method)
+            if self.method == "paper":
+                axes[axis] = paper
+            else:
+                axes[axis] = self._fit_default(df, fr, [axis], source)
+                axes[axis]["paper"] = _paper_summary(paper)
+                axes[axis]["slopes_db_per_decade"] = paper["slopes_db_per_decade"]
             axes[axis]["lti"] = self.lti_[axis]
-        shared = self._decide_xy(fr, axes)
+        self.xy_comparison_ = None
+        shared = False
+        if "x" in axes and "y" in axes:
+            self.xy_comparison_ = compare_xy(fr, axes, set(self.excluded_runs_))
+            shared = (
+                self.xy_comparison_["data_say_shared"]
+                if self.share_xy is None
+                else bool(self.share_xy)
+            )
         if shared:
-            pooled = fit_axis(fr[fr["axis"].isin(["x", "y"])], self.gain_method)
+            if self.method == "paper":
+                pooled = fit_axis_paper(fr[fr["axis"].isin(["x", "y"])], self.gain_method)
+            else:
+                pooled = self._fit_default(df, fr, ["x", "y"], source)
             for axis in ("x", "y"):
-                own = {k: axes[axis][k] for k in ("gain", "time_constant_s", "time_constants_s")}
-                keep = {k: axes[axis][k] for k in ("lti", "slopes_db_per_decade")}
+                own = {k: axes[axis][k] for k in ("gain", "time_constant_s", "delay_s")}
+                keep = {
+                    k: axes[axis][k]
+                    for k in ("lti", "paper", "slopes_db_per_decade")
+                    if k in axes[axis]
+                }
                 axes[axis] = {**pooled, **keep, "separate_fit": own}
+        if self.method == "default":
+            for axis, entry in axes.items():
+                self._bootstrap(entry, "x+y" if shared and axis in "xy" else axis)
         self.model_ = {
-            "schema": "cotsuav.model/1",
+            "schema": "cotsuav.model/2",
+            "method": self.method,
             "axes": axes,
             "xy_shared": shared,
             "xy_comparison": self.xy_comparison_,
+            "excluded_runs": dict(sorted(self.excluded_runs_.items())),
             "source": source,
             "settle_s": self.settle_s,
-            "gain_method": self.gain_method,
+            "gain_method": self.gain_method if self.method == "paper" else None,
         }
         return self
 
-    def _decide_xy(self, fr: pd.DataFrame, axes: dict[str, dict]) -> bool:
-        self.xy_comparison_: dict | None = None
-        if not ("x" in axes and "y" in axes):
-            return False
-        x, y = axes["x"], axes["y"]
-        mx = mean_magnitude(fr[fr["axis"] == "x"]).set_index("omega")["gain_db"]
-        my = mean_magnitude(fr[fr["axis"] == "y"]).set_index("omega")["gain_db"]
-        common = mx.index.intersection(my.index)
-        mean_db = float((mx[common] - my[common]).abs().mean()) if len(common) else np.inf
-        dk = abs(x["gain"] - y["gain"]) / (0.5 * (x["gain"] + y["gain"]))
-        dt = abs(x["time_constant_s"] - y["time_constant_s"]) / (
-            0.5 * (x["time_constant_s"] + y["time_constant_s"])
-        )
-        same = bool(
-            dk < XY_SHARED_GAIN_REL
-            and dt < XY_SHARED_TAU_REL
-            and mean_db < XY_SHARED_MEAN_DB
-            and x["relative_order"] == y["relative_order"]
-        )
-        self.xy_comparison_ = {
-            "gain_rel_diff": float(dk),
-            "tau_rel_diff": float(dt),
-            "mean_abs_magnitude_diff_db": mean_db,
-            "data_say_shared": same,
-            "thresholds": {
-                "gain_rel": XY_SHARED_GAIN_REL,
-                "tau_rel": XY_SHARED_TAU_REL,
-                "mean_db": XY_SHARED_MEAN_DB,
-            },
-        }
-        return same if self.share_xy is None else bool(self.share_xy)
+    def _fit_default(self, df: pd.DataFrame, fr: pd.DataFrame, axes: list[str], source: str):
+        """The default method on the pooled sine runs of ``axes`` (module docstring)."""
+        g = fr[fr["axis"].isin(axes) & ~fr["run"].astype(str).isin(self.excluded_runs_)]
+        name = "+".join(axes)
+        if g["omega"].nunique() < 3:
+            raise DataError(
+                f"{source}: axis {name}: only {g['omega'].nunique()} frequencies pass the LTI "
+                "check; see excluded_runs"
+            )
+        omega, log_h, weight = _arrays(g)
+        fit, cv = choose_structure(omega, log_h, weight)
+        limits = None
+        if self.limits:
+            limits = self._limits(df, axes, fit)
+            gated = _limit_gate(g, fit.params["gain"], limits)
+            if gated and g["omega"].nunique() - _lost(g, gated) >= 3:
+                self.excluded_runs_.update(gated)
+                g = g[~g["run"].astype(str).isin(gated)]
+                omega, log_h, weight = _arrays(g)
+                fit, cv = choose_structure(omega, log_h, weight)
+                limits = self._limits(df, axes, fit)
+        entry = axis_entry(fit, cv, g)
+        if limits is not None:
+            entry.update(limits)
+        self._to_bootstrap[name] = (fit, omega, log_h, weight)
+        return entry
+
+    def _bootstrap(self, entry: dict, name: str) -> None:
+        """Add the 95 % intervals to a final entry (only those: it is the costly part)."""
+        if self.n_bootstrap <= 0 or name not in self._to_bootstrap:
+            return
+        bs = bootstrap(*self._to_bootstrap[name], draws=self.n_bootstrap, seed=self.seed)
+        entry["ci95"] = {**entry.get("ci95", {}), **bs["ci95"]}
+        entry["bode_band_95"], entry["bootstrap_draws"] = bs["band"], bs["draws"]
+
+    def _limits(self, df: pd.DataFrame, axes: list[str], fit: Fit) -> dict | None:
+        """Acceleration / jerk limits from the step runs of ``axes`` (None: no step runs)."""
+        steps = [r for r in iter_runs(df) if r.kind == "step" and r.axis in axes]
+        if not steps:
+            return None
+        try:
+            from .limits import estimate_limits
+        except ImportError:  # interim, until the limits module lands
+            return None
+
+        linear = axis_entry(fit, {}, None)
+        return estimate_limits(steps, linear, seed=self.seed)
 
 
-def fit_axis(fr_axis: pd.DataFrame, gain_method: str = "lowest_frequency") -> dict:
-    """Structure, gain and time constant(s) of one axis (or of pooled axes)."""
-    st = decide_structure(fr_axis)
-    gain, w_l = gain_from_lowest_frequency(fr_axis)
-    t_range = tau_range(fr_axis)
-    n_poles = min(st.relative_order, 2)
-    gain, taus = fit_time_constants(
-        fr_axis, gain, t_range, n_poles, fit_gain=gain_method == "joint"
-    )
-    w = fr_axis["omega"].to_numpy()
-    resid = model_magnitude_db(w, gain, taus) - fr_axis["gain_db"].to_numpy()
-    den = np.array([1.0])
-    for tau in taus:
-        den = np.polymul(den, [tau, 1.0])
-    return {
-        "structure": {1: "first_order", 2: "second_order"}[n_poles],
-        "relative_order": st.relative_order,
-        "gain": float(gain),
-        "time_constant_s": float(taus[0]),
-        "time_constants_s": [float(x) for x in taus],
-        "delay_s": 0.0,
-        "num": [float(gain)],
-        "den": [float(x) for x in den],
-        "tau_range_s": [t_range[0], t_range[1]],
-        "tau_in_range": bool(t_range[0] <= taus[0] <= t_range[1]),
-        "lowest_omega_rad_s": w_l,
-        "slopes_db_per_decade": {
-            "low": st.slope_low_db_per_decade,
-            "high": st.slope_high_db_per_decade,
-        },
-        "flat_low_frequency": st.flat_low,
-        "phase_delay_estimate_s": phase_delay(fr_axis, taus),
-        "fit_rms_error_db": float(np.sqrt(np.mean(resid**2))),
-        "n_sine_runs": int(len(fr_axis)),
+def _arrays(g: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    omega = g["omega"].to_numpy(dtype=float)
+    log_h = log_h_of(g["gain"].to_numpy(), g["phase_deg"].to_numpy())
+    weight = np.sqrt(np.clip(g["coherence"].to_numpy(dtype=float), 0.0, 1.0))
+    return omega, log_h, weight
+
+
+def _limit_gate(g: pd.DataFrame, gain: float, limits: dict | None) -> dict[str, str]:
+    """Sine runs whose command asks for more than the estimated limits (module docstring)."""
+    out: dict[str, str] = {}
+    if not limits:
+        return out
+    a_lim, j_lim = limits.get("accel_limit_mps2"), limits.get("jerk_limit_mps3")
+    for row in g.itertuples():
+        accel, jerk = gain * row.amplitude * row.omega, gain * row.amplitude * row.omega**2
+        if a_lim and accel > LIMIT_GATE_FRACTION * a_lim:
+            out[str(row.run)] = f"asks {accel:.2g} m/s^2 of an acceleration limit of {a_lim:.2g}"
+        elif j_lim and jerk > LIMIT_GATE_FRACTION * j_lim:
+            out[str(row.run)] = f"asks {jerk:.2g} m/s^3 of a jerk limit of {j_lim:.2g}"
+    return out
+
+
+def _lost(g: pd.DataFrame, gated: dict[str, str]) -> int:
+    """Frequencies left with no run once ``gated`` is removed."""
+    keep = g[~g["run"].astype(str).isin(gated)]
+    return g["omega"].nunique() - keep["omega"].nunique()
+
+
+def axis_entry(fit: Fit, cv: dict[str, float], g: pd.DataFrame | None) -> dict:
+    """The model-file entry of one fitted axis (README, "Model file")."""
+    p = fit.params
+    names = named(fit)
+    entry = {
+        "structure": fit.structure,
+        "relative_order": 1 if fit.structure == "first_order" else 2,
+        "gain": names["gain"],
+        "time_constant_s": names["time_constant_s"],
+        "time_constants_s": time_constants(fit.structure, p),
+        "delay_s": names["delay_s"],
+        "delay_fitted": True,
+        "num": [names["gain"]],
+        "den": denominator(fit.structure, p),
+        "fit_rms_error_log": float(np.sqrt(fit.mse)),
+        "held_out_error": {k: float(v) for k, v in cv.items()},
     }
+    if fit.structure == "second_order":
+        entry["natural_frequency_rad_s"] = names["natural_frequency_rad_s"]
+        entry["damping"] = names["damping"]
+    if g is not None:
+        entry["n_sine_runs"] = int(len(g))
+        entry["frequencies"] = [
+            {"omega": float(w), "runs": int(len(q)), "coherence": float(q["coherence"].mean())}
+            for w, q in g.groupby("omega")
+        ]
+    return entry
 
 
-def phase_delay(fr_axis: pd.DataFrame, taus: np.ndarray) -> float:
-    """Transport delay (s) that best explains the phase the poles do not: ``-w d``."""
-    w = fr_axis["omega"].to_numpy()
-    model_phase = -sum(np.arctan(w * t) for t in taus)
-    extra = np.radians(fr_axis["phase_deg"].to_numpy()) - model_phase
-    extra = (extra + np.pi) % (2 * np.pi) - np.pi  # wrap to (-pi, pi]
-    d = -float(np.sum(w * extra) / np.sum(w * w))
-    return max(d, 0.0)
+def _paper_summary(paper: dict) -> dict:
+    keys = ("structure", "gain", "time_constant_s", "time_constants_s", "phase_delay_estimate_s")
+    out = {k: paper[k] for k in keys}
+    out["slopes_db_per_decade"] = paper["slopes_db_per_decade"]
+    out["tau_range_s"] = paper["tau_range_s"]
+    return out
+
+
+def refit(structure: str, g: pd.DataFrame) -> Fit:
+    """Fit one named structure on a frequency-response table (for tests and comparisons)."""
+    omega, log_h, weight = _arrays(g)
+    return fit_structure(structure, omega, log_h, weight)

@@ -8,6 +8,13 @@ Three numbers per axis, each against a documented threshold:
   the spread ``(max - min) / mean`` of the gains over the amplitudes, worst frequency;
 * **harmonic distortion** -- 2nd and 3rd harmonics relative to the fundamental, worst run;
   saturation and rate limits show up here and in the gain spread.
+
+The check is also a **gate** (:func:`lti_gate`): each sine run that fails it is named with its
+reason and kept out of the linear fit -- a run whose output does not peak at its input frequency,
+whose harmonics are too strong, whose gain departs from the other amplitudes' at its frequency
+(the reference is the highest gain there among the well-measured runs: a saturation or rate
+limit can only lower the gain, and it lowers the larger amplitudes'), or whose coherence is too
+low to measure anything.
 """
 
 from __future__ import annotations
@@ -25,6 +32,7 @@ class LTIThresholds:
     max_run_peak_freq_deviation: float = 0.15
     gain_spread: float = 0.15
     distortion: float = 0.15
+    min_coherence: float = 0.5
 
 
 def lti_check(fr: pd.DataFrame, thresholds: LTIThresholds | None = None) -> dict[str, dict]:
@@ -61,3 +69,42 @@ def lti_check(fr: pd.DataFrame, thresholds: LTIThresholds | None = None) -> dict
             "thresholds": th.__dict__.copy(),
         }
     return out
+
+
+def lti_gate(fr: pd.DataFrame, thresholds: LTIThresholds | None = None) -> dict[str, str]:
+    """Sine runs that fail the LTI check, each with a one-line reason (module docstring)."""
+    th = thresholds or LTIThresholds()
+    out: dict[str, str] = {}
+    for _, g in fr.groupby(["axis", "omega"]):
+        ref = _reference_gain(g)
+        for row in g.itertuples():
+            dev = abs(row.peak_omega - row.omega) / row.omega
+            coherence = getattr(row, "coherence", 1.0)
+            if coherence < th.min_coherence:
+                out[str(row.run)] = f"coherence {coherence:.2f} < {th.min_coherence:g}"
+            elif dev > th.max_run_peak_freq_deviation:
+                out[str(row.run)] = (
+                    f"output peaks {100 * dev:.0f} % off the input frequency "
+                    f"(> {100 * th.max_run_peak_freq_deviation:.0f} %)"
+                )
+            elif row.distortion > th.distortion:
+                out[str(row.run)] = (
+                    f"harmonic distortion {100 * row.distortion:.0f} % "
+                    f"(> {100 * th.distortion:.0f} %)"
+                )
+            elif abs(row.gain / ref - 1.0) > th.gain_spread:
+                out[str(row.run)] = (
+                    f"gain {row.gain:.3g} departs {100 * (row.gain / ref - 1):+.0f} % from "
+                    f"{ref:.3g} at {row.omega:g} rad/s (> {100 * th.gain_spread:.0f} %)"
+                )
+    return out
+
+
+#: Runs at least this coherent may set the reference gain of their frequency.
+REFERENCE_COHERENCE = 0.8
+
+
+def _reference_gain(g: pd.DataFrame) -> float:
+    """The gain the runs at one frequency are compared with (module docstring)."""
+    clean = g[g["coherence"] >= REFERENCE_COHERENCE] if "coherence" in g else g
+    return float((clean if len(clean) else g)["gain"].max())

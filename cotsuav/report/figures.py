@@ -18,6 +18,7 @@ import pandas as pd  # noqa: E402
 
 from ..dataset import iter_runs  # noqa: E402
 from ..fileio import write_atomic  # noqa: E402
+from ..identification.fit import log_response  # noqa: E402
 from ..identification.parameters import model_magnitude_db  # noqa: E402
 
 AXIS_COLORS = {"x": "tab:blue", "y": "tab:orange", "z": "tab:green"}
@@ -61,6 +62,22 @@ def spectral_analysis(fr: pd.DataFrame, path: str | os.PathLike[str]) -> Path:
     return save(fig, path)
 
 
+def model_curve(entry: dict, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Magnitude (dB) and phase (deg, continuous) of a model-file axis, delay included."""
+    if entry.get("natural_frequency_rad_s"):
+        p = {
+            "gain": entry["gain"],
+            "wn": entry["natural_frequency_rad_s"],
+            "zeta": entry["damping"],
+            "delay": entry.get("delay_s", 0.0),
+        }
+        lr = log_response("second_order", p, omega)
+        return 20 / np.log(10) * lr.real, np.degrees(lr.imag)
+    taus = np.array(entry["time_constants_s"])
+    ph = -np.degrees(sum(np.arctan(omega * t) for t in taus) + omega * entry.get("delay_s", 0.0))
+    return model_magnitude_db(omega, entry["gain"], taus), ph
+
+
 def magnitude_plot(fr: pd.DataFrame, model: dict, path: str | os.PathLike[str]) -> Path:
     """Magnitude (dB) and phase per axis, one curve per amplitude, with the fitted model."""
     axes_present = [a for a in ("x", "y", "z") if a in set(fr["axis"])]
@@ -75,17 +92,24 @@ def magnitude_plot(fr: pd.DataFrame, model: dict, path: str | os.PathLike[str]) 
             axs[1, j].semilogx(ga["omega"], ga["phase_deg"], "o-", ms=3, lw=0.8)
         entry = model["axes"].get(axis)
         if entry:
-            taus = np.array(entry["time_constants_s"])
-            axs[0, j].semilogx(
-                w_fine, model_magnitude_db(w_fine, entry["gain"], taus), "k", lw=2, label="model"
-            )
-            ph = -np.degrees(sum(np.arctan(w_fine * t) for t in taus))
+            mag, ph = model_curve(entry, w_fine)
+            axs[0, j].semilogx(w_fine, mag, "k", lw=2, label="model")
             axs[1, j].semilogx(w_fine, ph, "k", lw=2)
-            s = entry["slopes_db_per_decade"]
+            band = entry.get("bode_band_95")
+            if band:
+                axs[0, j].fill_between(
+                    band["omega"], *band["gain_db"], color="k", alpha=0.2, label="95 % (bootstrap)"
+                )
+                axs[1, j].fill_between(band["omega"], *band["phase_deg"], color="k", alpha=0.2)
+            paper = entry.get("paper")
+            if paper:
+                pm, pp = model_curve({**paper, "delay_s": 0.0}, w_fine)
+                axs[0, j].semilogx(w_fine, pm, "k:", lw=1.2, label="paper's steps")
+                axs[1, j].semilogx(w_fine, pp, "k:", lw=1.2)
+            delay = entry.get("delay_s", 0.0)
             axs[0, j].set_title(
-                f"{axis} axis: K={entry['gain']:.3f}, "
-                f"tau={entry['time_constant_s']:.3f} s\n"
-                f"slopes {s['low']:.1f} / {s['high']:.1f} dB/dec"
+                f"{axis} axis ({entry['structure'].replace('_', ' ')}): K={entry['gain']:.3f}, "
+                f"tau={entry['time_constant_s']:.3f} s\ndelay {delay:.3f} s"
             )
         axs[0, j].set_ylabel("magnitude (dB)")
         axs[1, j].set_ylabel("phase (deg)")

@@ -18,30 +18,49 @@ def _f(value: float | None, fmt: str = ".3f") -> str:
     return "-" if value is None else format(value, fmt)
 
 
+def with_ci(e: dict, key: str, fmt: str = ".3f") -> str:
+    """``value [lo, hi]`` when the entry has a 95 % interval for ``key``."""
+    value = e.get(key)
+    if value is None:
+        return "-"
+    ci = (e.get("ci95") or {}).get(key)
+    return f"{value:{fmt}}" + (f" [{ci[0]:{fmt}}, {ci[1]:{fmt}}]" if ci else "")
+
+
 def model_table(model: dict) -> Table:
     t = Table(title="Identified model")
     for col in (
         "axis",
         "structure",
-        "K",
-        "tau (s)",
-        "tau range (s)",
-        "slopes low/high (dB/dec)",
+        "K [95 %]",
+        "tau (s) [95 %]",
+        "delay (s) [95 %]",
+        "wn (rad/s) / zeta",
+        "accel limit (m/s^2)",
+        "paper's steps K / tau",
         "LTI",
     ):
         t.add_column(col)
     for axis, e in model["axes"].items():
-        s = e["slopes_db_per_decade"]
+        paper = e.get("paper") or (e if model.get("method") == "paper" else None)
+        second = e.get("natural_frequency_rad_s")
         t.add_row(
             axis,
             e["structure"],
-            _f(e["gain"]),
-            _f(e["time_constant_s"]),
-            f"{e['tau_range_s'][0]:.3f}-{e['tau_range_s'][1]:.3f}",
-            f"{s['low']:.1f} / {s['high']:.1f}",
-            "pass" if e["lti"]["passed"] else "[red]FAIL[/]",
+            with_ci(e, "gain"),
+            with_ci(e, "time_constant_s"),
+            with_ci(e, "delay_s"),
+            f"{second:.2f} / {e['damping']:.2f}" if second else "-",
+            with_ci(e, "accel_limit_mps2", ".2f"),
+            f"{paper['gain']:.3f} / {paper['time_constant_s']:.3f}" if paper else "-",
+            "pass" if e["lti"]["passed"] else "[yellow]gated[/]",
         )
-    t.caption = f"x and y share one model: {'yes' if model.get('xy_shared') else 'no'}"
+    excluded = model.get("excluded_runs") or {}
+    t.caption = (
+        f"x and y share one model: {'yes' if model.get('xy_shared') else 'no'}; "
+        f"method: {model.get('method', 'paper')}; "
+        f"{len(excluded)} sine run(s) kept out of the linear fit (excluded_runs)"
+    )
     return t
 
 
@@ -71,7 +90,7 @@ def validation_table(report: dict) -> Table:
 def paper_comparison(model: dict, report: dict) -> Table:
     """The demo's table: the paper's numbers beside ours."""
     t = Table(title="paper vs cotsuav")
-    for col in ("quantity", "paper", "cotsuav", "diff"):
+    for col in ("quantity", "paper", "cotsuav", "diff", "cotsuav, paper's steps"):
         t.add_column(col)
     for axis in ("x", "y", "z"):
         if axis not in model["axes"]:
@@ -79,8 +98,13 @@ def paper_comparison(model: dict, report: dict) -> Table:
         e = model["axes"][axis]
         for key, label in (("gain", "K"), ("time_constant_s", "tau (s)")):
             ref, ours = PAPER[axis][key], e[key]
+            steps = (e.get("paper") or {}).get(key)
             t.add_row(
-                f"{axis}: {label}", _f(ref, ".2f"), _f(ours), f"{100 * (ours / ref - 1):+.1f} %"
+                f"{axis}: {label}",
+                _f(ref, ".2f"),
+                with_ci(e, key),
+                f"{100 * (ours / ref - 1):+.1f} %",
+                _f(steps),
             )
         if axis in report["axes"]:
             a = report["axes"][axis]
@@ -89,12 +113,14 @@ def paper_comparison(model: dict, report: dict) -> Table:
                 f"- / {_f(PAPER[axis]['max_mapd_pct'], '.0f')}",
                 f"{a['mean_mapd_pct']:.1f} / {a['max_mapd_pct']:.1f}",
                 "",
+                "",
             )
     o = report["overall"]
     t.add_row(
         "all: mean / max MAPD (%)",
         f"{PAPER['mean_mapd_pct']:.0f} / {PAPER['max_mapd_pct']:.0f}",
         f"{o['mean_mapd_pct']:.1f} / {o['max_mapd_pct']:.1f}",
+        "",
         "",
     )
     return t

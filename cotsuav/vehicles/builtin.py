@@ -19,14 +19,16 @@ Per axis (ENU; index 0 = x East, 1 = y North, 2 = z Up) the vehicle is
   the payload's weight acts on z only);
 * measured velocity and position with white **sensor noise**.
 
-The PI zero and the fast loop are the unmodelled dynamics: a step overshoots by a few per cent
-(x/y about 4 %, z about 6 %), as the paper saw, while the magnitude response over 0.4-15 rad/s
-keeps a -20 dB/decade high-frequency asymptote. The defaults (:data:`DEFAULT_PARAMS`) were
-solved for so that the paper's method (``K`` from the magnitude at 0.4 rad/s, ``tau`` by least
-squares on the magnitude) returns the paper's models, ``Gx = Gy = 1.16/(1+0.75 s)`` and
-``Gz = 0.98/(1+0.30 s)``. A payload makes the vehicle slower and, on z, makes it sink until the
-integrator has learned the extra weight; the stabilizer is never told. Wind pushes the vehicle
-downwind until the integrator catches up, and gusts keep pushing it.
+The integral gain puts the PI zero on the drag pole (``ki = kp c / m0``), so at the nominal
+mass the velocity loop is first order; the attitude loop and the delay are the unmodelled
+dynamics. The defaults (:data:`DEFAULT_PARAMS`) were solved for so that the vehicle's *true*
+response, fitted over the campaign band 0.4-15 rad/s (complex response, with a dead time), is the
+paper's ``Gx = Gy = 1.16/(1+0.75 s)`` and ``Gz = 0.98/(1+0.30 s)``, with about 0.085 s of
+equivalent dead time (0.04 s delay, the attitude loop, the 50 Hz sampling). The paper's own steps
+(``K`` read at 0.4 rad/s) read ``K`` low, as they do on any first-order vehicle:
+``1/sqrt(1 + (0.4 tau)^2)``. A payload makes the vehicle slower and breaks the cancellation, and,
+on z, makes it sink until the integrator has learned the extra weight; the stabilizer is never
+told. Wind pushes the vehicle downwind until the integrator catches up, and gusts keep pushing it.
 
 The model is linear between payload changes, so each step is the exact zero-order-hold
 discretisation (matrix exponential), computed once per mass and applied to all ``n``
@@ -60,11 +62,11 @@ class BuiltinParams:
     #: Nominal (take-off) mass the stabilizer computes with (kg).
     mass_kg: float = 6.0
     #: Stabilizer velocity-loop proportional gain kp (1/s).
-    kp: tuple[float, float, float] = _axes(1.2624, 1.2624, 2.9922)
+    kp: tuple[float, float, float] = _axes(1.2535, 1.2535, 2.9648)
     #: Stabilizer velocity-loop integral gain ki (1/s^2).
-    ki: tuple[float, float, float] = _axes(0.4, 0.4, 1.5)
+    ki: tuple[float, float, float] = _axes(0.2507, 0.2507, 0.5930)
     #: Scale from command to velocity reference (the maker's calibration).
-    stabilizer_gain: tuple[float, float, float] = _axes(1.1341, 1.1341, 0.9442)
+    stabilizer_gain: tuple[float, float, float] = _axes(1.1641, 1.1641, 0.9822)
     #: Linear drag coefficient c (N s/m).
     drag_ns_per_m: tuple[float, float, float] = _axes(1.2, 1.2, 1.2)
     #: Natural frequency (rad/s) and damping of the attitude / thrust loop.
@@ -114,7 +116,8 @@ def continuous_matrices(p: BuiltinParams, mass: float, axis: int) -> tuple[np.nd
     return a, b
 
 
-#: The default vehicle: recovers the paper's Gx = Gy = 1.16/(1+0.75 s), Gz = 0.98/(1+0.30 s).
+#: The default vehicle: its true response is the paper's Gx = Gy = 1.16/(1+0.75 s),
+#: Gz = 0.98/(1+0.30 s) (plus the unmodelled attitude loop and delay).
 DEFAULT_PARAMS = BuiltinParams()
 
 

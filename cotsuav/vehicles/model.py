@@ -3,7 +3,7 @@
 Useful to fly a controller on an identified model, and as an exact test vehicle for the
 identification (a known ``K / (1 + tau s)`` with noise). Commands saturate at
 ``max_cmd_mps``; an optional rate limit (m/s^2) acts on the command, as a COTS SDK's
-command shaping does.
+command shaping does, and an optional dead time ``delay_s`` (a whole number of steps) delays it.
 """
 
 from __future__ import annotations
@@ -33,6 +33,8 @@ class ModelVehicle(Vehicle):
         Command saturation (m/s).
     rate_limit_mps2 : float or 3-tuple, optional
         Maximum rate of change of the applied command (m/s^2).
+    delay_s : float
+        Dead time on the command (s), rounded to whole steps.
     seed : int, optional
         Noise seed.
     """
@@ -46,9 +48,11 @@ class ModelVehicle(Vehicle):
         pos_noise_m: float = 0.0,
         max_cmd_mps: float | tuple[float, float, float] = 50.0,
         rate_limit_mps2: float | tuple[float, float, float] | None = None,
+        delay_s: float = 0.0,
         seed: int | None = None,
     ) -> None:
         self.n, self.dt = n, dt
+        self._lag = int(round(delay_s / dt))
         self.vel_noise_mps, self.pos_noise_m = vel_noise_mps, pos_noise_m
         self._max = np.broadcast_to(np.asarray(max_cmd_mps, float), (3,))
         self._rate = (
@@ -77,6 +81,7 @@ class ModelVehicle(Vehicle):
         self._vel = np.zeros((self.n, 3))
         self._cmd = np.zeros((self.n, 3))
         self._applied = np.zeros((self.n, 3))
+        self._queue = [np.zeros((self.n, 3)) for _ in range(self._lag)]
         self._state = self._measure()
         return self._state
 
@@ -85,7 +90,11 @@ class ModelVehicle(Vehicle):
         self._cmd = np.where(np.isfinite(cmd), cmd, 0.0)
 
     def step(self) -> State:
-        target = np.clip(self._cmd, -self._max, self._max)
+        cmd = self._cmd
+        if self._lag:  # the command in force is the one sent ``lag`` steps ago
+            self._queue.append(cmd)
+            cmd = self._queue.pop(0)
+        target = np.clip(cmd, -self._max, self._max)
         if self._rate is None:
             self._applied = target
         else:

@@ -1,0 +1,213 @@
+"""Transfer-function structures fitted to the complex frequency response (beyond the paper).
+
+Each structure is a linear model with a dead time ``d`` (s) on the command:
+
+* ``first_order``:  ``K e^{-d s} / (1 + tau s)``, parameters ``(K, tau, d)``;
+* ``second_order``: ``K wn^2 e^{-d s} / (s^2 + 2 zeta wn s + wn^2)``, parameters
+  ``(K, wn, zeta, d)``; ``zeta < 1`` is under-damped, ``zeta >= 1`` two real poles.
+
+The fit minimises the **log-complex error** over the sine runs,
+``sum_r |ln H_r - ln G(j w_r)|^2``: the real part is the log-magnitude ratio, the imaginary part
+the phase difference (rad), so magnitude and phase count alike and the delay is seen by the
+phase. Reading ``K`` at the lowest frequency (the paper) is biased low by
+``1/sqrt(1 + (w_l tau)^2)``; fitting the whole complex curve is not.
+
+**Structure choice** (documented criterion): 5-fold cross-validation over the runs (runs sorted
+by frequency and dealt round-robin, so every fold spans the band); the second order is chosen
+only when its held-out error is below :data:`ORDER_GAIN` times the first order's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+STRUCTURES = ("first_order", "second_order")
+#: The richer structure must cut the held-out error by at least 20 % to be chosen.
+ORDER_GAIN = 0.8
+CV_FOLDS = 5
+MAX_DELAY_S = 1.0
+ZETA_RANGE = (0.05, 5.0)
+
+
+@dataclass(frozen=True)
+class Fit:
+    """One fitted structure: parameters by name, and the mean squared log-complex error."""
+
+    structure: str
+    params: dict[str, float]
+    mse: float
+
+    def response(self, omega: np.ndarray) -> np.ndarray:
+        """``G(j omega)`` of this fit, delay included."""
+        return response(self.structure, self.params, omega)
+
+
+def response(structure: str, p: dict[str, float], omega: np.ndarray) -> np.ndarray:
+    """Complex response ``G(j omega)`` of a structure with parameters ``p`` (delay included)."""
+    s = 1j * np.asarray(omega, dtype=float)
+    if structure == "first_order":
+        g = p["gain"] / (1.0 + p["tau"] * s)
+    else:
+        wn, z = p["wn"], p["zeta"]
+        g = p["gain"] * wn**2 / (s**2 + 2 * z * wn * s + wn**2)
+    return g * np.exp(-s * p["delay"])
+
+
+def log_response(structure: str, p: dict[str, float], omega: np.ndarray) -> np.ndarray:
+    """``ln G(j omega)`` with the phase continuous in frequency (no wrap)."""
+    w = np.asarray(omega, dtype=float)
+    if structure == "first_order":
+        mag = np.log(p["gain"]) - 0.5 * np.log1p((w * p["tau"]) ** 2)
+        ph = -np.arctan(w * p["tau"])
+    else:
+        wn, z = p["wn"], p["zeta"]
+        re, im = wn**2 - w**2, 2 * z * wn * w
+        mag = np.log(p["gain"]) + 2 * np.log(wn) - 0.5 * np.log(re**2 + im**2)
+        ph = -np.arctan2(im, re)  # in (-pi, 0]: continuous for w >= 0
+    return mag + 1j * (ph - w * p["delay"])
+
+
+def _unpack(structure: str, x: np.ndarray) -> dict[str, float]:
+    if structure == "first_order":
+        return {"gain": np.exp(x[0]), "tau": np.exp(x[1]), "delay": x[2]}
+    return {"gain": np.exp(x[0]), "wn": np.exp(x[1]), "zeta": np.exp(x[2]), "delay": x[3]}
+
+
+def _pack(structure: str, p: dict[str, float]) -> np.ndarray:
+    if structure == "first_order":
+        return np.array([np.log(p["gain"]), np.log(p["tau"]), p["delay"]])
+    return np.array([np.log(p["gain"]), np.log(p["wn"]), np.log(p["zeta"]), p["delay"]])
+
+
+def _bounds(structure: str) -> tuple[list[float], list[float]]:
+    if structure == "first_order":
+        return [-np.inf, np.log(1e-3), 0.0], [np.inf, np.log(100.0), MAX_DELAY_S]
+    lo_z, hi_z = np.log(ZETA_RANGE[0]), np.log(ZETA_RANGE[1])
+    return [-np.inf, np.log(1e-2), lo_z, 0.0], [np.inf, np.log(1e3), hi_z, MAX_DELAY_S]
+
+
+def _residual(structure: str, omega: np.ndarray, log_h: np.ndarray, weight: np.ndarray):
+    def f(x: np.ndarray) -> np.ndarray:
+        r = (log_h - log_response(structure, _unpack(structure, x), omega)) * weight
+        return np.concatenate([r.real, r.imag])
+
+    return f
+
+
+def _starts(structure: str, omega: np.ndarray, log_h: np.ndarray) -> list[dict[str, float]]:
+    """Initial guesses: gain at the lowest frequency, tau from the -45 deg / -3 dB point."""
+    order = np.argsort(omega)
+    w, lh = omega[order], log_h[order]
+    k0 = float(np.exp(lh.real[0]))
+    below = np.flatnonzero(lh.real <= lh.real[0] - 0.3466)  # -3 dB
+    tau0 = 1.0 / w[below[0]] if below.size else 1.0 / w[-1]
+    if structure == "first_order":
+        return [{"gain": k0, "tau": tau0, "delay": d} for d in (0.0, 0.1, 0.3)]
+    return [
+        {"gain": k0, "wn": 2 * z / tau0, "zeta": z, "delay": d}
+        for z in (0.3, 0.7, 1.5)
+        for d in (0.0, 0.15)
+    ]
+
+
+def fit_structure(
+    structure: str,
+    omega: np.ndarray,
+    h: np.ndarray,
+    weight: np.ndarray | None = None,
+    start: dict[str, float] | None = None,
+) -> Fit:
+    """Least-squares fit of ``structure`` to measured responses ``h`` at ``omega`` (rad/s).
+
+    Parameters
+    ----------
+    structure : {"first_order", "second_order"}
+    omega : array
+        Frequencies (rad/s), one per run.
+    h : array of complex
+        Measured ``H = Y/U`` per run; its phase must be unwrapped along frequency
+        (``np.angle`` of a response whose phase passes -180 deg is not).
+    weight : array, optional
+        Per-run weight (e.g. coherence); default 1.
+    start : dict, optional
+        One initial guess (skips the multi-start; used by the bootstrap).
+    """
+    omega = np.asarray(omega, dtype=float)
+    log_h = np.asarray(h, dtype=complex)
+    weight = np.ones_like(omega) if weight is None else np.asarray(weight, dtype=float)
+    f = _residual(structure, omega, log_h, weight)
+    lo, hi = _bounds(structure)
+    best = None
+    for p0 in [start] if start is not None else _starts(structure, omega, log_h):
+        x0 = np.clip(_pack(structure, p0), np.array(lo) + 1e-9, np.array(hi) - 1e-9)
+        res = least_squares(f, x0, bounds=(lo, hi), method="trf", x_scale=1.0)
+        if best is None or res.cost < best.cost:
+            best = res
+    mse = float(2 * best.cost / len(omega))
+    params = {k: float(v) for k, v in _unpack(structure, best.x).items()}
+    return Fit(structure, params, mse)
+
+
+def log_h_of(gain: np.ndarray, phase_deg: np.ndarray) -> np.ndarray:
+    """``ln H`` from gain and unwrapped phase (deg)."""
+    return np.log(np.asarray(gain, dtype=float)) + 1j * np.radians(phase_deg)
+
+
+def folds(omega: np.ndarray, k: int = CV_FOLDS) -> np.ndarray:
+    """Fold index per run: runs sorted by frequency, dealt round-robin."""
+    idx = np.empty(len(omega), dtype=int)
+    idx[np.argsort(omega, kind="stable")] = np.arange(len(omega)) % k
+    return idx
+
+
+def held_out_error(
+    structure: str, omega: np.ndarray, log_h: np.ndarray, weight: np.ndarray, full: Fit
+) -> float:
+    """Mean squared log-complex error on runs held out of the fit (k-fold); each fold's fit
+    starts from ``full``, the fit on all runs."""
+    fold = folds(omega)
+    errs = []
+    for k in np.unique(fold):
+        train, test = fold != k, fold == k
+        if train.sum() < 4 or not test.any():
+            continue
+        fit = fit_structure(structure, omega[train], log_h[train], weight[train], full.params)
+        r = (log_h[test] - log_response(structure, fit.params, omega[test])) * weight[test]
+        errs.append(np.abs(r) ** 2)
+    return float(np.mean(np.concatenate(errs))) if errs else float("inf")
+
+
+def choose_structure(
+    omega: np.ndarray, log_h: np.ndarray, weight: np.ndarray
+) -> tuple[Fit, dict[str, float]]:
+    """The structure the held-out error chooses (module docstring), and both errors."""
+    full = {s: fit_structure(s, omega, log_h, weight) for s in STRUCTURES}
+    cv = {s: held_out_error(s, omega, log_h, weight, full[s]) for s in STRUCTURES}
+    name = "second_order" if cv["second_order"] < ORDER_GAIN * cv["first_order"] else "first_order"
+    return full[name], cv
+
+
+def equivalent_time_constant(structure: str, p: dict[str, float]) -> float:
+    """The first-order time constant with the same first moment: ``tau`` or ``2 zeta / wn``."""
+    return p["tau"] if structure == "first_order" else 2 * p["zeta"] / p["wn"]
+
+
+def time_constants(structure: str, p: dict[str, float]) -> list[float]:
+    """Real pole time constants (s), slowest first; under-damped: the equivalent one."""
+    if structure == "first_order":
+        return [p["tau"]]
+    wn, z = p["wn"], p["zeta"]
+    if z < 1.0:
+        return [2 * z / wn]
+    r = np.sqrt(z * z - 1.0)
+    return sorted([1.0 / (wn * (z - r)), 1.0 / (wn * (z + r))], reverse=True)
+
+
+def denominator(structure: str, p: dict[str, float]) -> list[float]:
+    """Denominator coefficients (python-control order, constant term 1) for numerator ``[K]``."""
+    if structure == "first_order":
+        return [p["tau"], 1.0]
+    return [1.0 / p["wn"] ** 2, 2 * p["zeta"] / p["wn"], 1.0]
