@@ -188,7 +188,12 @@ def test_short_campaign_identifies_tau_in_the_documented_ranges(short_campaign):
     df, calls = short_campaign
     model = ModelIdentifier(settle_s=SHORT.settle_s).fit(df).model_
     x, z = model["axes"]["x"], model["axes"]["z"]
-    assert x["structure"] == z["structure"] == "first_order"
+    # x/y: the attitude loop is slow enough on the 6-DOF vehicle that held-out runs may prefer
+    # a second order with two real poles; its equivalent tau (2 zeta / wn) is the dominant one.
+    assert z["structure"] == "first_order"
+    if x["structure"] == "second_order":
+        assert x["damping"] >= 1.0
+        assert x["time_constants_s"][1] < 0.2 * x["time_constants_s"][0]
     assert TAU_RANGE_XY[0] <= x["time_constant_s"] <= TAU_RANGE_XY[1]
     assert TAU_RANGE_Z[0] <= z["time_constant_s"] <= TAU_RANGE_Z[1]
     for axis in (x, z):
