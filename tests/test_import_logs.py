@@ -68,17 +68,20 @@ def _check_small(df: pd.DataFrame) -> None:
             assert r.omega == pytest.approx(1.0 if r.omega < 2 else 4.0, rel=0.005)
             assert r.amplitude == pytest.approx(1.0 if r.axis != "z" else 0.5, rel=0.01)
             assert r.t[-1] * r.omega / (2 * np.pi) >= 2.0
-        else:
-            assert r.cmd[0] == 0.0 and r.cmd[-1] == pytest.approx(r.amplitude)
+        else:  # each step of the campaign returns to rest: a pulse, 0 -> A -> 0
+            assert "pulse" in r.run, r.run
+            assert r.cmd[0] == 0.0 and r.cmd[-1] == 0.0
+            assert np.abs(r.cmd).max() == pytest.approx(r.amplitude)
         assert _follows(r)
 
 
 def _follows(r) -> bool:
     """The measured velocity follows the command with the right sign (ENU): a first-order
     lag, so the response's phasor at the command's frequency lies within 90 deg of it."""
-    if r.kind == "step":
-        tail = r.t > r.t[-1] - 1.0
-        return bool(np.sign(r.vel[tail].mean()) == np.sign(r.cmd[-1]))
+    if r.kind == "step":  # the last second of the plateau
+        on = np.flatnonzero(np.abs(r.cmd) >= 0.5 * r.amplitude)
+        tail = (r.t > r.t[on[-1]] - 1.0) & (r.t <= r.t[on[-1]])
+        return bool(np.sign(r.vel[tail].mean()) == np.sign(r.cmd[on[-1]]))
     basis = np.column_stack([np.sin(r.omega * r.t), np.cos(r.omega * r.t), np.ones_like(r.t)])
     (ua, ub, _), *_ = np.linalg.lstsq(basis, r.cmd, rcond=None)
     (ya, yb, _), *_ = np.linalg.lstsq(basis, r.vel, rcond=None)
@@ -125,27 +128,35 @@ def test_ulog_trajectory_setpoint_ned_to_enu_and_pyulog_round_trip(tmp_path):
     pd.testing.assert_frame_equal(import_log(again).frame, result.frame)
 
 
-def test_ulog_older_setpoint_topic_and_missing_topics(tmp_path):
+def test_ulog_px4_1_13_setpoint_fields_and_the_shaped_topic_not_read(tmp_path):
     t, cmd = _schedule(SMALL.experiments()[:1], 0.02)
     vel = _respond(t, cmd)
     us = (t * 1e6).astype(np.int64)
     ned = {"vx": 1, "vy": 0, "vz": 2}
+    position = {
+        "vehicle_local_position": {"timestamp": us} | {k: vel[:, i] for k, i in ned.items()}
+    }
+    # PX4 <= 1.13: trajectory_setpoint had vx vy vz fields.
     old = write_ulog(
         tmp_path / "old.ulg",
-        {
-            "vehicle_local_position_setpoint": {"timestamp": us}
-            | {k: cmd[:, i] for k, i in ned.items()},
-            "vehicle_local_position": {"timestamp": us} | {k: vel[:, i] for k, i in ned.items()},
-        },
+        {"trajectory_setpoint": {"timestamp": us} | {k: cmd[:, i] for k, i in ned.items()}}
+        | position,
     )
     runs = list(iter_runs(import_log(old).frame))
-    assert [(r.axis, r.kind) for r in runs] == [("x", "sine")]
-    bare = write_ulog(
-        tmp_path / "bare.ulg",
-        {"vehicle_local_position": {"timestamp": us} | {k: vel[:, i] for k, i in ned.items()}},
+    assert [(r.axis, r.kind, round(r.omega, 3)) for r in runs] == [("x", "sine", 1.0)]
+    # vehicle_local_position_setpoint is PX4's shaped setpoint: not a command.
+    shaped = write_ulog(
+        tmp_path / "shaped.ulg",
+        {
+            "vehicle_local_position_setpoint": {"timestamp": us}
+            | {k: cmd[:, i] for k, i in ned.items()}
+        }
+        | position,
     )
-    with pytest.raises(LogError, match="trajectory_setpoint .*vehicle_local_position_setpoint"):
-        import_log(bare)
+    with pytest.raises(
+        LogError, match="needs topic trajectory_setpoint .* shaped setpoint, not read"
+    ):
+        import_log(shaped)
 
 
 def _psc_log(t, cmd_ned, vel_ned, w: DataFlashWriter) -> None:
@@ -253,7 +264,7 @@ def test_dataflash_psc_at_10_hz_and_systemid_velocity_chirp(tmp_path):
     bare = DataFlashWriter()
     bare.define("ATT", "Qffffff", "TimeUS,DesRoll,Roll,DesPitch,Pitch,DesYaw,Yaw")
     bare.add("ATT", TimeUS=1, DesRoll=0, Roll=0, DesPitch=0, Pitch=0, DesYaw=0, Yaw=0)
-    with pytest.raises(LogError, match="no PSCN, PSCE, PSCD messages"):
+    with pytest.raises(LogError, match="logs no PSCN/PSCE/PSCD: the import needs"):
         import_log(bare.write(tmp_path / "bare.bin"))
 
 
@@ -268,7 +279,9 @@ def test_cli_import_then_identify_recovers_the_model(tmp_path):
     result = CliRunner().invoke(app, ["import", str(log), "--out", str(out)])
     assert result.exit_code == 0, result.output
     df = read_dataset(out)
-    assert df["run"].nunique() == len(camp.experiments())
+    # every experiment, and the release of the last step (5 m/s -> rest: a step from 5 m/s)
+    assert df["run"].nunique() == len(camp.experiments()) + 1
+    assert df["run"].iloc[-1].startswith("x-step-5-to-0-")
     model = ModelIdentifier(gain_method="joint").fit(df).model_
     assert model["axes"]["x"]["gain"] == pytest.approx(K[0], rel=0.05)
     assert model["axes"]["x"]["time_constant_s"] == pytest.approx(TAU[0], rel=0.1)

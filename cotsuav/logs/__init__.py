@@ -1,8 +1,10 @@
 """Flight-log import: PX4 ULog, ArduPilot DataFlash, wide CSV -> the dataset schema.
 
 ``import_log(path)`` reads the commanded and measured velocity (NED logs converted to ENU),
-cuts them into sine and step runs detected from the command (:mod:`.segmentation`), keeps the
-runs that pass the dataset checks, and returns them with notes on what was read and skipped.
+cuts the armed, airborne part into sine, step and pulse runs detected from the command
+(:mod:`.segmentation`), keeps the runs that pass the dataset checks, and returns them with
+notes on what was read and skipped (times in notes: the log's, since boot). A truncated or
+partly corrupt log is not an error: a note says so and the intact part is used.
 """
 
 from __future__ import annotations
@@ -19,6 +21,8 @@ from .segmentation import segment
 from .series import FlightSeries
 
 FORMATS = {".ulg": "ulog", ".bin": "dataflash", ".csv": "csv"}
+FRAMES = ("enu", "ned")
+COMMANDS = ("desired", "target")
 
 
 @dataclass
@@ -34,6 +38,7 @@ def read_series(
 ) -> list[FlightSeries]:
     """The flight series in a log, by its suffix (``.ulg``, ``.bin``, ``.csv``)."""
     path = Path(path)
+    check_options(path, frame, command)
     kind = FORMATS.get(path.suffix.lower())
     if kind is None:
         raise LogError(f"{path}: unknown log type '{path.suffix}' (use .ulg, .bin or .csv)")
@@ -42,14 +47,33 @@ def read_series(
     if kind == "ulog":
         from .ulog import read_ulog
 
-        return [read_ulog(path)]
-    if kind == "dataflash":
+        out = [read_ulog(path)]
+    elif kind == "dataflash":
         from .dataflash import read_dataflash
 
-        return read_dataflash(path, command=command)
-    from .csvlog import read_wide_csv
+        out = read_dataflash(path, command=command)
+    else:
+        from .csvlog import read_wide_csv
 
-    return [read_wide_csv(path, frame=frame)]
+        out = [read_wide_csv(path, frame=frame)]
+    ignored = [
+        f"--{k} {v} ignored: it applies to {what} only"
+        for k, v, default, what, kinds in (
+            ("frame", frame, "enu", "CSV logs (ULog and DataFlash are NED)", ("csv",)),
+            ("command", command, "desired", "DataFlash logs", ("dataflash",)),
+        )
+        if v != default and kind not in kinds
+    ]
+    out[0].notes[:0] = ignored
+    return out
+
+
+def check_options(path: Path, frame: str, command: str) -> None:
+    """Refuse an unknown ``frame`` or ``command`` whatever the log's format."""
+    if frame not in FRAMES:
+        raise LogError(f"{path}: --frame must be enu or ned, got {frame!r}")
+    if command not in COMMANDS:
+        raise LogError(f"{path}: --command must be desired or target, got {command!r}")
 
 
 def import_log(path: str | Path, frame: str = "enu", command: str = "desired") -> LogImport:
@@ -63,12 +87,14 @@ def import_log(path: str | Path, frame: str = "enu", command: str = "desired") -
     frame : {"enu", "ned"}
         Frame of a CSV log (ULog and DataFlash are NED by definition).
     command : {"desired", "target"}
-        DataFlash only: ``DV*`` (asked) or ``TV*`` (after ArduPilot's shaping) as the command.
+        DataFlash only: ``desired``, the setpoints asked (GUIP; the shaped ``DV*`` when the
+        log has none, with a warning), or ``target`` (``TV*``, after ArduPilot's shaping).
 
     Raises
     ------
     LogError
-        The log is unreadable, lacks the needed topics / fields (named), or holds no run.
+        An unknown ``frame`` / ``command``, a log that is unreadable, lacks the needed topics /
+        fields (named), or holds no run.
     """
     notes: list[str] = []
     runs = []

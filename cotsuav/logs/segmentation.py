@@ -1,18 +1,25 @@
-"""Cut a flight's commanded velocity into the dataset's runs: steps and sines, per axis.
+"""Cut a flight's commanded velocity into the dataset's runs: steps, pulses and sines.
 
-Rules (SI units, the thresholds are module constants):
+Rules (SI units, the thresholds are module constants). Only armed, airborne stretches
+(``FlightSeries.flying``) are cut; each is cut on its own, per axis:
 
-* a sample is **active** on an axis when ``|cmd| > QUIET_MPS``; an axis is **engaged** while
-  it has an active sample within ``GAP_S / 2``; engaged stretches where another axis is
-  active too (more than 20 % of the time) are not single-axis experiments and are skipped;
-* a **step** is a plateau: the command constant (within 1 % or 1 mm/s) and active for at
-  least ``MIN_STEP_S``, reached from rest; its run starts up to ``PRE_STEP_S`` of rest before
-  the jump and ends with the plateau; its height is the plateau's level;
+* a **level** is a stretch of at least ``MIN_STEP_S`` where the command is constant (within
+  1 % or 1 mm/s), or at rest (``|cmd| <= QUIET_MPS``);
+* a **step** is a jump from one level to the next (within ``JUMP_S``): from rest, or from a
+  non-zero velocity ``v0`` to ``v1`` (amplitude ``|v1 - v0|``); its run starts up to
+  ``PRE_STEP_S`` before the jump and ends with the new level (at most ``MAX_LEVEL_S``);
+* a **pulse** is a step from rest and its release back to rest (``0 -> A -> 0``): one run,
+  amplitude ``|A|``, ending up to the release plateau's length after the release; one that the
+  dataset checks refuse is cut at its release instead (a plain step);
+* stretches where another axis is active too (more than 20 % of the time) are not
+  single-axis experiments and are skipped;
 * a **sine** is a series of whole cycles between upward zero crossings (interpolated) whose
   periods agree within ``PERIOD_TOL`` and peaks within ``AMP_TOL``, at least ``MIN_PERIODS``
   of them; its frequency is refined by least squares on ``[sin, cos, 1]`` and its amplitude
   is that fit's. A chirp (a sweep) is thus cut into short runs of nearly constant frequency;
   a stretch the sine fit explains to worse than ``FIT_TOL`` is skipped.
+
+Times in notes are the log's own (time since boot for ULog and DataFlash).
 """
 
 from __future__ import annotations
@@ -20,43 +27,161 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
-from ..dataset import Run
+from ..dataset import Run, check_run
+from ..errors import DataError
 from .series import FlightSeries
+from .sines import find_sines
 
 QUIET_MPS = 0.05
 GAP_S = 1.0
 MIN_STEP_S = 1.0
 PRE_STEP_S = 1.0
-PERIOD_TOL = 0.05
-AMP_TOL = 0.10
-MIN_PERIODS = 2
-FIT_TOL = 0.10
+JUMP_S = 2.0
+MAX_LEVEL_S = 10.0
 AXES = "xyz"
+
+Found = list[tuple[float, Run]]
 
 
 def segment(series: FlightSeries, first: int = 0) -> tuple[list[Run], list[str]]:
     """Runs found in ``series`` (numbered from ``first``) and notes on what was skipped."""
-    t, cmd = series.t, series.cmd
-    active = np.abs(cmd) > QUIET_MPS
-    found: list[tuple[float, Run]] = []
+    found: Found = []
     notes: list[str] = []
-    for axis in range(3):
-        engaged = _near_any(t, active[:, axis], GAP_S / 2)
-        others = np.delete(active, axis, axis=1).any(axis=1)
-        for i0, i1 in _intervals(engaged):
-            if others[i0:i1].mean() > 0.2:
-                notes.append(
-                    f"t={t[i0]:.1f}-{t[i1 - 1]:.1f} s: {AXES[axis]} moves with another axis; "
-                    "not a single-axis experiment, skipped"
-                )
-                continue
-            runs, why = _split(series, axis, i0, i1)
+    fly = np.ones(len(series.t), bool) if series.flying is None else series.flying
+    for a, b in _intervals(~fly):
+        if (np.abs(series.cmd[a:b]) > QUIET_MPS).any():
+            notes.append(
+                f"t={series.t[a]:.1f}-{series.t[b - 1]:.1f} s: a command while disarmed or "
+                "on the ground; not used"
+            )
+    for a, b in _intervals(fly):
+        if b - a >= 3:
+            runs, why = _segment_flight(_part(series, a, b))
             found += runs
             notes += why
     found.sort(key=lambda item: item[0])
     return [replace(r, run=f"{r.run}-{first + i:03d}") for i, (_, r) in enumerate(found)], notes
+
+
+def _part(s: FlightSeries, a: int, b: int) -> FlightSeries:
+    return FlightSeries(s.t[a:b], s.cmd[a:b], s.vel[a:b], s.source, [], None)
+
+
+def _segment_flight(s: FlightSeries) -> tuple[Found, list[str]]:
+    active = np.abs(s.cmd) > QUIET_MPS
+    found: Found = []
+    notes: list[str] = []
+    for axis in range(3):
+        others = np.delete(active, axis, axis=1).any(axis=1)
+        steps, used, why = _steps(s, axis, others)
+        found += steps
+        notes += why
+        engaged = _near_any(s.t, active[:, axis], GAP_S / 2)
+        for i0, i1 in _intervals(engaged):
+            if others[i0:i1].mean() > 0.2:
+                notes.append(_multi_axis(s, axis, i0, i1))
+                continue
+            for j0, j1 in _intervals(~used[i0:i1]):
+                # from one sample earlier: a sine's first upward crossing starts at rest
+                runs, why = find_sines(s, axis, max(i0, i0 + j0 - 1), i0 + j1)
+                found += runs
+                notes += why
+    return found, notes
+
+
+def _multi_axis(s: FlightSeries, axis: int, i0: int, i1: int) -> str:
+    return (
+        f"t={s.t[i0]:.1f}-{s.t[i1 - 1]:.1f} s: {AXES[axis]} moves with another axis; "
+        "not a single-axis experiment, skipped"
+    )
+
+
+def _steps(s: FlightSeries, axis: int, others: np.ndarray) -> tuple[Found, np.ndarray, list[str]]:
+    """Steps and pulses on ``axis``; the samples they and the non-zero levels take."""
+    t, u = s.t, s.cmd[:, axis]
+    levels = _levels(t, u)
+    used = np.zeros(len(t), dtype=bool)
+    for a, b, v in levels:
+        used[a:b] |= v != 0.0
+    runs: Found = []
+    notes: list[str] = []
+    pulse_ends: set[int] = set()
+    for i, (a1, b1, v1) in enumerate(levels):
+        prev = levels[i - 1] if i > 0 else None
+        if prev is None or t[a1] - t[prev[1] - 1] > JUMP_S or prev[2] == v1:
+            if v1 != 0.0:
+                notes.append(
+                    f"t={t[a1]:.1f} s: {AXES[axis]} level {v1:.3g} m/s not reached by a jump "
+                    "from a level; skipped"
+                )
+            continue
+        if i in pulse_ends:
+            continue
+        a0, _, v0 = prev
+        k = max(a0, int(np.searchsorted(t, t[a1] - PRE_STEP_S, side="left")))
+        end = _capped(t, a1, b1, v1 == 0.0)
+        nxt = levels[i + 1] if i + 1 < len(levels) else None
+        run = None
+        if v0 == 0.0 and nxt is not None and nxt[2] == 0.0 and t[nxt[0]] - t[b1 - 1] <= JUMP_S:
+            stop = int(np.searchsorted(t, t[nxt[0]] + (t[b1 - 1] - t[a1]), side="right"))
+            stop = min(stop, _capped(t, nxt[0], nxt[1], True))
+            run = _step_run(s, axis, k, stop, v0, v1, "pulse")
+            try:
+                check_run(run, s.source)
+                pulse_ends.add(i + 1)
+            except DataError as exc:
+                notes.append(f"{exc}: pulse cut at its release (a step)")
+                run = None
+        if run is None:
+            run = _step_run(s, axis, k, end, v0, v1, "step")
+        if others[k : len(run.t) + k].mean() > 0.2:
+            notes.append(_multi_axis(s, axis, k, k + len(run.t)))
+            continue
+        used[k : k + len(run.t)] = True
+        runs.append((t[k], run))
+    return runs, used, notes
+
+
+def _capped(t: np.ndarray, a: int, b: int, rest: bool) -> int:
+    """The end of a run into level ``[a, b)``: at most ``MAX_LEVEL_S`` of it, and a rest
+    leaves its last ``GAP_S / 2`` to what follows (a sine starts at rest)."""
+    stop = min(b, int(np.searchsorted(t, t[a] + MAX_LEVEL_S, side="right")))
+    if rest:
+        stop = min(stop, int(np.searchsorted(t, t[b - 1] - GAP_S / 2, side="right")))
+    return max(stop, a + 1)
+
+
+def _step_run(s: FlightSeries, axis: int, a: int, b: int, v0: float, v1: float, kind: str) -> Run:
+    if kind == "pulse":
+        rid = f"{AXES[axis]}-pulse-{v1:.3g}"
+    elif v0 == 0.0:
+        rid = f"{AXES[axis]}-step-{v1:.3g}"
+    else:
+        rid = f"{AXES[axis]}-step-{v0:.3g}-to-{v1:.3g}"
+    return make_run(s, axis, a, b, "step", abs(v1 - v0), float("nan"), rid)
+
+
+def _levels(t: np.ndarray, u: np.ndarray) -> list[tuple[int, int, float]]:
+    """``[start, stop)`` stretches of at least ``MIN_STEP_S`` at one command value (0.0 for
+    rest), in time order."""
+    out = []
+    k, n = 0, len(u)
+    while k < n:
+        m = k + 1
+        if abs(u[k]) <= QUIET_MPS:
+            while m < n and abs(u[m]) <= QUIET_MPS:
+                m += 1
+            value = 0.0
+        else:
+            tol = max(1e-3, 0.01 * abs(u[k]))
+            while m < n and abs(u[m] - u[k]) <= tol:
+                m += 1
+            value = float(np.median(u[k:m]))
+        if t[m - 1] - t[k] >= MIN_STEP_S:
+            out.append((k, m, value))
+        k = m
+    return out
 
 
 def _near_any(t: np.ndarray, mask: np.ndarray, half: float) -> np.ndarray:
@@ -73,104 +198,10 @@ def _intervals(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True))
 
 
-def _split(
-    s: FlightSeries, axis: int, i0: int, i1: int
-) -> tuple[list[tuple[float, Run]], list[str]]:
-    t, u = s.t, s.cmd[:, axis]
-    rest = np.all(np.abs(s.cmd) <= QUIET_MPS, axis=1)
-    used = np.zeros(len(t), dtype=bool)
-    runs: list[tuple[float, Run]] = []
-    notes: list[str] = []
-    for p0, p1 in _plateaus(t, u, i0, i1):
-        k = p0
-        while k > i0 and rest[k - 1] and t[p0] - t[k - 1] <= PRE_STEP_S + 1e-9:
-            k -= 1
-        used[k:p1] = True
-        if k == p0:
-            notes.append(f"t={t[p0]:.1f} s: {AXES[axis]} step not from rest, skipped")
-            continue
-        h = float(np.median(u[p0:p1]))
-        rid = f"{AXES[axis]}-step-{h:.3g}"
-        runs.append((t[k], _run(s, axis, k, p1, "step", abs(h), float("nan"), rid)))
-    for j0, j1 in _intervals(~used[i0:i1]):
-        found, why = _sines(s, axis, i0 + j0, i0 + j1)
-        runs += found
-        notes += why
-    return runs, notes
-
-
-def _plateaus(t: np.ndarray, u: np.ndarray, i0: int, i1: int) -> list[tuple[int, int]]:
-    out = []
-    k = i0
-    while k < i1:
-        if abs(u[k]) <= QUIET_MPS:
-            k += 1
-            continue
-        tol = max(1e-3, 0.01 * abs(u[k]))
-        m = k + 1
-        while m < i1 and abs(u[m] - u[k]) <= tol:
-            m += 1
-        if t[m - 1] - t[k] >= MIN_STEP_S:
-            out.append((k, m))
-        k = m
-    return out
-
-
-def _sines(
-    s: FlightSeries, axis: int, i0: int, i1: int
-) -> tuple[list[tuple[float, Run]], list[str]]:
-    t, u = s.t[i0:i1], s.cmd[i0:i1, axis]
-    k = np.flatnonzero((u[:-1] <= 0) & (u[1:] > 0)) + 1  # upward crossings
-    if len(k) < MIN_PERIODS + 1:
-        return [], []
-    tc = t[k - 1] + (0 - u[k - 1]) * (t[k] - t[k - 1]) / (u[k] - u[k - 1])
-    periods = np.diff(tc)
-    peaks = np.array([np.abs(u[a:b]).max() for a, b in zip(k[:-1], k[1:], strict=True)])
-    groups, start = [], 0
-    for j in range(1, len(periods) + 1):
-        new = j == len(periods) or (
-            abs(periods[j] / periods[start] - 1) > PERIOD_TOL
-            or abs(peaks[j] / peaks[start] - 1) > AMP_TOL
-        )
-        if new:
-            groups.append((start, j))
-            start = j
-    runs: list[tuple[float, Run]] = []
-    notes: list[str] = []
-    for g0, g1 in groups:
-        if g1 - g0 < MIN_PERIODS:
-            continue
-        a, b = i0 + k[g0] - 1, i0 + k[g1]  # the sample at the first crossing .. the last
-        fit = _fit_sine(s.t[a:b], s.cmd[a:b, axis], 2 * np.pi / np.median(periods[g0:g1]))
-        if fit is None:
-            notes.append(f"t={s.t[a]:.1f} s: {AXES[axis]} oscillation is not a sine, skipped")
-            continue
-        omega, amp = fit
-        rid = f"{AXES[axis]}-sine-w{omega:.3g}-a{amp:.3g}"
-        runs.append((s.t[a], _run(s, axis, a, b, "sine", amp, omega, rid)))
-    return runs, notes
-
-
-def _fit_sine(t: np.ndarray, u: np.ndarray, omega0: float) -> tuple[float, float] | None:
-    def residual(w: float) -> float:
-        basis = np.column_stack([np.sin(w * t), np.cos(w * t), np.ones_like(t)])
-        coef, *_ = np.linalg.lstsq(basis, u, rcond=None)
-        return float(np.sum((u - basis @ coef) ** 2))
-
-    best = minimize_scalar(residual, bounds=(0.95 * omega0, 1.05 * omega0), method="bounded")
-    w = float(best.x)
-    basis = np.column_stack([np.sin(w * t), np.cos(w * t), np.ones_like(t)])
-    (sa, ca, _), *_ = np.linalg.lstsq(basis, u, rcond=None)
-    amp = float(np.hypot(sa, ca))
-    rms = np.sqrt(best.fun / len(t))
-    if amp <= QUIET_MPS or rms > FIT_TOL * amp:
-        return None
-    return w, amp
-
-
-def _run(
+def make_run(
     s: FlightSeries, axis: int, a: int, b: int, kind: str, amp: float, omega: float, rid: str
 ) -> Run:
+    """The run of samples ``[a, b)`` of ``s`` on ``axis``, its time from 0."""
     t = s.t[a:b]
     return Run(
         rid,

@@ -17,7 +17,8 @@ class FlightSeries:
     Attributes
     ----------
     t : ndarray, shape (N,)
-        Sample times (s), strictly increasing (the measured velocity's own time stamps).
+        Sample times (s), strictly increasing: the measured velocity's own time stamps, on the
+        log's clock (time since boot for ULog and DataFlash, as the log viewers show it).
     cmd : ndarray, shape (N, 3)
         Commanded velocity, ENU (m/s), held from its last update (zero-order hold).
     vel : ndarray, shape (N, 3)
@@ -26,6 +27,8 @@ class FlightSeries:
         The file and the topics / messages read, for the notes.
     notes : list of str
         Facts the user should know (sample rates, fallbacks taken).
+    flying : ndarray of bool, shape (N,), optional
+        Samples taken armed and airborne (None: all of them); only these form runs.
     """
 
     t: np.ndarray
@@ -33,6 +36,7 @@ class FlightSeries:
     vel: np.ndarray
     source: str
     notes: list[str] = field(default_factory=list)
+    flying: np.ndarray | None = None
 
     @property
     def rate_hz(self) -> float:
@@ -54,7 +58,13 @@ def ned_to_enu(v: np.ndarray) -> np.ndarray:
 
 
 def make_series(
-    name: str, t: np.ndarray, cmd: np.ndarray, vel: np.ndarray, source: str, notes: list[str]
+    name: str,
+    t: np.ndarray,
+    cmd: np.ndarray,
+    vel: np.ndarray,
+    source: str,
+    notes: list[str],
+    flying: np.ndarray | None = None,
 ) -> FlightSeries:
     """Sort by time, drop repeated stamps and non-finite measurements; check what is left."""
     t = np.asarray(t, float)
@@ -65,4 +75,30 @@ def make_series(
     t, cmd, vel = t[keep], np.nan_to_num(cmd[keep]), vel[keep]
     if len(t) < 3:
         raise LogError(f"{name}: fewer than 3 usable velocity samples")
-    return FlightSeries(t - t[0], cmd, vel, source, notes)
+    fly = None if flying is None else np.asarray(flying, bool)[order][keep]
+    return FlightSeries(t, cmd, vel, source, notes, fly)
+
+
+def state_at(t_change: np.ndarray, value: np.ndarray, t: np.ndarray, before: bool) -> np.ndarray:
+    """A boolean state logged at its changes (times ``t_change``, values ``value``) read at
+    times ``t``; ``before`` is the state before the first record."""
+    if len(t_change) == 0:
+        return np.full(len(t), before)
+    idx = np.searchsorted(np.asarray(t_change, float), t, side="right") - 1
+    return np.where(idx >= 0, np.asarray(value, bool)[np.clip(idx, 0, None)], before)
+
+
+def end_note(name: str, t_end: float, flying_at_end: bool, cut_bytes: int = 0) -> str | None:
+    """The note on a log that stops while armed and airborne, or inside a message: a log cut
+    short (power lost, a copy interrupted). Its intact part is used."""
+    why = []
+    if cut_bytes:
+        why.append(f"its last {cut_bytes} bytes are an incomplete message")
+    if flying_at_end:
+        why.append("the vehicle is still armed and airborne there")
+    if not why:
+        return None
+    return (
+        f"{name}: truncated log: it ends at t={t_end:.1f} s (time since boot) and "
+        f"{' and '.join(why)}; the part up to there is used"
+    )

@@ -1,12 +1,20 @@
-"""PX4 ULog (``.ulg``) via pyulog: commanded and measured velocity.
+"""PX4 ULog (``.ulg``) via pyulog: commanded and measured velocity, armed and airborne.
 
-* commanded: ``trajectory_setpoint.velocity[0..2]``, or in older logs
-  ``vehicle_local_position_setpoint.vx/vy/vz`` (NED, m/s; NaN where PX4 did not use a
-  velocity setpoint, read as no command);
+* commanded: the raw setpoint topic ``trajectory_setpoint``, ``velocity[0..2]`` (PX4 1.14
+  and later) or ``vx vy vz`` (PX4 1.13 and earlier) (NED, m/s; NaN where PX4 was given no
+  velocity setpoint, read as no command), held between rows (zero-order hold). Not
+  ``vehicle_local_position_setpoint``: that is the setpoint after PX4's own shaping;
 * measured: ``vehicle_local_position.vx/vy/vz`` (NED, m/s), whose time stamps are the time
-  base; the command is held from its last update (zero-order hold).
+  base;
+* the setpoint counts as a command in the modes that take it from outside the autopilot
+  (``vehicle_status.nav_state`` OFFBOARD, POSCTL, ALTCTL); in an automatic mode (take-off,
+  land, hold, mission) it is PX4's own and reads as no command;
+* armed and airborne: ``vehicle_status.arming_state`` 2 (armed) and
+  ``vehicle_land_detected.landed`` false; only those samples may form runs.
 
-Time stamps are the log's ``timestamp`` (us since boot).
+Time stamps are the log's ``timestamp`` (time since boot). A log pyulog reads as corrupt
+(``file_corruption``), or that stops while the vehicle is armed and airborne, is reported as
+truncated; its intact part is used.
 """
 
 from __future__ import annotations
@@ -16,13 +24,16 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import LogError
-from .series import FlightSeries, hold_onto, make_series, ned_to_enu
+from .series import FlightSeries, end_note, hold_onto, make_series, ned_to_enu, state_at
 
 MEASURED = ("vehicle_local_position", ("vx", "vy", "vz"))
-COMMANDED = (
-    ("trajectory_setpoint", ("velocity[0]", "velocity[1]", "velocity[2]")),
-    ("vehicle_local_position_setpoint", ("vx", "vy", "vz")),
-)
+SETPOINT = "trajectory_setpoint"
+SETPOINT_FIELDS = (("velocity[0]", "velocity[1]", "velocity[2]"), ("vx", "vy", "vz"))
+SHAPED = "vehicle_local_position_setpoint"
+ARMED_STATE = 2
+#: ``vehicle_status.nav_state`` values whose setpoints come from a pilot or an offboard
+#: computer: ALTCTL 1, POSCTL 2, OFFBOARD 14.
+COMMAND_NAV_STATES = (1, 2, 14)
 
 
 def read_ulog(path: str | Path) -> FlightSeries:
@@ -30,7 +41,7 @@ def read_ulog(path: str | Path) -> FlightSeries:
     from pyulog import ULog
 
     name = str(path)
-    topics = [MEASURED[0]] + [c[0] for c in COMMANDED]
+    topics = [MEASURED[0], SETPOINT, "vehicle_status", "vehicle_land_detected"]
     try:
         log = ULog(name, message_name_filter_list=topics)
     except Exception as exc:  # pyulog raises several types on a bad file
@@ -42,21 +53,64 @@ def read_ulog(path: str | Path) -> FlightSeries:
             f"{name}: no measured velocity: needs topic {MEASURED[0]} with fields "
             f"{', '.join(MEASURED[1])}"
         )
-    commanded, used = None, None
-    for topic, fields in COMMANDED:
-        commanded = _fields(data, topic, fields)
-        if commanded is not None:
-            used = topic
-            break
+    commanded = next(
+        (c for f in SETPOINT_FIELDS if (c := _fields(data, SETPOINT, f)) is not None), None
+    )
     if commanded is None:
-        wanted = " or ".join(f"{t} ({', '.join(f)})" for t, f in COMMANDED)
-        raise LogError(f"{name}: no commanded velocity: needs topic {wanted}")
+        raise LogError(
+            f"{name}: no commanded velocity: needs topic {SETPOINT} with velocity[0..2] "
+            f"(or vx, vy, vz before PX4 1.14); {SHAPED} is PX4's shaped setpoint, not read"
+        )
     t_meas, vel_ned = measured
     t_cmd, cmd_ned = commanded
     cmd = hold_onto(t_cmd, ned_to_enu(cmd_ned), t_meas)
-    rate = 1.0 / np.median(np.diff(t_meas)) if len(t_meas) > 1 else float("nan")
-    notes = [f"PX4 ULog: command from {used}, velocity from {MEASURED[0]} at {rate:.0f} Hz"]
-    return make_series(name, t_meas, cmd, ned_to_enu(vel_ned), f"{name} ({used})", notes)
+    nav = _fields(data, "vehicle_status", ("nav_state",))
+    if nav is not None:
+        given = np.isin(nav[1][:, 0], COMMAND_NAV_STATES)
+        cmd[~state_at(nav[0], given, t_meas, before=True)] = 0.0
+    notes = [
+        f"PX4 ULog: command from {SETPOINT} (logged at {_rate(t_cmd):.0f} Hz, held between "
+        f"rows), velocity from {MEASURED[0]} at {_rate(t_meas):.0f} Hz"
+    ]
+    flying = _flying(data, t_meas, name, notes)
+    if log.file_corruption:
+        notes.append(f"{name}: pyulog reports the file corrupt (file_corruption)")
+    cut = end_note(name, float(t_meas[-1]), flying is not None and bool(flying[-1]))
+    if cut or log.file_corruption:
+        notes.append(
+            cut
+            or f"{name}: truncated or damaged log: the part read, up to "
+            f"t={t_meas[-1]:.1f} s (time since boot), is used"
+        )
+    return make_series(
+        name, t_meas, cmd, ned_to_enu(vel_ned), f"{name} ({SETPOINT})", notes, flying
+    )
+
+
+def _flying(data: dict, t: np.ndarray, name: str, notes: list[str]) -> np.ndarray | None:
+    """Armed and not landed at times ``t``; None (every sample) without the topics."""
+    mask, missing = np.ones(len(t), dtype=bool), []
+    status = _fields(data, "vehicle_status", ("arming_state",))
+    if status is None:
+        missing.append("vehicle_status")
+    else:
+        armed = status[1][:, 0] == ARMED_STATE
+        mask &= state_at(status[0], armed, t, before=False)
+    land = _fields(data, "vehicle_land_detected", ("landed",))
+    if land is None:
+        missing.append("vehicle_land_detected")
+    else:
+        mask &= ~state_at(land[0], land[1][:, 0] != 0, t, before=True)
+    if len(missing) == 2:
+        notes.append(f"{name}: no vehicle_status, vehicle_land_detected: every sample used")
+        return None
+    if missing:
+        notes.append(f"{name}: no {missing[0]}: armed / airborne from the other topic only")
+    return mask
+
+
+def _rate(t: np.ndarray) -> float:
+    return float(1.0 / np.median(np.diff(t))) if len(t) > 1 else float("nan")
 
 
 def _fields(

@@ -1,0 +1,74 @@
+"""Sine runs in a stretch of commanded velocity (rules in :mod:`.segmentation`)."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from ..dataset import Run
+from .series import FlightSeries
+
+PERIOD_TOL = 0.05
+AMP_TOL = 0.10
+MIN_PERIODS = 2
+FIT_TOL = 0.10
+QUIET_MPS = 0.05
+AXES = "xyz"
+
+
+def find_sines(
+    s: FlightSeries, axis: int, i0: int, i1: int
+) -> tuple[list[tuple[float, Run]], list[str]]:
+    """Sine runs in samples ``[i0, i1)`` of ``s`` on ``axis``, with notes on what was not."""
+    from .segmentation import make_run
+
+    t, u = s.t[i0:i1], s.cmd[i0:i1, axis]
+    k = np.flatnonzero((u[:-1] <= 0) & (u[1:] > 0)) + 1  # upward crossings
+    if len(k) < MIN_PERIODS + 1:
+        return [], []
+    tc = t[k - 1] + (0 - u[k - 1]) * (t[k] - t[k - 1]) / (u[k] - u[k - 1])
+    periods = np.diff(tc)
+    peaks = np.array([np.abs(u[a:b]).max() for a, b in zip(k[:-1], k[1:], strict=True)])
+    groups, start = [], 0
+    for j in range(1, len(periods) + 1):
+        new = j == len(periods) or (
+            abs(periods[j] / periods[start] - 1) > PERIOD_TOL
+            or abs(peaks[j] / peaks[start] - 1) > AMP_TOL
+        )
+        if new:
+            groups.append((start, j))
+            start = j
+    runs: list[tuple[float, Run]] = []
+    notes: list[str] = []
+    for g0, g1 in groups:
+        if g1 - g0 < MIN_PERIODS:
+            continue
+        # the samples on either side of the first crossing .. of the last: whole periods
+        a, b = i0 + k[g0] - 1, min(i0 + k[g1] + 1, i1)
+        fit = _fit_sine(s.t[a:b], s.cmd[a:b, axis], 2 * np.pi / np.median(periods[g0:g1]))
+        if fit is None:
+            notes.append(f"t={s.t[a]:.1f} s: {AXES[axis]} oscillation is not a sine, skipped")
+            continue
+        omega, amp = fit
+        rid = f"{AXES[axis]}-sine-w{omega:.3g}-a{amp:.3g}"
+        runs.append((s.t[a], make_run(s, axis, a, b, "sine", amp, omega, rid)))
+    return runs, notes
+
+
+def _fit_sine(t: np.ndarray, u: np.ndarray, omega0: float) -> tuple[float, float] | None:
+    t = t - t[0]
+
+    def residual(w: float) -> float:
+        basis = np.column_stack([np.sin(w * t), np.cos(w * t), np.ones_like(t)])
+        coef, *_ = np.linalg.lstsq(basis, u, rcond=None)
+        return float(np.sum((u - basis @ coef) ** 2))
+
+    best = minimize_scalar(residual, bounds=(0.95 * omega0, 1.05 * omega0), method="bounded")
+    w = float(best.x)
+    basis = np.column_stack([np.sin(w * t), np.cos(w * t), np.ones_like(t)])
+    (sa, ca, _), *_ = np.linalg.lstsq(basis, u, rcond=None)
+    amp = float(np.hypot(sa, ca))
+    rms = np.sqrt(best.fun / len(t))
+    if amp <= QUIET_MPS or rms > FIT_TOL * amp:
+        return None
+    return w, amp
