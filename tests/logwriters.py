@@ -59,7 +59,9 @@ def write_ulog(
         )
         for i in range(len(fields["timestamp"])):
             values = [
-                int(fields["timestamp"][i]) if f == "timestamp" else float(fields[f][i])
+                int(fields[f][i])
+                if f == "timestamp" or types.get(f, "float") not in ("float", "double")
+                else float(fields[f][i])
                 for f in order
             ]
             rows.append(
@@ -77,6 +79,7 @@ def write_ulog(
 
 # -- DataFlash ------------------------------------------------------------------------
 _DF_STRUCT = {"Q": "Q", "f": "f", "B": "B", "b": "b", "h": "h", "H": "H", "i": "i", "I": "I"}
+_DF_STRUCT |= {"n": "4s", "N": "16s", "Z": "64s"}
 
 
 class DataFlashWriter:
@@ -93,10 +96,7 @@ class DataFlashWriter:
         msg_id, fmt, cols = self._types[name]
         packed = struct.pack(
             "<" + "".join(_DF_STRUCT[c] for c in fmt),
-            *[
-                int(values[c]) if f in "QBbhHiI" else float(values[c])
-                for c, f in zip(cols, fmt, strict=True)
-            ],
+            *[_df_value(values[c], f) for c, f in zip(cols, fmt, strict=True)],
         )
         self._rows.append((int(values["TimeUS"]), bytes([0xA3, 0x95, msg_id]) + packed))
 
@@ -116,3 +116,9 @@ class DataFlashWriter:
         return bytes([0xA3, 0x95, 128]) + struct.pack(
             "<BB4s16s64s", msg_id, length, name.encode(), fmt.encode(), cols.encode()
         )
+
+
+def _df_value(value: object, kind: str) -> object:
+    if kind in "nNZ":
+        return str(value).encode()
+    return int(value) if kind in "QBbhHiI" else float(value)  # type: ignore[arg-type]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -13,7 +15,7 @@ from cotsuav.dataset import iter_runs, read_dataset
 from cotsuav.errors import LogError
 from cotsuav.experiments import Campaign
 from cotsuav.identification import ModelIdentifier
-from cotsuav.logs import import_log
+from cotsuav.logs import import_log, read_series
 
 from .logwriters import DataFlashWriter, write_ulog
 
@@ -295,3 +297,164 @@ def test_cli_import_then_identify_recovers_the_model(tmp_path):
     assert bad.exit_code == 2 and "no sine or step runs" in bad.output
     assert len(bad.output.strip().splitlines()) == 1
     assert not (tmp_path / "none.parquet").exists()
+
+
+def _guip_log(w: DataFlashWriter, t: np.ndarray, east: np.ndarray, until: float = np.inf) -> None:
+    """GUIP rows at the times ``t`` (20 Hz) before ``until`` with velocity ``east`` (ENU x =
+    NED vY), and PSC* at 10 Hz whose DV* is the command shaped (a 1 s ramp) and V* a
+    first-order response."""
+    w.define("GUIP", "QBfffBffffff", "TimeUS,Type,pX,pY,pZ,Terrain,vX,vY,vZ,aX,aY,aZ")
+    for k in np.flatnonzero(t < until):
+        w.add(
+            "GUIP",
+            **{"TimeUS": t[k] * 1e6, "Type": 4, "vY": east[k]}
+            | dict.fromkeys(("pX", "pY", "pZ", "Terrain", "vX", "vZ", "aX", "aY", "aZ"), 0),
+        )
+    tp = np.arange(t[0], t[-1], 0.1) + 0.013
+    cmd = np.interp(tp, t, east)
+    shaped = np.convolve(np.pad(cmd, (9, 0), mode="edge"), np.ones(10) / 10, mode="valid")
+    vel = _respond(tp - tp[0], np.column_stack([shaped, 0 * tp, 0 * tp]), seed=5)[:, 0]
+    zero = np.zeros_like(tp)
+    _psc_log(tp, np.column_stack([zero, shaped, zero]), np.column_stack([zero, vel, zero]), w)
+
+
+def _pulse(t: np.ndarray, t0: float, t1: float, v: float) -> np.ndarray:
+    return np.where((t >= t0) & (t < t1), v, 0.0)
+
+
+def test_dataflash_guip_is_the_command_held_and_dv_only_a_warned_fallback(tmp_path):
+    t = np.arange(20.0, 60.0, 0.05)  # since boot, 20 Hz setpoints
+    east = _pulse(t, 25.0, 31.0, 1.5)
+    w = DataFlashWriter()
+    _guip_log(w, t, east, until=40.0)
+    w.define("MODE", "QBBB", "TimeUS,Mode,ModeNum,Rsn")
+    # The last setpoint (0.7 m/s, at 40 s) is held until the vehicle leaves GUIDED at 50 s.
+    w.add("GUIP", TimeUS=40e6, Type=4, pX=0, pY=0, pZ=0, Terrain=0,
+          vX=0, vY=0.7, vZ=0, aX=0, aY=0, aZ=0)  # fmt: skip
+    w.add("MODE", TimeUS=50e6, Mode=9, ModeNum=9, Rsn=2)
+    path = w.write(tmp_path / "guip.bin")
+    result = import_log(path)
+    assert any("command GUIP vX/vY/vZ" in n for n in result.notes)
+    (series,) = read_series(path)
+    assert series.t[0] == pytest.approx(20.013)  # time since boot, not from the first sample
+    on = (series.t > 25.05) & (series.t < 31.0)
+    assert np.all(series.cmd[on, 0] == 1.5)  # GUIP as sent, not the 1 s ramp of DV*
+    assert np.all(series.cmd[(series.t > 40.1) & (series.t < 50.0), 0] == np.float32(0.7))
+    assert np.all(series.cmd[series.t > 50.0, 0] == 0.0)
+    (pulse,) = [r for r in iter_runs(result.frame) if r.run.startswith("x-pulse-1.5")]
+    assert pulse.amplitude == 1.5 and pulse.cmd[0] == 0.0 and pulse.cmd[-1] == 0.0
+    # Without GUIP: DV* (shaped) is the command, with a warning.
+    w2 = DataFlashWriter()
+    _guip_log(w2, t, east)
+    w2._rows = [r for r in w2._rows if r[1][2] != w2._types["GUIP"][0]]
+    shaped = import_log(w2.write(tmp_path / "dv.bin"))
+    assert any(n.startswith("warning:") and "no GUIP" in n and "shaped" in n for n in shaped.notes)
+    (s2,) = read_series(tmp_path / "dv.bin")
+    ramp = (s2.t > 25.0) & (s2.t < 25.9)
+    assert 0.1 < s2.cmd[ramp, 0].min() < s2.cmd[ramp, 0].max() < 1.5  # the ramp is there
+
+
+def test_dataflash_ground_and_disarmed_stretch_is_not_a_run_and_a_cut_log_says_so(tmp_path):
+    t = np.arange(2.0, 60.0, 0.05)
+    # On the ground, disarmed: a 1 m/s setpoint for 5 s; then armed at 12 s, airborne at
+    # 13 s, a 1.5 m/s pulse at 20-26 s, landed at 40 s, disarmed at 41 s.
+    east = _pulse(t, 4.0, 9.0, 1.0) + _pulse(t, 20.0, 26.0, 1.5)
+    w = DataFlashWriter()
+    _guip_log(w, t, east)
+    w.define("ARM", "QBIBB", "TimeUS,ArmState,ArmChecks,Forced,Method")
+    w.define("EV", "QB", "TimeUS,Id")
+    w.add("ARM", TimeUS=1.0e6, ArmState=0, ArmChecks=0, Forced=0, Method=0)
+    w.add("ARM", TimeUS=12e6, ArmState=1, ArmChecks=1, Forced=0, Method=1)
+    w.add("EV", TimeUS=12e6, Id=10)
+    w.add("EV", TimeUS=13e6, Id=28)
+    w.add("EV", TimeUS=40e6, Id=18)
+    w.add("EV", TimeUS=41e6, Id=11)
+    w.add("ARM", TimeUS=41e6, ArmState=0, ArmChecks=0, Forced=0, Method=13)
+    path = w.write(tmp_path / "ground.bin")
+    result = import_log(path)
+    runs = list(iter_runs(result.frame))
+    assert [(r.run.rsplit("-", 1)[0], r.amplitude) for r in runs] == [("x-pulse-1.5", 1.5)]
+    ground = [n for n in result.notes if "while disarmed or on the ground" in n]
+    assert ground and ground[0].startswith("t=2.0-13.0 s")  # log time since boot
+    assert not any("truncated" in n for n in result.notes)
+    # The same log cut at 60 % of its bytes: it stops in flight, and says where.
+    data = path.read_bytes()
+    cut = tmp_path / "cut.bin"
+    cut.write_bytes(data[: int(0.6 * len(data))])
+    notes = [n for n in import_log(cut).notes if "truncated" in n]
+    assert len(notes) == 1 and "still armed and airborne" in notes[0]
+    t_end = float(re.search(r"ends at t=([\d.]+) s", notes[0]).group(1))
+    assert 26.0 < t_end < 40.0
+
+
+def test_ulog_disarmed_or_landed_samples_form_no_run_and_auto_land_setpoints_none(tmp_path):
+    dt = 0.02
+    t = np.arange(1.0, 50.0, dt)
+    us = (t * 1e6).astype(np.int64)
+    east = _pulse(t, 3.0, 8.0, 1.0) + _pulse(t, 20.0, 26.0, 1.5)  # ground, then flight
+    down = np.where((t >= 36.0) & (t < 40.0), 0.7, 0.0)  # AUTO_LAND's own descent (NED)
+    vel = _respond(t - t[0], np.column_stack([east, 0 * t, -down]), seed=6)
+    status_t = np.array([1.0, 12.0, 35.0, 41.0])
+    path = write_ulog(
+        tmp_path / "flight.ulg",
+        {
+            "trajectory_setpoint": {"timestamp": us, "velocity[0]": 0 * t, "velocity[1]": east}
+            | {"velocity[2]": down},
+            "vehicle_local_position": {"timestamp": us, "vx": vel[:, 1], "vy": vel[:, 0]}
+            | {"vz": -vel[:, 2]},
+            "vehicle_status": {
+                "timestamp": (status_t * 1e6).astype(np.int64),
+                "arming_state": np.array([1, 2, 2, 1]),
+                "nav_state": np.array([14, 14, 18, 18]),  # OFFBOARD, then AUTO_LAND
+            },
+            "vehicle_land_detected": {
+                "timestamp": (np.array([1.0, 13.0, 40.0]) * 1e6).astype(np.int64),
+                "landed": np.array([1, 0, 1]),
+            },
+        },
+        types={"arming_state": "uint8_t", "nav_state": "uint8_t", "landed": "uint8_t"},
+    )
+    result = import_log(path)
+    runs = list(iter_runs(result.frame))
+    assert [(r.run.rsplit("-", 1)[0], r.amplitude) for r in runs] == [("x-pulse-1.5", 1.5)]
+    assert any(n.startswith("t=1.0-13.0 s") and "disarmed" in n for n in result.notes)
+
+
+def test_old_arducopter_log_names_its_firmware_and_what_is_needed(tmp_path):
+    w = DataFlashWriter()
+    w.define("MSG", "QZ", "TimeUS,Message")
+    w.define("NTUN", "Qffffffff", "TimeUS,DPosX,DPosY,PosX,PosY,DVelX,DVelY,VelX,VelY")
+    w.add("MSG", TimeUS=1e6, Message="ArduCopter V4.0.3 (ffc3ab4f)")
+    for k in range(50):
+        w.add("NTUN", TimeUS=2e6 + k * 1e5, DPosX=0, DPosY=0, PosX=0, PosY=0,
+              DVelX=0, DVelY=0, VelX=0, VelY=0)  # fmt: skip
+    with pytest.raises(LogError) as err:
+        import_log(w.write(tmp_path / "old.bin"))
+    text = str(err.value)
+    assert "ArduCopter V4.0.3 (ffc3ab4f) logs no PSCN/PSCE/PSCD" in text
+    assert "it logs NTUN (the older layout, not read)" in text and "GUIP" in text
+
+
+@pytest.mark.parametrize("option", [["--frame", "bogus"], ["--command", "bogus"]])
+def test_cli_refuses_a_bogus_frame_or_command_for_every_format(tmp_path, option):
+    t, cmd = _schedule(SMALL.experiments()[:1], 0.02)
+    csv = tmp_path / "f.csv"
+    cols = {"t": t} | {f"cmd_v{a}": cmd[:, i] for i, a in enumerate("xyz")}
+    pd.DataFrame(cols | {f"v{a}": cmd[:, i] for i, a in enumerate("xyz")}).to_csv(csv, index=False)
+    us = (t * 1e6).astype(np.int64)
+    ulg = write_ulog(
+        tmp_path / "f.ulg",
+        {"trajectory_setpoint": {"timestamp": us} | {f"velocity[{i}]": cmd[:, i] for i in range(3)}}
+        | {
+            "vehicle_local_position": {"timestamp": us} | {k: cmd[:, 0] for k in ("vx", "vy", "vz")}
+        },
+    )
+    w = DataFlashWriter()
+    _guip_log(w, t + 1.0, cmd[:, 0])
+    for log in (csv, ulg, w.write(tmp_path / "f.bin")):
+        out = tmp_path / "out.parquet"
+        res = CliRunner().invoke(app, ["import", str(log), "--out", str(out), *option])
+        assert res.exit_code == 2, (log, res.output)
+        assert len(res.output.strip().splitlines()) == 1
+        assert f"{option[0]} must be" in res.output and "'bogus'" in res.output
+        assert str(log.name) in res.output and not out.exists()

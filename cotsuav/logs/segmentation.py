@@ -52,8 +52,8 @@ def segment(series: FlightSeries, first: int = 0) -> tuple[list[Run], list[str]]
     for a, b in _intervals(~fly):
         if (np.abs(series.cmd[a:b]) > QUIET_MPS).any():
             notes.append(
-                f"t={series.t[a]:.1f}-{series.t[b - 1]:.1f} s: a command while disarmed or "
-                "on the ground; not used"
+                f"t={series.t[a]:.1f}-{series.t[min(b, len(fly) - 1)]:.1f} s: a command while "
+                "disarmed or on the ground; not used"
             )
     for a, b in _intervals(fly):
         if b - a >= 3:

@@ -74,14 +74,13 @@ def read_ulog(path: str | Path) -> FlightSeries:
     ]
     flying = _flying(data, t_meas, name, notes)
     if log.file_corruption:
-        notes.append(f"{name}: pyulog reports the file corrupt (file_corruption)")
-    cut = end_note(name, float(t_meas[-1]), flying is not None and bool(flying[-1]))
-    if cut or log.file_corruption:
         notes.append(
-            cut
-            or f"{name}: truncated or damaged log: the part read, up to "
-            f"t={t_meas[-1]:.1f} s (time since boot), is used"
+            f"{name}: pyulog reports the file corrupt (file_corruption: damaged or cut short); "
+            f"the part it read, up to t={t_meas[-1]:.1f} s (time since boot), is used"
         )
+    cut = end_note(name, float(t_meas[-1]), flying is not None and bool(flying[-1]))
+    if cut:
+        notes.append(cut)
     return make_series(
         name, t_meas, cmd, ned_to_enu(vel_ned), f"{name} ({SETPOINT})", notes, flying
     )

@@ -1,0 +1,164 @@
+"""Import the onboard logs of real flights: ArduCopter SITL (instance 9) and PX4 SIH
+(instance 0), each flown once per module by the project's own vehicle (its launcher starts
+and stops the simulator by pid), on one axis (x, East): a pulse, a step from rest, a step from
+a non-zero velocity, its release, and a sine. Skipped, with the reason, without a binary."""
+
+from __future__ import annotations
+
+import re
+import time
+
+import numpy as np
+import pytest
+
+from cotsuav.dataset import iter_runs
+from cotsuav.logs import import_log, read_series
+from cotsuav.logs.segmentation import segment
+from cotsuav.vehicles import make_vehicle
+
+from .sitl_common import needs_arducopter, needs_px4, px4_name, sitl_name
+
+PULSE, STEP0, STEP1, SINE_A, SINE_W = 1.0, 0.6, 1.4, 0.8, 1.2
+#: (start s, end s, command) on x, ENU m/s; the sine from SINE_AT for 2.2 periods.
+LEVELS = ((1.0, 4.0, PULSE), (7.0, 10.0, STEP0), (10.0, 13.0, STEP1))
+SINE_AT = 16.0
+END_S = SINE_AT + 2.2 * 2 * np.pi / SINE_W + 1.0
+
+
+def command(t: float) -> float:
+    """The flown schedule (see module docstring)."""
+    for t0, t1, v in LEVELS:
+        if t0 <= t < t1:
+            return v
+    if SINE_AT <= t < END_S - 1.0:
+        return SINE_A * float(np.sin(SINE_W * (t - SINE_AT)))
+    return 0.0
+
+
+def fly(name: str, folder) -> tuple[object, float]:
+    """Fly the schedule on vehicle ``name``, keep its logs in ``folder``; the log file and the
+    wall time of the whole flight."""
+    started = time.monotonic()
+    with make_vehicle(name, keep_logs=str(folder)) as v:
+        state = v.reset()
+        t0 = state.t
+        while (tk := state.t - t0) <= END_S:
+            v.command(np.array([command(tk), 0.0, 0.0]))
+            state = v.step()
+    logs = sorted(folder.iterdir())
+    assert len(logs) == 1, logs
+    return logs[0], time.monotonic() - started
+
+
+@pytest.fixture(scope="module")
+def ardupilot_log(tmp_path_factory):
+    return fly(sitl_name(9, altitude_m=3), tmp_path_factory.mktemp("ardupilot"))
+
+
+@pytest.fixture(scope="module")
+def px4_log(tmp_path_factory):
+    return fly(px4_name(0, altitude_m=2.5), tmp_path_factory.mktemp("px4"))
+
+
+def _check_runs(result, amp_tol: float, staircase: bool) -> None:
+    """The schedule's runs, with the heights, start and frequency flown."""
+    runs = {r.run.rsplit("-", 1)[0]: r for r in iter_runs(result.frame)}
+    assert {r.axis for r in runs.values()} == {"x"}, runs.keys()  # no landing setpoint run
+    pulse = runs[f"x-pulse-{PULSE:g}"]
+    assert pulse.amplitude == pytest.approx(PULSE)
+    on = np.flatnonzero(pulse.cmd == PULSE)  # the setpoint as sent: no shaping
+    assert pulse.t[on[0]] == pytest.approx(1.0, abs=0.15)  # 1 s of rest before the jump
+    assert pulse.t[on[-1]] - pulse.t[on[0]] == pytest.approx(3.0, abs=0.25)
+    assert pulse.cmd[0] == 0.0 and pulse.cmd[-1] == 0.0
+    assert np.all(pulse.cmd[on[0] : on[-1] + 1] == PULSE)
+    assert runs[f"x-step-{STEP0:g}"].amplitude == pytest.approx(STEP0)
+    release = runs[f"x-step-{STEP1:g}-to-0"]
+    assert release.amplitude == pytest.approx(STEP1)
+    assert release.cmd[0] == pytest.approx(STEP1, abs=1e-6)  # float32 in the log
+    (sine,) = (r for r in runs.values() if r.kind == "sine")
+    assert sine.omega == pytest.approx(SINE_W, rel=0.01 if not staircase else 0.02)
+    assert sine.amplitude == pytest.approx(SINE_A, rel=amp_tol)
+    plateau = (pulse.t > pulse.t[on[-1]] - 1.0) & (pulse.t <= pulse.t[on[-1]])
+    assert np.mean(pulse.vel[plateau]) == pytest.approx(PULSE, abs=0.15)  # East, as flown
+
+
+def _step_from_moving(path) -> None:
+    """The step from 0.6 to 1.4 m/s is found (amplitude 0.8, from 0.6)."""
+    (series,) = [s for s in read_series(path) if "SIDD" not in s.source]
+    runs, _ = segment(series)
+    (step,) = [r for r in runs if r.run.startswith(f"x-step-{STEP0:g}-to-{STEP1:g}")]
+    assert step.amplitude == pytest.approx(STEP1 - STEP0)
+    assert step.cmd[0] == pytest.approx(STEP0) and step.cmd[-1] == pytest.approx(STEP1)
+
+
+def _truncated_note(path, tmp_path, suffix: str) -> float:
+    data = path.read_bytes()
+    cut = tmp_path / f"cut{suffix}"
+    cut.write_bytes(data[: int(0.6 * len(data))])
+    notes = [n for n in import_log(cut).notes if "truncated" in n]
+    assert len(notes) == 1, notes
+    return float(re.search(r"ends at t=([\d.]+) s", notes[0]).group(1))
+
+
+@needs_arducopter
+def test_arducopter_log_guip_runs_pulse_and_sine(ardupilot_log):
+    path, wall = ardupilot_log
+    result = import_log(path)
+    print(f"ArduCopter flight {wall:.0f} s wall, {path.stat().st_size / 1e6:.1f} MB log")
+    assert any("command GUIP vX/vY/vZ" in n for n in result.notes)
+    assert any(n.startswith("ArduPilot firmware: ArduCopter V4.") for n in result.notes)
+    _check_runs(result, amp_tol=0.01, staircase=False)
+    _step_from_moving(path)
+
+
+@needs_arducopter
+def test_arducopter_log_flight_part_is_armed_and_airborne(ardupilot_log):
+    from pymavlink import DFReader
+
+    path, _ = ardupilot_log
+    (series,) = [s for s in read_series(path) if "SIDD" not in s.source]
+    log = DFReader.DFReader_binary(str(path), zero_time_base=False)
+    events = {}
+    while (m := log.recv_match(type="EV")) is not None:
+        events.setdefault(int(m.Id), m.TimeUS / 1e6)
+    up, down = events[28], events[18]  # NOT_LANDED, LAND_COMPLETE
+    fly = series.flying
+    assert not fly[series.t < up - 0.15].any() and not fly[series.t > down + 0.15].any()
+    assert fly[(series.t > up + 0.15) & (series.t < down - 0.15)].all()
+    assert series.t[0] > 10.0  # time since boot, as the log viewers show
+
+
+@needs_arducopter
+def test_arducopter_log_cut_and_corrupt(ardupilot_log, tmp_path, capfd):
+    path, _ = ardupilot_log
+    (series,) = [s for s in read_series(path) if "SIDD" not in s.source]
+    t_cut = _truncated_note(path, tmp_path, ".BIN")
+    assert series.t[0] < t_cut < series.t[-1] - 5.0
+    data = bytearray(path.read_bytes())
+    at = len(data) // 2
+    data[at : at + 2000] = np.random.default_rng(0).integers(0, 256, 2000, np.uint8).tobytes()
+    bad = tmp_path / "corrupt.BIN"
+    bad.write_bytes(bytes(data))
+    capfd.readouterr()
+    notes = import_log(bad).notes
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""  # pymavlink's line per bad byte is silenced
+    skipped = [int(m.group(1)) for n in notes if (m := re.search(r"skipped (\d+) corrupt", n))]
+    # the 2000 bytes, give or take the message they start in and the headers random bytes
+    # happen to form (a message is at most 256 bytes)
+    assert len(skipped) == 1 and 2000 - 256 <= skipped[0] <= 2000 + 256, notes
+
+
+@needs_px4
+def test_px4_log_trajectory_setpoint_runs_pulse_and_sine(px4_log, tmp_path):
+    path, wall = px4_log
+    result = import_log(path)
+    print(f"PX4 flight {wall:.0f} s wall, {path.stat().st_size / 1e6:.1f} MB log")
+    assert any("command from trajectory_setpoint" in n for n in result.notes)
+    # trajectory_setpoint is logged at 5 Hz: the held sine is a staircase, 3 % lower
+    _check_runs(result, amp_tol=0.04, staircase=True)
+    _step_from_moving(path)
+    (series,) = read_series(path)
+    assert 0.0 < series.t[series.flying][0] and not series.flying[-1]  # landed at the end
+    t_cut = _truncated_note(path, tmp_path, ".ulg")
+    assert series.t[series.flying][0] < t_cut < series.t[series.flying][-1]
