@@ -132,11 +132,13 @@ def import_cmd(
     out: Path = typer.Option(..., "--out", help="Dataset file to write (.parquet or .csv)."),
     frame: str = typer.Option("enu", help="Frame of a CSV log: enu or ned."),
     command: str = typer.Option(
-        "desired", help="ArduPilot: desired (DV*) or target (TV*, after shaping) velocity."
+        "desired",
+        help="ArduPilot: desired (the GUIP setpoints; DV*, shaped, if none) or target (TV*).",
     ),
 ) -> None:
-    """Import a flight log: sine and step runs detected from the command, in the dataset
-    schema (ENU)."""
+    """Import a flight log: sine, step and pulse runs detected from the command while armed
+    and airborne, in the dataset schema (ENU). A truncated or partly corrupt log is imported
+    with a note (exit 0); an unreadable one, or a bad option, is one line (exit 2)."""
     from .stages import import_stage
 
     path, n, notes = import_stage(log, out, frame.lower(), command.lower())

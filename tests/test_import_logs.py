@@ -458,3 +458,31 @@ def test_cli_refuses_a_bogus_frame_or_command_for_every_format(tmp_path, option)
         assert len(res.output.strip().splitlines()) == 1
         assert f"{option[0]} must be" in res.output and "'bogus'" in res.output
         assert str(log.name) in res.output and not out.exists()
+
+
+def test_segment_pulse_step_from_moving_start_and_pulse_cut_when_refused():
+    from cotsuav.logs.segmentation import segment
+    from cotsuav.logs.series import FlightSeries
+
+    dt = 0.02
+    t = np.arange(0.0, 40.0, dt) + 100.0  # since boot
+    east = _pulse(t, 102.0, 106.0, 1.2) + _pulse(t, 112.0, 116.0, 0.5)
+    east += _pulse(t, 116.0, 120.0, 1.5)  # 0.5 -> 1.5: a step from a moving start
+    cmd = np.column_stack([east, 0 * t, 0 * t])
+    vel = _respond(t - t[0], cmd, seed=7)
+    runs, notes = segment(FlightSeries(t, cmd, vel, "s"))
+    found = {r.run.rsplit("-", 1)[0]: r for r in runs}
+    assert list(found) == ["x-pulse-1.2", "x-step-0.5", "x-step-0.5-to-1.5", "x-step-1.5-to-0"]
+    pulse = found["x-pulse-1.2"]
+    assert pulse.amplitude == 1.2 and pulse.t[np.argmax(pulse.cmd > 0)] == pytest.approx(1.0)
+    assert pulse.cmd[-1] == 0.0 and pulse.t[-1] == pytest.approx(9.0, abs=2 * dt)  # 4 s after
+    moving = found["x-step-0.5-to-1.5"]
+    assert moving.amplitude == pytest.approx(1.0) and moving.cmd[0] == 0.5
+    assert moving.t[np.argmax(moving.cmd > 1.0)] == pytest.approx(1.0)
+    # A vehicle still swinging in the pulse's rest: the pulse is cut at its release.
+    swing = vel.copy()
+    swing[:, 0] += np.where((t > 106.0) & (t < 112.0), 0.3 * np.sin(4.0 * (t - 106.0)), 0.0)
+    runs, notes = segment(FlightSeries(t, cmd, swing, "s"))
+    first = runs[0]
+    assert first.run.startswith("x-step-1.2-") and first.cmd[-1] == 1.2
+    assert any("pulse cut at its release" in n for n in notes)

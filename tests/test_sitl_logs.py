@@ -20,9 +20,13 @@ from .sitl_common import needs_arducopter, needs_px4, px4_name, sitl_name
 
 PULSE, STEP0, STEP1, SINE_A, SINE_W = 1.0, 0.6, 1.4, 0.8, 1.2
 #: (start s, end s, command) on x, ENU m/s; the sine from SINE_AT for 2.2 periods.
-LEVELS = ((1.0, 4.0, PULSE), (7.0, 10.0, STEP0), (10.0, 13.0, STEP1))
-SINE_AT = 16.0
+LEVELS = ((1.0, 4.0, PULSE), (7.0, 11.0, STEP0), (11.0, 14.0, STEP1))
+SINE_AT = 17.0
 END_S = SINE_AT + 2.2 * 2 * np.pi / SINE_W + 1.0
+
+
+#: A short flight: low (2 m), 1 s of rest before the schedule, 0.5 s of hold before landing.
+QUICK = {"altitude_m": 2.0, "settle_s": 1.0, "hold_before_land_s": 0.5}
 
 
 def command(t: float) -> float:
@@ -52,17 +56,20 @@ def fly(name: str, folder) -> tuple[object, float]:
 
 @pytest.fixture(scope="module")
 def ardupilot_log(tmp_path_factory):
-    return fly(sitl_name(9, altitude_m=3), tmp_path_factory.mktemp("ardupilot"))
+    return fly(sitl_name(9, **QUICK), tmp_path_factory.mktemp("ardupilot"))
 
 
 @pytest.fixture(scope="module")
 def px4_log(tmp_path_factory):
-    return fly(px4_name(0, altitude_m=2.5), tmp_path_factory.mktemp("px4"))
+    return fly(px4_name(0, **QUICK), tmp_path_factory.mktemp("px4"))
 
 
 def _check_runs(result, amp_tol: float, staircase: bool) -> None:
     """The schedule's runs, with the heights, start and frequency flown."""
     runs = {r.run.rsplit("-", 1)[0]: r for r in iter_runs(result.frame)}
+    assert set(runs) >= {f"x-pulse-{PULSE:g}", f"x-step-{STEP0:g}", f"x-step-{STEP1:g}-to-0"}, (
+        result.notes
+    )
     assert {r.axis for r in runs.values()} == {"x"}, runs.keys()  # no landing setpoint run
     pulse = runs[f"x-pulse-{PULSE:g}"]
     assert pulse.amplitude == pytest.approx(PULSE)

@@ -30,16 +30,14 @@ import numpy as np
 
 from ..dataset import Run, check_run
 from ..errors import DataError
-from .series import FlightSeries
+from .series import AXES, QUIET_MPS, FlightSeries, make_run
 from .sines import find_sines
 
-QUIET_MPS = 0.05
 GAP_S = 1.0
 MIN_STEP_S = 1.0
 PRE_STEP_S = 1.0
 JUMP_S = 2.0
 MAX_LEVEL_S = 10.0
-AXES = "xyz"
 
 Found = list[tuple[float, Run]]
 
@@ -196,20 +194,3 @@ def _intervals(mask: np.ndarray) -> list[tuple[int, int]]:
     """``[start, stop)`` index ranges where ``mask`` is True."""
     edges = np.diff(np.concatenate([[0], mask.astype(int), [0]]))
     return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True))
-
-
-def make_run(
-    s: FlightSeries, axis: int, a: int, b: int, kind: str, amp: float, omega: float, rid: str
-) -> Run:
-    """The run of samples ``[a, b)`` of ``s`` on ``axis``, its time from 0."""
-    t = s.t[a:b]
-    return Run(
-        rid,
-        kind,
-        AXES[axis],
-        amp,
-        omega,
-        t - t[0],
-        s.cmd[a:b, axis].copy(),
-        s.vel[a:b, axis].copy(),
-    )

@@ -7,7 +7,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..dataset import Run
 from ..errors import LogError
+
+#: A command at most this large (m/s) is rest.
+QUIET_MPS = 0.05
+AXES = "xyz"
 
 
 @dataclass
@@ -102,3 +107,12 @@ def end_note(name: str, t_end: float, flying_at_end: bool, cut_bytes: int = 0) -
         f"{name}: truncated log: it ends at t={t_end:.1f} s (time since boot) and "
         f"{' and '.join(why)}; the part up to there is used"
     )
+
+
+def make_run(
+    s: FlightSeries, axis: int, a: int, b: int, kind: str, amp: float, omega: float, rid: str
+) -> Run:
+    """The run of samples ``[a, b)`` of ``s`` on ``axis``, its time from 0."""
+    t = s.t[a:b]
+    cmd, vel = s.cmd[a:b, axis].copy(), s.vel[a:b, axis].copy()
+    return Run(rid, kind, AXES[axis], amp, omega, t - t[0], cmd, vel)

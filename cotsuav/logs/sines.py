@@ -6,22 +6,18 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from ..dataset import Run
-from .series import FlightSeries
+from .series import AXES, QUIET_MPS, FlightSeries, make_run
 
 PERIOD_TOL = 0.05
 AMP_TOL = 0.10
 MIN_PERIODS = 2
 FIT_TOL = 0.10
-QUIET_MPS = 0.05
-AXES = "xyz"
 
 
 def find_sines(
     s: FlightSeries, axis: int, i0: int, i1: int
 ) -> tuple[list[tuple[float, Run]], list[str]]:
     """Sine runs in samples ``[i0, i1)`` of ``s`` on ``axis``, with notes on what was not."""
-    from .segmentation import make_run
-
     t, u = s.t[i0:i1], s.cmd[i0:i1, axis]
     k = np.flatnonzero((u[:-1] <= 0) & (u[1:] > 0)) + 1  # upward crossings
     if len(k) < MIN_PERIODS + 1:
