@@ -46,6 +46,10 @@ def find_sines(
             notes.append(f"t={s.t[a]:.1f} s: {AXES[axis]} oscillation is not a sine, skipped")
             continue
         omega, amp = fit
+        # whole periods of the fitted frequency (a held, coarsely logged command moves the
+        # crossings by up to a row): extend to them while the stretch lasts
+        whole = s.t[a] + (g1 - g0) * 2 * np.pi / omega
+        b = max(b, min(int(np.searchsorted(s.t, whole - 1e-9)) + 1, i1))
         rid = f"{AXES[axis]}-sine-w{omega:.3g}-a{amp:.3g}"
         runs.append((s.t[a], make_run(s, axis, a, b, "sine", amp, omega, rid)))
     return runs, notes
