@@ -56,14 +56,11 @@ def read_series(
         from .csvlog import read_wide_csv
 
         out = [read_wide_csv(path, frame=frame)]
-    ignored = [
-        f"--{k} {v} ignored: it applies to {what} only"
-        for k, v, default, what, kinds in (
-            ("frame", frame, "enu", "CSV logs (ULog and DataFlash are NED)", ("csv",)),
-            ("command", command, "desired", "DataFlash logs", ("dataflash",)),
-        )
-        if v != default and kind not in kinds
-    ]
+    ignored = []
+    if frame != "enu" and kind != "csv":
+        ignored.append(f"--frame {frame} ignored: it is for CSV logs (ULog and DataFlash are NED)")
+    if command != "desired" and kind != "dataflash":
+        ignored.append(f"--command {command} ignored: it is for DataFlash logs")
     out[0].notes[:0] = ignored
     return out
 
