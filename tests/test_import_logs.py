@@ -147,9 +147,9 @@ def test_ulog_px4_1_13_setpoint_fields_and_the_shaped_topic_not_read(tmp_path):
     runs = list(iter_runs(import_log(old).frame))
     assert [(r.axis, r.kind, round(r.omega, 3)) for r in runs] == [("x", "sine", 1.0)]
     # --frame is for CSV logs: a ULog is NED whatever it says, and the note says so.
-    ned = import_log(old, frame="ned")
-    assert ned.notes[0].startswith("--frame ned ignored")
-    pd.testing.assert_frame_equal(ned.frame, import_log(old).frame)
+    as_ned = import_log(old, frame="ned")
+    assert as_ned.notes[0].startswith("--frame ned ignored")
+    pd.testing.assert_frame_equal(as_ned.frame, import_log(old).frame)
     # vehicle_local_position_setpoint is PX4's shaped setpoint: not a command.
     shaped = write_ulog(
         tmp_path / "shaped.ulg",
