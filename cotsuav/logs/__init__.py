@@ -101,20 +101,28 @@ def import_log(path: str | Path, frame: str = "enu", command: str = "desired") -
         notes += why
         if not found:
             notes.append(f"{series.source}: no sine or step run found")
-        for r in found:
-            try:
-                validate_dataset(runs_to_frame([r]), str(path))
-            except DataError as exc:
-                notes.append(f"skipped {exc}")
-                continue
-            runs.append(r)
-    runs = harmonise(runs)
+        runs += _checked(found, str(path), notes)
+    # a shared amplitude / frequency may move a run across a check's edge: checked again
+    runs = _checked(harmonise(runs), str(path), notes)
     if not runs:
         raise LogError(
             f"{path}: no sine or step runs found in the commanded velocity "
             f"({'; '.join(notes[-2:]) or 'no command above 0.05 m/s'})"
         )
     return LogImport(validate_dataset(runs_to_frame(runs), str(path)), notes)
+
+
+def _checked(runs: list, name: str, notes: list[str]) -> list:
+    """The runs that pass the dataset checks; a note for each one that does not."""
+    kept = []
+    for r in runs:
+        try:
+            validate_dataset(runs_to_frame([r]), name)
+        except DataError as exc:
+            notes.append(f"skipped {exc}")
+            continue
+        kept.append(r)
+    return kept
 
 
 #: Sine amplitudes within 2 % and frequencies within 1 % of each other are one value: the

@@ -12,6 +12,9 @@ PERIOD_TOL = 0.05
 AMP_TOL = 0.10
 MIN_PERIODS = 2
 FIT_TOL = 0.10
+#: A sine run reaches whole periods of a frequency this much below its fitted one (the import
+#: may round frequencies within 1 % to a shared value).
+OMEGA_MARGIN = 0.01
 
 
 def find_sines(
@@ -48,7 +51,7 @@ def find_sines(
         omega, amp = fit
         # whole periods of the fitted frequency (a held, coarsely logged command moves the
         # crossings by up to a row): extend to them while the stretch lasts
-        whole = s.t[a] + (g1 - g0) * 2 * np.pi / omega
+        whole = s.t[a] + (g1 - g0) * 2 * np.pi / (omega * (1 - OMEGA_MARGIN))
         b = max(b, min(int(np.searchsorted(s.t, whole - 1e-9)) + 1, i1))
         rid = f"{AXES[axis]}-sine-w{omega:.3g}-a{amp:.3g}"
         runs.append((s.t[a], make_run(s, axis, a, b, "sine", amp, omega, rid)))
