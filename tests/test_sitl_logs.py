@@ -182,7 +182,9 @@ def test_px4_log_trajectory_setpoint_runs_pulse_and_sine(px4_log, tmp_path):
     # dataset checks' sense): the runs found are checked before those checks.
     # trajectory_setpoint is logged at 5 Hz: the held sine is a staircase, ~1 % lower.
     runs = _flight_runs(path)
-    _check_runs(runs, 0.03, True, result.notes, vel_tol=0.3)
+    # (SIH on a busy machine reached 0.70-0.85 m/s of the 1 m/s pulse: the velocity is
+    # checked for its axis and sign, East, not for PX4's tracking)
+    _check_runs(runs, 0.03, True, result.notes, vel_tol=0.5)
     _step_from_moving(runs)
     (series,) = read_series(path)
     assert 0.0 < series.t[series.flying][0] and not series.flying[-1]  # landed at the end
