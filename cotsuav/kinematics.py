@@ -11,6 +11,14 @@ Following ``x' = -f(x)`` brakes at exactly ``a`` on the outer branch and decays 
 on the inner one. Autopilots shape their velocity setpoints this way (acceleration toward the
 target velocity, limited by the jerk), and the sliding surface of
 :class:`~cotsuav.control.smc.SlidingModeController` bends the same way far from the target.
+
+:func:`shape_step` is that shaping, one sample at a time: the reference velocity moves toward
+the target with its acceleration limited by ``accel`` (m/s^2) and, with a jerk limit, the
+acceleration itself changing by at most ``jerk`` (m/s^3) a sample and asked for along
+:func:`braking_curve` (so it falls to zero as the reference arrives, without overshoot).
+The built-in vehicle shapes its commands with it and the Hammerstein model of
+:mod:`cotsuav.identification.hammerstein` simulates an autopilot's limits with it;
+:func:`shape_series` runs it over a whole series.
 """
 
 from __future__ import annotations
@@ -42,3 +50,85 @@ def braking_slope(x: np.ndarray, k: np.ndarray, a: np.ndarray) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         slope = a / np.abs(braking_curve(x, k, a))
     return np.where(outer, slope, k)
+
+
+def shape_step(
+    ref: np.ndarray,
+    ref_accel: np.ndarray,
+    target: np.ndarray,
+    dt: float,
+    accel: np.ndarray,
+    jerk: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """One sample of the command shaping (module docstring), elementwise.
+
+    Parameters
+    ----------
+    ref, ref_accel : ndarray
+        Reference velocity (m/s) and its acceleration (m/s^2) after the previous sample.
+    target : ndarray
+        Velocity the reference moves toward (m/s).
+    dt : float
+        Sample period (s).
+    accel : ndarray
+        Acceleration limit (m/s^2), > 0.
+    jerk : ndarray, optional
+        Jerk limit (m/s^3), > 0; ``inf`` where an element has none. None: no jerk limit
+        anywhere (the reference then moves at most ``accel * dt`` a sample).
+
+    Returns
+    -------
+    ref, ref_accel : ndarray
+        The new reference (m/s) and its acceleration (m/s^2).
+    """
+    if jerk is None:
+        step = accel * dt
+        new = ref + np.clip(target - ref, -step, step)
+        return new, (new - ref) / dt
+    finite = np.isfinite(jerk)
+    j = jerk if finite.all() else np.where(finite, jerk, 1.0)
+    # Acceleration wanted: what still lets it fall to zero at the jerk limit by the time
+    # the reference reaches the target (slope jerk/accel near zero, as autopilots use).
+    wanted = np.clip(braking_curve(target - ref, j / accel, j), -accel, accel)
+    jstep = j * dt
+    new_accel = ref_accel + np.clip(wanted - ref_accel, -jstep, jstep)
+    new = ref + new_accel * dt
+    if finite.all():
+        return new, new_accel
+    rate_ref, rate_accel = shape_step(ref, ref_accel, target, dt, accel)
+    return np.where(finite, new, rate_ref), np.where(finite, new_accel, rate_accel)
+
+
+def shape_series(
+    target: np.ndarray,
+    dt: float,
+    accel: np.ndarray,
+    jerk: np.ndarray | None = None,
+    ref0: np.ndarray | float = 0.0,
+) -> np.ndarray:
+    """The shaped reference (m/s) for a target series, started at rest at ``ref0``.
+
+    Parameters
+    ----------
+    target : ndarray, shape (T, ...)
+        Target velocity (m/s) per sample; the trailing axes are independent series.
+    dt : float
+        Sample period (s).
+    accel, jerk : ndarray
+        Limits (m/s^2, m/s^3) as in :func:`shape_step`, broadcast against ``target[0]``.
+    ref0 : ndarray or float
+        Reference before the first sample (m/s), at rest.
+
+    Returns
+    -------
+    ndarray, shape (T, ...)
+        The reference after each sample (what :func:`shape_step` returns for it).
+    """
+    target = np.asarray(target, dtype=float)
+    out = np.empty_like(target)
+    ref = np.broadcast_to(np.asarray(ref0, dtype=float), target.shape[1:]).copy()
+    ref_accel = np.zeros_like(ref)
+    for k in range(len(target)):
+        ref, ref_accel = shape_step(ref, ref_accel, target[k], dt, accel, jerk)
+        out[k] = ref
+    return out

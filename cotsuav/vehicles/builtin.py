@@ -41,7 +41,7 @@ import control as ct
 import numpy as np
 from scipy.linalg import expm
 
-from ..kinematics import braking_curve
+from ..kinematics import shape_step
 from .base import State, Vehicle, as_batch
 
 GRAVITY = 9.81
@@ -231,17 +231,10 @@ class BuiltinVehicle(Vehicle):
         """The velocity reference after the command shaping (module docstring)."""
         if self._rate is None:
             return target
-        dt = self.dt
-        if self._jerk is None:
-            step = self._rate * dt
-            return self._ref + np.clip(target - self._ref, -step, step)
-        # Acceleration wanted: what still lets it fall to zero at the jerk limit by the time
-        # the reference reaches the command (slope jerk/accel near zero, as autopilots use).
-        wanted = braking_curve(target - self._ref, self._jerk / self._rate, self._jerk)
-        wanted = np.clip(wanted, -self._rate, self._rate)
-        jstep = self._jerk * dt
-        self._ref_accel = self._ref_accel + np.clip(wanted - self._ref_accel, -jstep, jstep)
-        return self._ref + self._ref_accel * dt
+        self._ref, self._ref_accel = shape_step(
+            self._ref, self._ref_accel, target, self.dt, self._rate, self._jerk
+        )
+        return self._ref
 
     @property
     def true_position(self) -> np.ndarray:

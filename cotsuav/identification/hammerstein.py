@@ -1,0 +1,169 @@
+"""The whole axis model: gain, the autopilot's command shaping, LTI dynamics, dead time.
+
+A model-file axis entry (README, "Model file") is simulated as the Hammerstein chain
+
+    u --K--> K u --limiter--> r --G(s)/K--> --dead time d--> y
+
+``K`` is the entry's ``gain``; the limiter is :func:`cotsuav.kinematics.shape_step` with the
+entry's ``accel_limit_mps2`` (m/s^2) and ``jerk_limit_mps3`` (m/s^3), left out where they
+are None or absent, so the limits act in vehicle-velocity units, as an autopilot's do;
+``G(s)`` is ``num / den`` (the linear part including ``K``) and ``d`` is ``delay_s`` (s).
+
+The LTI part is the exact zero-order-hold discretisation of ``G(s)/K`` on the sample grid,
+the dead time a shift by ``d`` (linear interpolation between samples). A run whose time base
+is not uniform is simulated on a uniform grid of its median sample period (the command held
+from its last sample, as an autopilot holds a setpoint) and read back at its own times.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from scipy.signal import cont2discrete, lfilter, lfilter_zi
+
+from ..kinematics import shape_series
+
+#: Relative spread of the sample periods below which a time base counts as uniform.
+UNIFORM_RTOL = 1e-6
+
+
+def axis_limits(entry: dict) -> tuple[float | None, float | None]:
+    """The entry's acceleration and jerk limits (m/s^2, m/s^3); None where it has none."""
+    accel = entry.get("accel_limit_mps2")
+    jerk = entry.get("jerk_limit_mps3") if accel is not None else None
+    return (None if accel is None else float(accel)), (None if jerk is None else float(jerk))
+
+
+def uniform_grid(t: np.ndarray) -> tuple[np.ndarray, float, bool]:
+    """A uniform grid over ``t`` (s), its period (s), and whether ``t`` already is one."""
+    dts = np.diff(t)
+    if np.allclose(dts, dts[0], rtol=UNIFORM_RTOL, atol=1e-9):
+        return t, float((t[-1] - t[0]) / (len(t) - 1)), True
+    dt = float(np.median(dts))
+    n = int(np.floor((t[-1] - t[0]) / dt + 1e-9)) + 1
+    return t[0] + dt * np.arange(n), dt, False
+
+
+def hold(t: np.ndarray, u: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """``u`` sampled at ``grid`` with a zero-order hold: the value of its last sample."""
+    idx = np.clip(np.searchsorted(t, grid + 1e-12, side="right") - 1, 0, len(t) - 1)
+    return u[idx]
+
+
+def simulate_axis(
+    entry: dict,
+    t: np.ndarray,
+    u: np.ndarray,
+    y0: float = 0.0,
+    limits: bool = True,
+) -> np.ndarray:
+    """Velocity (m/s) of the whole axis model for the command ``u`` (m/s) at times ``t`` (s).
+
+    Parameters
+    ----------
+    entry : dict
+        Model-file axis entry: ``num``, ``den``, ``gain``, optionally ``delay_s`` (s),
+        ``accel_limit_mps2`` (m/s^2) and ``jerk_limit_mps3`` (m/s^3).
+    t : ndarray
+        Sample times (s), strictly increasing.
+    u : ndarray
+        Commanded velocity (m/s) at ``t``, held until the next sample.
+    y0 : float
+        Velocity (m/s) the model starts at, at rest: in steady state for the command
+        ``y0 / K`` held since long before ``t[0]``. 0 is the zero initial state; pass
+        ``K * u[0]`` to start in steady state at the first command.
+    limits : bool
+        False leaves the limiter out (the linear model with its dead time).
+
+    Returns
+    -------
+    ndarray
+        Simulated velocity (m/s) at ``t``.
+    """
+    return simulate_runs(entry, [(t, u, y0)], limits=limits)[0]
+
+
+def simulate_runs(
+    entry: dict,
+    runs: Sequence[tuple[np.ndarray, np.ndarray, float]],
+    limits: bool = True,
+    accel: np.ndarray | None = None,
+    jerk: np.ndarray | None = None,
+) -> list[np.ndarray]:
+    """:func:`simulate_axis` for many ``(t, u, y0)`` runs of one axis at once.
+
+    Runs on the same sample period are stacked and shaped together, so a campaign costs one
+    pass of the limiter per period rather than one per run. ``accel`` and ``jerk`` (one value
+    per run, m/s^2 and m/s^3, ``inf`` for none) override the entry's limits.
+    """
+    grids = [uniform_grid(np.asarray(t, dtype=float)) for t, _, _ in runs]
+    groups: dict[float, list[int]] = {}
+    for i, (_, dt, _) in enumerate(grids):
+        key = next((k for k in groups if abs(k - dt) <= UNIFORM_RTOL * dt), dt)
+        groups.setdefault(key, []).append(i)
+    out: list[np.ndarray] = [np.empty(0)] * len(runs)
+    for dt, idx in groups.items():
+        length = max(len(grids[i][0]) for i in idx)
+        cmd = np.empty((length, len(idx)))
+        for col, i in enumerate(idx):
+            t, u, _ = runs[i]
+            grid = grids[i][0]
+            ug = u if grids[i][2] else hold(np.asarray(t, float), np.asarray(u, float), grid)
+            cmd[: len(ug), col] = ug
+            cmd[len(ug) :, col] = ug[-1]
+        y0 = np.array([float(runs[i][2]) for i in idx])
+        lim = None
+        if accel is not None:
+            lim = (accel[idx], None if jerk is None else jerk[idx])
+        y = _simulate_grid(entry, cmd, dt, y0, limits, lim)
+        for col, i in enumerate(idx):
+            grid, _, uniform = grids[i]
+            yi = y[: len(grid), col]
+            out[i] = yi if uniform else np.interp(runs[i][0], grid, yi)
+    return out
+
+
+def _simulate_grid(
+    entry: dict,
+    cmd: np.ndarray,
+    dt: float,
+    y0: np.ndarray,
+    limits: bool,
+    override: tuple[np.ndarray, np.ndarray | None] | None,
+) -> np.ndarray:
+    """The chain on a uniform grid: ``cmd`` (T, n) in, velocity (T, n) out."""
+    gain = float(entry["gain"])
+    target = gain * cmd
+    accel, jerk = axis_limits(entry)
+    if override is not None:
+        a_arr, j_arr = override
+    elif limits and accel is not None:
+        a_arr = np.full(cmd.shape[1], accel)
+        j_arr = None if jerk is None else np.full(cmd.shape[1], jerk)
+    else:
+        a_arr = None
+    ref = target if a_arr is None else shape_series(target, dt, a_arr, j_arr, ref0=y0)
+    num = np.asarray(entry["num"], dtype=float) / gain
+    den = np.asarray(entry["den"], dtype=float)
+    b, a, _ = cont2discrete((num, den), dt, method="zoh")
+    b = np.atleast_1d(np.squeeze(b))
+    zi = lfilter_zi(b, a)[:, None] * y0[None, :] if len(a) > 1 else None
+    if zi is None:
+        y = b[0] / a[0] * ref
+    else:
+        y, _ = lfilter(b, a, ref, axis=0, zi=zi)
+    return _delay(y, float(entry.get("delay_s") or 0.0) / dt, y0)
+
+
+def _delay(y: np.ndarray, shift: float, y0: np.ndarray) -> np.ndarray:
+    """``y`` (T, n) late by ``shift`` samples (fractional: linear interpolation), ``y0`` before."""
+    if shift <= 0:
+        return y
+    whole = int(np.floor(shift))
+    frac = shift - whole
+    padded = np.vstack([np.broadcast_to(y0, (whole + 1, y.shape[1])), y])
+    n = len(y)
+    late = padded[1 : n + 1]  # y delayed by `whole` samples
+    later = padded[:n]  # ... and by one more
+    return (1.0 - frac) * late + frac * later
