@@ -125,6 +125,15 @@ def shape_series(
         The reference after each sample (what :func:`shape_step` returns for it).
     """
     target = np.asarray(target, dtype=float)
+    if jerk is not None and target.ndim == 2:
+        finite = np.isfinite(np.broadcast_to(jerk, target.shape[1:]))
+        if not finite.all() and finite.any():  # each group alone: one branch a sample
+            out = np.empty_like(target)
+            width = target.shape[1:]
+            a, j, r0 = (np.broadcast_to(np.asarray(v, float), width) for v in (accel, jerk, ref0))
+            out[:, finite] = shape_series(target[:, finite], dt, a[finite], j[finite], r0[finite])
+            out[:, ~finite] = shape_series(target[:, ~finite], dt, a[~finite], None, r0[~finite])
+            return out
     out = np.empty_like(target)
     ref = np.broadcast_to(np.asarray(ref0, dtype=float), target.shape[1:]).copy()
     ref_accel = np.zeros_like(ref)

@@ -97,7 +97,11 @@ def simulate_runs(
     pass of the limiter per period rather than one per run. ``accel`` and ``jerk`` (one value
     per run, m/s^2 and m/s^3, ``inf`` for none) override the entry's limits.
     """
-    grids = [uniform_grid(np.asarray(t, dtype=float)) for t, _, _ in runs]
+    cache: dict[int, tuple[np.ndarray, float, bool]] = {}  # runs repeated with other limits
+    for t, _, _ in runs:
+        if id(t) not in cache:
+            cache[id(t)] = uniform_grid(np.asarray(t, dtype=float))
+    grids = [cache[id(t)] for t, _, _ in runs]
     groups: dict[float, list[int]] = {}
     for i, (_, dt, _) in enumerate(grids):
         key = next((k for k in groups if abs(k - dt) <= UNIFORM_RTOL * dt), dt)
