@@ -17,7 +17,16 @@ vel        m/s      measured velocity on ``axis``
 
 Any program can write such a file; :func:`read_dataset` checks it at the
 boundary and raises :class:`~cotsuav.errors.DataError` with a one-line message
-naming the file, the run and the problem.
+naming the file, the run and the problem. ``read_dataset(path, strict=False)`` sets the bad
+runs aside instead: it returns the good ones, with ``df.attrs["skipped_runs"]`` the list of
+``(run id, reason)`` of those left out, and raises only on a problem of the whole file (no
+rows, missing or non-numeric columns, an unknown kind or axis) or when no run is left.
+
+A step run starts at its first command sample (its start level) and steps where the command
+first moves half its ``amplitude`` away from it, so a step may start from a non-zero velocity
+(``amplitude`` is then the size of the change); a run whose command never moves that far from
+its first sample stepped at ``t = 0`` from zero. It may change again later (out and back, or
+a pulse back to its start): the velocity must have settled on the last command level.
 """
 
 from __future__ import annotations
@@ -70,13 +79,23 @@ class Run:
         return float(np.median(np.diff(self.t)))
 
 
-def read_dataset(path: str | os.PathLike[str]) -> pd.DataFrame:
+def read_dataset(path: str | os.PathLike[str], strict: bool = True) -> pd.DataFrame:
     """Read and validate a dataset file (``.csv`` or ``.parquet``).
+
+    Parameters
+    ----------
+    path : path-like
+        The file.
+    strict : bool
+        True: any bad run stops the read. False: bad runs are left out and listed in the
+        result's ``attrs["skipped_runs"]`` as ``(run id, reason)`` (see
+        :func:`validate_dataset`).
 
     Raises
     ------
     DataError
-        If the file is missing, empty, unreadable or breaks the schema.
+        If the file is missing, empty, unreadable or breaks the schema (``strict=False``:
+        only a problem of the whole file, or no good run left).
     """
     path = Path(path)
     name = str(path)
@@ -99,13 +118,16 @@ def read_dataset(path: str | os.PathLike[str]) -> pd.DataFrame:
     except Exception as exc:  # pandas/pyarrow parse errors vary by version
         first = (str(exc).strip().splitlines() or [""])[0]
         raise DataError(f"{name}: cannot be read ({type(exc).__name__}: {first})") from None
-    return validate_dataset(df, name)
+    return validate_dataset(df, name, strict=strict)
 
 
-def validate_dataset(df: pd.DataFrame, name: str = "<data>") -> pd.DataFrame:
+def validate_dataset(df: pd.DataFrame, name: str = "<data>", strict: bool = True) -> pd.DataFrame:
     """Check ``df`` against the schema and return a normalised copy.
 
-    ``run``, ``kind`` and ``axis`` become strings; numeric columns become float.
+    ``run``, ``kind`` and ``axis`` become strings; numeric columns become float. The result's
+    ``attrs["skipped_runs"]`` lists ``(run id, reason)`` for each run left out: none when
+    ``strict`` (the first bad run raises :class:`DataError`), every bad run otherwise; then
+    only a file-level problem, or no good run left, raises.
     """
     if len(df) == 0:
         raise DataError(f"{name}: file has no rows")
@@ -131,31 +153,52 @@ def validate_dataset(df: pd.DataFrame, name: str = "<data>") -> pd.DataFrame:
     bad_axis = sorted(set(df["axis"]) - set(AXES))
     if bad_axis:
         raise DataError(f"{name}: unknown axis {bad_axis[0]!r} (expected x, y or z)")
-    for run in iter_runs(df, validate=False):
-        check_run(run, name)
-    return df.reset_index(drop=True)
+    skipped: list[tuple[str, str]] = []
+    for run_id, g in df.groupby("run", sort=False):
+        try:
+            check_run(_run_of(run_id, g, name), name)
+        except DataError as exc:
+            if strict:
+                raise
+            prefix = f"{name}: run {str(run_id)!r}: "
+            skipped.append((str(run_id), str(exc).removeprefix(prefix)))
+    if skipped:
+        df = df[~df["run"].isin([run for run, _ in skipped])]
+        if len(df) == 0:
+            run, reason = skipped[0]
+            raise DataError(
+                f"{name}: no usable run left ({len(skipped)} set aside; run {run!r}: {reason})"
+            )
+    df = df.reset_index(drop=True)
+    df.attrs["skipped_runs"] = skipped
+    return df
 
 
 def iter_runs(df: pd.DataFrame, validate: bool = False, name: str = "<data>") -> Iterator[Run]:
     """Yield the runs of a dataset in order of first appearance."""
     for run_id, g in df.groupby("run", sort=False):
-        meta = g.iloc[0]
-        for col in ("kind", "axis", "amplitude"):
-            if g[col].nunique(dropna=False) != 1:
-                raise DataError(f"{name}: run {run_id!r}: '{col}' changes within the run")
-        run = Run(
-            run=str(run_id),
-            kind=str(meta["kind"]),
-            axis=str(meta["axis"]),
-            amplitude=float(meta["amplitude"]),
-            omega=float(meta["omega"]),
-            t=g["t"].to_numpy(dtype=float),
-            cmd=g["cmd"].to_numpy(dtype=float),
-            vel=g["vel"].to_numpy(dtype=float),
-        )
+        run = _run_of(run_id, g, name)
         if validate:
             check_run(run, name)
         yield run
+
+
+def _run_of(run_id: object, g: pd.DataFrame, name: str) -> Run:
+    """The :class:`Run` of one run's rows; its metadata must not change within it."""
+    meta = g.iloc[0]
+    for col in ("kind", "axis", "amplitude"):
+        if g[col].nunique(dropna=False) != 1:
+            raise DataError(f"{name}: run {str(run_id)!r}: '{col}' changes within the run")
+    return Run(
+        run=str(run_id),
+        kind=str(meta["kind"]),
+        axis=str(meta["axis"]),
+        amplitude=float(meta["amplitude"]),
+        omega=float(meta["omega"]),
+        t=g["t"].to_numpy(dtype=float),
+        cmd=g["cmd"].to_numpy(dtype=float),
+        vel=g["vel"].to_numpy(dtype=float),
+    )
 
 
 def check_run(r: Run, name: str) -> None:
@@ -191,9 +234,12 @@ def check_run(r: Run, name: str) -> None:
     peak = float(np.max(np.abs(r.cmd)))
     if peak > MAX_PLAUSIBLE_SPEED_MPS:
         raise DataError(f"{where}: |cmd| reaches {peak:.3g}, implausible in m/s (wrong units?)")
+    if r.kind == "step":  # the step's size: its largest change from the start level
+        peak = float(np.max(np.abs(r.cmd - step_start(r.cmd, r.amplitude))))
     if not 0.8 * r.amplitude <= peak <= 1.25 * r.amplitude:
+        what = "command peak" if r.kind == "sine" else "command change"
         raise DataError(
-            f"{where}: command peak {peak:.3g} m/s does not match amplitude "
+            f"{where}: {what} {peak:.3g} m/s does not match amplitude "
             f"{r.amplitude:.3g} m/s (wrong units?)"
         )
     duration = r.t[-1] - r.t[0]
@@ -221,14 +267,25 @@ def _check_step(r: Run, where: str) -> None:
     after = len(r.t) - onset
     if onset < 0 or after < MIN_STEP_SAMPLES:
         raise DataError(f"{where}: too short to contain a settled step")
-    tail = r.vel[onset + (3 * after) // 4 :]
-    if np.std(tail) > STEP_SETTLED_FRACTION * r.amplitude:
+    # The last command level: from the last sample half the amplitude away from it.
+    away = np.flatnonzero(np.abs(r.cmd - r.cmd[-1]) >= 0.5 * r.amplitude)
+    last = max(onset, int(away[-1]) + 1 if away.size else onset)
+    tail = r.vel[last + (3 * (len(r.t) - last)) // 4 :]
+    if len(r.t) - last < MIN_STEP_SAMPLES or np.std(tail) > STEP_SETTLED_FRACTION * r.amplitude:
         raise DataError(f"{where}: step has not settled by the end of the run (too short)")
 
 
+def step_start(cmd: np.ndarray, amplitude: float) -> float:
+    """Start level (m/s) of a step run's command: its first sample, or 0 when the command
+    never moves half the step height from it (a step taken at ``t = 0`` from zero)."""
+    first = float(cmd[0])
+    return first if np.any(np.abs(cmd - first) >= 0.5 * amplitude) else 0.0
+
+
 def step_onset(cmd: np.ndarray, amplitude: float) -> int:
-    """Index of the first sample where ``|cmd|`` reaches half the step height, or -1."""
-    hit = np.flatnonzero(np.abs(cmd) >= 0.5 * amplitude)
+    """Index of the first sample where the command is half the step height away from its
+    start level (:func:`step_start`), or -1."""
+    hit = np.flatnonzero(np.abs(cmd - step_start(cmd, amplitude)) >= 0.5 * amplitude)
     return int(hit[0]) if hit.size else -1
 
 
