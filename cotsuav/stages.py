@@ -14,7 +14,7 @@ from .errors import ConfigError
 from .experiments import Campaign, acquire
 from .experiments.runner import Note, Progress, RunStart
 from .fileio import write_json
-from .identification import ModelIdentifier, read_model, transfer_functions, write_model
+from .identification import ModelIdentifier, read_model, write_model
 from .validation import validate
 
 
@@ -100,7 +100,7 @@ def validate_stage(
     """Validate a model file on the step runs of a dataset file; write the report JSON."""
     model = read_model(model_path)
     df = read_dataset(data)
-    report, sims = validate(transfer_functions(model), df, source=str(data))
+    report, sims = validate(model, df, source=str(data))
     report["model"] = str(model_path)
     write_json(out, report)
     if plots is not None:

@@ -1,85 +1,166 @@
-"""Validate a model on step runs (paper, Section 4.2): simulate, compare, score."""
+"""Validate a model on step runs (paper, Section 4.2): simulate, compare, score.
+
+Each axis is simulated whole (:func:`~cotsuav.identification.hammerstein.simulate_axis`:
+gain, the acceleration and jerk limits where the model has them, LTI part, dead time) on
+every step run's logged command, the runs of one axis in one batch.
+
+**Rule for the MAPD.** A step may start from a non-zero velocity and may come back (a pulse,
+or out and back), so both responses are taken relative to the run's start level: the measured
+``g_exp`` minus its mean over the :data:`START_WINDOW_S` before the step, the simulated
+``g_sim`` (started in steady state at the run's first command, ``K u_0``) minus ``K u_0``.
+The paper's MAPD is taken on those over the samples from the step on whose measured change is
+at least ``near_zero`` times the step height (the run's ``amplitude``, the size of the
+command's change): the ratio is meaningless where the response is near its start level, at
+the start of the step and where a pulse has come back. The NRMSE fit compares the same two
+relative responses over the whole run.
+"""
 
 from __future__ import annotations
+
+from collections.abc import Mapping
 
 import control as ct
 import numpy as np
 import pandas as pd
 
-from ..dataset import Run, iter_runs, step_onset
-from ..errors import DataError
+from ..dataset import Run, iter_runs, step_onset, step_start
+from ..errors import DataError, ModelError
+from ..identification.hammerstein import axis_limits, simulate_runs
 from .mapd import NEAR_ZERO_FRACTION, mapd, nrmse_fit
 
+#: Seconds before the step over which the measured start level is averaged (s).
+START_WINDOW_S = 0.5
 
-def simulate(g: ct.TransferFunction, t: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Response of ``g`` to the logged command ``u`` at times ``t`` (zero initial state).
-
-    Non-uniform time bases are resampled onto a uniform grid and back.
-    """
-    dts = np.diff(t)
-    if np.allclose(dts, dts[0], rtol=1e-6, atol=1e-9):
-        return ct.forced_response(g, T=t - t[0], U=u).outputs.ravel()
-    grid = np.arange(t[0], t[-1] + 0.5 * dts.min(), dts.min())
-    y = ct.forced_response(g, T=grid - grid[0], U=np.interp(grid, t, u)).outputs.ravel()
-    return np.interp(t, grid, y)
+Model = Mapping[str, dict | ct.TransferFunction]
 
 
-def validate_run(g: ct.TransferFunction, run: Run, near_zero: float = NEAR_ZERO_FRACTION) -> dict:
-    """MAPD and NRMSE fit of one step run; ``sim`` holds the simulated velocity."""
-    sim = simulate(g, run.t, run.cmd)
+def axis_entry(g: dict | ct.TransferFunction) -> dict:
+    """A model-file axis entry for ``g``: an entry as it is, or a transfer function as the
+    linear model it is (gain its DC gain, no dead time, no limits)."""
+    if isinstance(g, dict):
+        return g
+    num, den = (np.ravel(c[0][0]).astype(float) for c in (g.num, g.den))
+    gain = float(np.real(ct.dcgain(g)))
+    if not np.isfinite(gain) or gain == 0:
+        raise ModelError(f"transfer function {g} has no finite non-zero DC gain")
+    return {"num": list(num), "den": list(den), "gain": gain, "delay_s": 0.0}
+
+
+def simulate(g: dict | ct.TransferFunction, t: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Response (m/s) of the axis model ``g`` to the command ``u`` (m/s) at times ``t`` (s),
+    from the zero initial state; non-uniform time bases are resampled (see
+    :mod:`~cotsuav.identification.hammerstein`)."""
+    return simulate_runs(axis_entry(g), [(t, u, 0.0)])[0]
+
+
+def _levels(run: Run, gain: float) -> tuple[int, float, float]:
+    """Onset index, measured start level (m/s) and the model's start level (m/s)."""
+    start = step_start(run.cmd, run.amplitude)
     onset = max(step_onset(run.cmd, run.amplitude), 0)
-    exp_part, sim_part = run.vel[onset:], sim[onset:]
-    return {
-        "run": run.run,
-        "axis": run.axis,
-        "amplitude": run.amplitude,
-        "mapd_pct": mapd(exp_part, sim_part, scale=run.amplitude, near_zero=near_zero),
-        "nrmse_fit_pct": nrmse_fit(run.vel, sim),
-        "samples": int(np.sum(np.abs(exp_part) >= near_zero * run.amplitude)),
-        "sim": sim,
-    }
+    before = run.t >= run.t[onset] - START_WINDOW_S
+    before[onset:] = False
+    exp_start = float(np.mean(run.vel[before])) if before.any() else 0.0
+    if onset == 0 and start != 0.0:
+        exp_start = float(run.vel[0])
+    return onset, exp_start, gain * start
+
+
+def validate_runs(
+    entry: dict, runs: list[Run], near_zero: float = NEAR_ZERO_FRACTION, limits: bool = True
+) -> list[dict]:
+    """MAPD and NRMSE fit of step runs of one axis; each row's ``sim`` holds the simulated
+    velocity (m/s) on the run's measured start level (what is compared)."""
+    gain = float(entry["gain"])
+    levels = [_levels(r, gain) for r in runs]
+    sims = simulate_runs(
+        entry, [(r.t, r.cmd, lv[2]) for r, lv in zip(runs, levels, strict=True)], limits=limits
+    )
+    rows = []
+    for run, (onset, exp_start, sim_start), sim in zip(runs, levels, sims, strict=True):
+        exp_rel, sim_rel = run.vel - exp_start, sim - sim_start
+        kept = np.abs(exp_rel[onset:]) >= near_zero * run.amplitude
+        rows.append(
+            {
+                "run": run.run,
+                "axis": run.axis,
+                "amplitude": run.amplitude,
+                "start_level_mps": exp_start,
+                "mapd_pct": mapd(
+                    exp_rel[onset:], sim_rel[onset:], scale=run.amplitude, near_zero=near_zero
+                ),
+                "nrmse_fit_pct": nrmse_fit(exp_rel, sim_rel),
+                "samples": int(np.sum(kept & (exp_rel[onset:] != 0))),
+                "sim": sim_rel + exp_start,
+            }
+        )
+    return rows
 
 
 def validate(
-    models: dict[str, ct.TransferFunction],
+    models: Model,
     df: pd.DataFrame,
     source: str = "<data>",
     near_zero: float = NEAR_ZERO_FRACTION,
+    limits: bool = True,
 ) -> tuple[dict, dict[str, np.ndarray]]:
     """Score every step run against its axis model.
+
+    Parameters
+    ----------
+    models : dict
+        A model dict (``{"axes": {...}}``, as :func:`~cotsuav.identification.read_model`
+        gives), or a mapping axis -> model-file axis entry or ``control.TransferFunction``.
+    df : DataFrame
+        Dataset table; its step runs are scored.
+    source : str
+        Name of the data in error messages and the report.
+    near_zero : float
+        Near-zero cut of the MAPD, as a fraction of the step height (module docstring).
+    limits : bool
+        False leaves the models' acceleration and jerk limits out (the linear models).
 
     Returns
     -------
     report : dict
-        ``runs`` (per run), ``axes`` (per axis mean/max MAPD and mean fit), ``overall``.
+        ``runs`` (per run), ``axes`` (per axis mean/max MAPD, mean fit and the limits
+        simulated), ``overall``.
     sims : dict
-        Simulated velocity per run id, for plotting.
+        Simulated velocity (m/s) per run id on the run's start level, for plotting.
     """
-    rows, sims = [], {}
+    axes_in = models["axes"] if "axes" in models and isinstance(models["axes"], dict) else models
+    entries = {str(a): axis_entry(g) for a, g in axes_in.items()}
+    by_axis: dict[str, list[Run]] = {}
     for run in iter_runs(df):
         if run.kind != "step":
             continue
-        if run.axis not in models:
+        if run.axis not in entries:
             raise DataError(f"{source}: run {run.run!r} is on axis {run.axis}, not in the model")
-        r = validate_run(models[run.axis], run, near_zero)
-        sims[run.run] = r.pop("sim")
-        rows.append(r)
-    if not rows:
+        by_axis.setdefault(run.axis, []).append(run)
+    if not by_axis:
         raise DataError(f"{source}: no step runs to validate on")
+    rows, sims = [], {}
+    for axis, runs in by_axis.items():
+        for r in validate_runs(entries[axis], runs, near_zero, limits):
+            sims[r["run"]] = r.pop("sim")
+            rows.append(r)
     table = pd.DataFrame(rows)
-    axes = {
-        str(a): {
+    axes = {}
+    for a, g in table.groupby("axis"):
+        accel, jerk = axis_limits(entries[str(a)]) if limits else (None, None)
+        axes[str(a)] = {
             "mean_mapd_pct": float(g["mapd_pct"].mean()),
             "max_mapd_pct": float(g["mapd_pct"].max()),
             "mean_nrmse_fit_pct": float(g["nrmse_fit_pct"].mean()),
             "runs": int(len(g)),
+            "accel_limit_mps2": accel,
+            "jerk_limit_mps3": jerk,
+            "delay_s": float(entries[str(a)].get("delay_s") or 0.0),
         }
-        for a, g in table.groupby("axis")
-    }
     report = {
         "schema": "cotsuav.validation/1",
         "source": source,
         "near_zero_fraction": near_zero,
+        "limits_simulated": bool(limits),
         "runs": rows,
         "axes": axes,
         "overall": {
