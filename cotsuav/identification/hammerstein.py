@@ -9,6 +9,15 @@ entry's ``accel_limit_mps2`` (m/s^2) and ``jerk_limit_mps3`` (m/s^3), left out w
 are None or absent, so the limits act in vehicle-velocity units, as an autopilot's do;
 ``G(s)`` is ``num / den`` (the linear part including ``K``) and ``d`` is ``delay_s`` (s).
 
+**The limiter's own lag.** With a jerk limit the shaping is not transparent to small signals:
+near the target it asks for the acceleration ``(j/a) e`` (:mod:`cotsuav.kinematics`), a
+first-order lag of time constant ``a/j`` (0.5 s at ArduCopter's defaults), so a linear model
+identified from small sines already contains it. By default (``linear_part``
+:data:`SMALL_SIGNAL`) the chain therefore uses ``G(s) (1 + (a/j) s) / K`` after the limiter,
+and the whole model's small-signal response stays ``G(s)``; ``linear_part``
+:data:`AFTER_LIMITER` says ``num/den`` is already the dynamics after the limiter (a
+hand-made or known model). A rate limit alone is transparent to small signals.
+
 The LTI part is the exact zero-order-hold discretisation of ``G(s)/K`` on the sample grid,
 the dead time a shift by ``d`` (linear interpolation between samples). A run whose time base
 is not uniform is simulated on a uniform grid of its median sample period (the command held
@@ -22,10 +31,16 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.signal import cont2discrete, lfilter, lfilter_zi
 
+from ..errors import ModelError
 from ..kinematics import shape_series
 
 #: Relative spread of the sample periods below which a time base counts as uniform.
 UNIFORM_RTOL = 1e-6
+#: ``linear_part`` values of an axis entry: ``num/den`` is the axis's small-signal response
+#: (what sine identification measures, the limiter's own lag included), or the dynamics
+#: after the limiter.
+SMALL_SIGNAL = "small_signal"
+AFTER_LIMITER = "after_limiter"
 
 
 def axis_limits(entry: dict) -> tuple[float | None, float | None]:
@@ -146,18 +161,37 @@ def _simulate_grid(
         a_arr = np.full(cmd.shape[1], accel)
         j_arr = None if jerk is None else np.full(cmd.shape[1], jerk)
     else:
-        a_arr = None
+        a_arr = j_arr = None
     ref = target if a_arr is None else shape_series(target, dt, a_arr, j_arr, ref0=y0)
     num = np.asarray(entry["num"], dtype=float) / gain
     den = np.asarray(entry["den"], dtype=float)
+    y = _lti(num, den, dt, ref, y0)
+    lag = shaper_lag(entry, a_arr, j_arr)
+    if lag is not None:  # G (1 + lag s): the shaper's own small-signal lag divided out
+        if len(np.trim_zeros(num, "f")) >= len(np.trim_zeros(den, "f")):
+            raise ModelError("the limiter's lag cannot be divided out of a biproper linear part")
+        y = y + lag[None, :] * _lti(np.polymul(num, [1.0, 0.0]), den, dt, ref, y0)
+    return _delay(y, float(entry.get("delay_s") or 0.0) / dt, y0)
+
+
+def shaper_lag(entry: dict, accel: np.ndarray | None, jerk: np.ndarray | None) -> np.ndarray | None:
+    """Small-signal time constant (s) of the limiter, ``accel / jerk`` per column, where the
+    entry's linear part includes it (``linear_part`` ``small_signal``, the default); None
+    where there is nothing to divide out (no jerk limit, or ``after_limiter``)."""
+    if accel is None or jerk is None or entry.get("linear_part", SMALL_SIGNAL) != SMALL_SIGNAL:
+        return None
+    lag = np.where(np.isfinite(jerk), accel / np.where(np.isfinite(jerk), jerk, 1.0), 0.0)
+    return lag if np.any(lag > 0) else None
+
+
+def _lti(num: np.ndarray, den: np.ndarray, dt: float, u: np.ndarray, y0: np.ndarray) -> np.ndarray:
+    """``num/den`` (ZOH on ``dt``) driven by ``u`` (T, n), in steady state for the input ``y0``."""
     b, a, _ = cont2discrete((num, den), dt, method="zoh")
     b = np.atleast_1d(np.squeeze(b))
-    zi = lfilter_zi(b, a)[:, None] * y0[None, :] if len(a) > 1 else None
-    if zi is None:
-        y = b[0] / a[0] * ref
-    else:
-        y, _ = lfilter(b, a, ref, axis=0, zi=zi)
-    return _delay(y, float(entry.get("delay_s") or 0.0) / dt, y0)
+    if len(a) == 1:
+        return b[0] / a[0] * u
+    zi = lfilter_zi(b, a)[:, None] * y0[None, :]
+    return lfilter(b, a, u, axis=0, zi=zi)[0]
 
 
 def _delay(y: np.ndarray, shift: float, y0: np.ndarray) -> np.ndarray:

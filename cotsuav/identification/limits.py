@@ -7,19 +7,27 @@ triangle whose slope is the limit). Accelerations are Savitzky-Golay derivatives
 velocity (window :data:`SG_WINDOW_S`, at most a sixth of a sine's period), applied alike to
 the data and to the model.
 
-Each limited run is fitted alone: the Hammerstein model of
-:mod:`~cotsuav.identification.hammerstein` (the entry's linear part and dead time, with a
-limiter ``a``, ``j`` in front) is simulated on the run's command for a grid of limits around
-the run's own peak acceleration, all candidates in one batch, then on a finer grid around the
-best, and the pair with the least squared velocity error is the run's estimate (refined by a
-parabola through the errors in ``log a``). The limit is the median over the limited runs, its
-95 % interval the percentiles of that median over runs drawn with replacement (seeded).
+**The fit.** The limited steps (or, when no step is limited, the most limited sines: their
+triangles are fitted worse) are fitted together, since one vehicle has one pair of limits:
+the Hammerstein model of :mod:`~cotsuav.identification.hammerstein` (the entry's linear part
+and dead time, a limiter ``a``, ``j`` in front) is simulated on every run's command for a grid
+of candidate pairs around the highest peak acceleration, all in one batch, then on a finer
+grid around the best; each run's mean squared velocity error is divided by its amplitude
+squared (small and large runs weigh alike) and the errors are summed over the runs. The best
+pair, refined by parabolas through the errors in ``log a`` and ``log j``, is the estimate;
+its 95 % interval is the percentiles of the same fit over runs drawn with replacement
+(:data:`BOOTSTRAP_SAMPLES`, seeded), computed from the per-run errors without new
+simulations. Each run's own best pair is kept as evidence.
 
-The jerk limit is identifiable only where it changes the response: a run shows it when its
-best finite jerk lowers the squared error by more than :data:`JERK_SHOWN_GAIN` against the best
-fit without one; the jerk is reported (median, bootstrap interval) only when at least half of
-the limited runs show it, else None. Where no run is limited, the limit is None and the
-highest acceleration seen is a lower bound for it.
+**Reached or not.** Runs can be limited by the jerk, or by the dynamics, without reaching the
+acceleration limit. The grid therefore also holds limits far above anything seen
+(:data:`UNREACHED_ACCEL`); the limit is pinned down only when the best of those explains the
+runs at least :data:`PINNED_RATIO` times worse than the best reached one. Otherwise, and where
+no run is limited, the limit is None and the highest acceleration seen is a lower bound.
+
+**Jerk.** The jerk limit is reported only where it changes the response: the best finite jerk
+must lower the summed error by more than :data:`JERK_SHOWN_GAIN` against the best fit without
+one, below the top of the jerk grid; else None.
 """
 
 from __future__ import annotations
@@ -43,8 +51,13 @@ SG_ORDER = 2
 #: the fine grid around the best candidate (multiples of it).
 COARSE_ACCEL = tuple(np.geomspace(0.6, 2.0, 11))
 FINE_ACCEL = tuple(np.geomspace(0.8, 1.25, 15))
+#: Candidate accelerations of a limit the runs do not reach (multiples of the peak): the limit
+#: is pinned down only when the best of these explains the runs at least
+#: :data:`PINNED_RATIO` times worse (squared error) than the best reached one.
+UNREACHED_ACCEL = (3.0, 4.5, 6.5)
+PINNED_RATIO = 1.25
 #: Candidate jerk limits (m/s^3); ``inf`` is no jerk limit. Fine grid: multiples of the best.
-COARSE_JERK = (*np.geomspace(0.5, 40.0, 7), np.inf)
+COARSE_JERK = (*np.geomspace(0.5, 40.0, 11), np.inf)
 FINE_JERK = tuple(np.geomspace(0.6, 1.67, 7))
 #: A run shows the jerk limit when the best finite jerk cuts its squared error by this much.
 JERK_SHOWN_GAIN = 0.2
@@ -79,9 +92,11 @@ def estimate_limits(
     dict
         Keys for the axis entry: ``accel_limit_mps2`` (m/s^2 or None: not reached),
         ``accel_limit_ci95`` ([lo, hi] or None), ``jerk_limit_mps3`` (m/s^3 or None: not
-        shown), ``jerk_limit_ci95``, and ``limits_evidence``: ``runs`` (per run: peak
-        accelerations measured and predicted by the linear model, m/s^2, whether limited,
-        and its fitted limits), ``limited_runs`` (ids), ``max_accel_seen_mps2`` and ``note``.
+        shown), ``jerk_limit_ci95``, ``accel_limit_lower_bound_mps2`` (the highest
+        acceleration seen when the limit is not reached, else None) and ``limits_evidence``:
+        ``runs`` (per run: peak accelerations measured and predicted by the linear model,
+        m/s^2, whether limited, its own best limits), ``limited_runs`` and ``fitted_runs``
+        (ids), ``max_accel_seen_mps2``, the fit's error ratios and a ``note``.
     """
     steps = [r for r in _runs(step_runs) if r.kind == "step"]
     sines = [r for r in _runs(sine_runs) if r.kind == "sine"] if sine_runs is not None else []
@@ -90,7 +105,8 @@ def estimate_limits(
     rows = [_peaks(r, entry) for r in steps + sines]
     limited = [i for i, row in enumerate(rows) if row["limited"]]
     sine_lim = sorted((i for i in limited if rows[i]["kind"] == "sine"), key=_ratio(rows))
-    fit_idx = [i for i in limited if rows[i]["kind"] == "step"] + sine_lim[:MAX_SINE_RUNS]
+    # Steps when any is limited; else the most limited sines (their triangles fit worse).
+    fit_idx = [i for i in limited if rows[i]["kind"] == "step"] or sine_lim[:MAX_SINE_RUNS]
     fit = None
     if fit_idx:
         runs = steps + sines
@@ -129,7 +145,7 @@ def acceleration(r: Run, vel: np.ndarray, dt: float) -> np.ndarray:
     n = min(n, len(vel) if len(vel) % 2 else len(vel) - 1)
     if n <= SG_ORDER:
         return np.gradient(vel, dt)
-    return savgol_filter(vel, n, SG_ORDER, deriv=1, delta=dt)
+    return savgol_filter(vel, n, SG_ORDER, deriv=1, delta=dt, axis=0)
 
 
 def _start(entry: dict, cmd: np.ndarray) -> float:
@@ -160,10 +176,16 @@ def _fit_runs(runs: list[Run], peaks: np.ndarray, entry: dict, rng: np.random.Ge
         if r.kind == "sine":
             keep = t - t[0] <= SINE_FIT_S
             t, cmd, vel = t[keep], cmd[keep], vel[keep]
-        data.append((t, cmd, vel, r.amplitude))
-    a_c, j_c = np.meshgrid(peaks.max() * np.asarray(COARSE_ACCEL), COARSE_JERK, indexing="ij")
+        data.append((t, cmd, vel, r))
+    grid = np.asarray(COARSE_ACCEL + UNREACHED_ACCEL)
+    a_c, j_c = np.meshgrid(peaks.max() * grid, COARSE_JERK, indexing="ij")
     coarse = _errors(entry, data, a_c, j_c)
-    ia, ij = np.unravel_index(int(np.argmin(coarse.sum(axis=0))), a_c.shape)
+    profile = coarse.sum(axis=0).min(axis=1)  # least error at each acceleration
+    n = len(COARSE_ACCEL)
+    ia = int(np.argmin(profile[:n]))
+    ij = int(np.argmin(coarse.sum(axis=0)[ia]))
+    pinned_by = float(profile[n:].min() / profile[:n].min()) if profile[:n].min() > 0 else np.inf
+    reached = bool(ia < n - 1 and pinned_by >= PINNED_RATIO)
     a0, j0 = a_c[ia, ij], j_c[ia, ij]
     fine_j = np.asarray(FINE_JERK) * j0 if np.isfinite(j0) else np.array([np.inf])
     a_f, j_f = np.meshgrid(a0 * np.asarray(FINE_ACCEL), fine_j, indexing="ij")
@@ -175,13 +197,13 @@ def _fit_runs(runs: list[Run], peaks: np.ndarray, entry: dict, rng: np.random.Ge
     counts = np.stack([np.bincount(d, minlength=len(runs)) for d in _draws(len(runs), rng)])
     boot = np.tensordot(counts, fine, axes=1)  # (draws, na, nj): the error of each draw
     draws = _best(boot, a_f, j_f)
-    reached = ia < len(COARSE_ACCEL) - 1  # best at the top of the grid: not pinned down
     return {
         "accel": float(accel) if reached else None,
         "accel_ci95": _interval(draws[:, 0]) if reached else None,
         "jerk": float(jerk) if shown and reached else None,
         "jerk_ci95": _interval(draws[:, 1]) if shown and reached else None,
         "jerk_error_reduction": reduction,
+        "unreached_error_ratio": pinned_by,
         "per_run": _best(fine, a_f, j_f).tolist(),
     }
 
@@ -223,9 +245,9 @@ def _errors(entry: dict, data: list, accel: np.ndarray, jerk: np.ndarray) -> np.
         jerk=np.tile(jerk.reshape(-1), len(data)),
     )
     err = np.empty((len(data), n_cand))
-    for k, (_, _, vel, amp) in enumerate(data):
-        for c in range(n_cand):
-            err[k, c] = float(np.mean((sims[k * n_cand + c] - vel) ** 2)) / amp**2
+    for k, (_, _, vel, r) in enumerate(data):
+        sim = np.stack(sims[k * n_cand : (k + 1) * n_cand], axis=1)
+        err[k] = np.mean((sim - vel[:, None]) ** 2, axis=0) / r.amplitude**2
     return err.reshape((len(data), *accel.shape))
 
 
@@ -254,12 +276,16 @@ def _summary(rows: list[dict], fit: dict | None, fit_idx: list[int]) -> dict:
     if accel is not None:
         note = f"limit from {len(fit_idx)} limited run(s)"
     elif fit is not None:
-        note = f"runs limited but the limit is not pinned down (>= {seen:.3g} m/s^2)"
+        note = (
+            f"limit >= {seen:.3g} m/s^2 not reached: {len(fit_idx)} run(s) limited, but a "
+            "limit they do not reach explains them as well"
+        )
     else:
         note = f"limit >= {seen:.3g} m/s^2 not reached"
     return {
         "accel_limit_mps2": accel,
         "accel_limit_ci95": None if fit is None else fit["accel_ci95"],
+        "accel_limit_lower_bound_mps2": seen if accel is None else None,
         "jerk_limit_mps3": None if fit is None else fit["jerk"],
         "jerk_limit_ci95": None if fit is None else fit["jerk_ci95"],
         "limits_evidence": {
@@ -268,6 +294,7 @@ def _summary(rows: list[dict], fit: dict | None, fit_idx: list[int]) -> dict:
             "fitted_runs": [rows[i]["run"] for i in fit_idx],
             "max_accel_seen_mps2": seen,
             "jerk_error_reduction": None if fit is None else fit["jerk_error_reduction"],
+            "unreached_error_ratio": None if fit is None else fit["unreached_error_ratio"],
             "limited_fraction": LIMITED_FRACTION,
             "note": note,
         },
