@@ -3,8 +3,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from cotsuav.dataset import (
+    Run,
+    read_dataset,
+    runs_to_frame,
+    step_onset,
+    step_start,
+    validate_dataset,
+)
+from cotsuav.errors import DataError
 from cotsuav.identification import paper_model, transfer_functions
-from cotsuav.validation import mapd, nrmse_fit, validate
+from cotsuav.validation import mapd, nrmse_fit, simulate, validate
 
 from .conftest import first_order, tf_dataset
 
@@ -41,3 +50,75 @@ def test_paper_model_on_default_vehicle(quick_builtin):
     report, _ = validate(transfer_functions(paper_model()), quick_builtin)
     assert 0 < report["overall"]["mean_mapd_pct"] < 12
     assert set(report["axes"]) == {"x", "y", "z"}
+
+
+def _step_run(name: str, cmd: np.ndarray, vel: np.ndarray, amplitude: float) -> Run:
+    t = np.arange(len(cmd)) * 0.02
+    return Run(name, "step", "x", amplitude, float("nan"), t, cmd, vel)
+
+
+def _lagged(cmd: np.ndarray, start: float = 0.0, tau_samples: float = 20.0) -> np.ndarray:
+    """A first-order response to ``cmd`` from ``start`` (a settled vehicle)."""
+    out, y = np.empty_like(cmd), start
+    for k, u in enumerate(cmd):
+        out[k] = y
+        y += (u - y) / tau_samples
+    return out
+
+
+def test_pulse_and_non_zero_start_steps_pass_the_dataset_checks_and_bad_steps_do_not():
+    n = 600
+    k = np.arange(n)
+    pulse = np.where((k >= 50) & (k < 480), 2.0, 0.0)  # back to zero 2.4 s before the end
+    from_one = np.where(k >= 50, 3.0, 1.0)  # a 2 m/s step from 1 m/s
+    good = [
+        _step_run("pulse", pulse, _lagged(pulse), 2.0),
+        _step_run("from-one", from_one, _lagged(from_one, start=1.0), 2.0),
+    ]
+    df = validate_dataset(runs_to_frame(good), "good.csv")
+    assert df["run"].nunique() == 2 and df.attrs["skipped_runs"] == []
+    assert step_onset(from_one, 2.0) == 50 and step_start(from_one, 2.0) == 1.0
+    late = np.where((k >= 50) & (k < n - 10), 2.0, 0.0)  # released too late to settle
+    for run, needle in [
+        (_step_run("late", late, _lagged(late), 2.0), "not settled"),
+        (_step_run("wrong-height", from_one, _lagged(from_one, 1.0), 3.0), "command change 2"),
+    ]:
+        with pytest.raises(DataError, match=needle):
+            validate_dataset(runs_to_frame([run]), "bad.csv")
+
+
+def test_non_strict_read_sets_the_bad_run_aside_and_names_it(tmp_path, quick_builtin):
+    df = quick_builtin.copy()
+    steps = df.loc[df["kind"] == "step", "run"].unique()
+    bad_rows = df.index[df["run"] == steps[0]]
+    df.loc[bad_rows[10], "vel"] = np.nan
+    path = tmp_path / "one-bad.parquet"
+    df.to_parquet(path, index=False)
+    with pytest.raises(DataError, match=rf"run '{steps[0]}': non-finite vel"):
+        read_dataset(path)
+    lenient = read_dataset(path, strict=False)
+    assert lenient.attrs["skipped_runs"] == [(steps[0], "non-finite vel (NaN or inf) at sample 10")]
+    assert set(lenient["run"]) == set(df["run"]) - {steps[0]}
+    assert len(lenient) == len(df) - len(bad_rows)
+    # Nothing usable left, or a problem of the whole file: still an error.
+    df["vel"] = np.nan
+    df.to_parquet(path, index=False)
+    with pytest.raises(DataError, match=r"no usable run left \(\d+ set aside; run '"):
+        read_dataset(path, strict=False)
+    df.drop(columns=["vel"]).to_parquet(path, index=False)
+    with pytest.raises(DataError, match="missing column"):
+        read_dataset(path, strict=False)
+
+
+def test_non_uniform_time_base_is_resampled():
+    g = first_order(1.16, 0.75)
+    rng = np.random.default_rng(5)
+    t = np.cumsum(0.02 * (1.0 + 0.2 * rng.uniform(-1, 1, 600)))
+    t -= t[0]
+    u = np.where(t >= 1.0, 2.0, 0.0)
+    t_step = t[np.argmax(u > 0)]
+    exact = 2.0 * 1.16 * (1.0 - np.exp(-np.clip(t - t_step, 0.0, None) / 0.75))
+    err = np.abs(simulate(g, t, u) - exact)
+    # The step lands on the next point of the 20 ms grid: up to one period late at the
+    # initial slope of 3.1 m/s^2, 0.06 m/s; 1 mm/s once the response has settled.
+    assert err.max() < 0.07 and err[t > 6.0].max() < 1e-3
