@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from cotsuav.dataset import Run
-from cotsuav.errors import DataError
+from cotsuav.errors import DataError, ModelError
 from cotsuav.experiments import fly_batch
 from cotsuav.experiments.campaign import Experiment
 from cotsuav.identification.hammerstein import AFTER_LIMITER, simulate_axis
@@ -153,3 +153,20 @@ def test_estimate_is_seeded_and_cheap():
 def test_no_runs_is_a_data_error():
     with pytest.raises(DataError, match="no step or sine runs"):
         estimate_limits([], _paper_entry())
+
+
+def test_bad_limits_and_mixed_axes_are_one_line_errors():
+    t = np.arange(100) * 0.02
+    u = np.where(t >= 0.5, 1.0, 0.0)
+    for bad, needle in [
+        ({"accel_limit_mps2": -1.0}, "accel_limit_mps2 must be a positive number"),
+        ({"accel_limit_mps2": 2.0, "jerk_limit_mps3": float("nan")}, "jerk_limit_mps3"),
+        ({"linear_part": "whatever"}, "linear_part must be"),
+    ]:
+        with pytest.raises(ModelError, match=needle) as err:
+            simulate_axis({**_paper_entry(), **bad}, t, u)
+        assert "\n" not in str(err.value)
+    x = Run("x-s", "step", "x", 1.0, float("nan"), t, u, u)
+    z = Run("z-s", "step", "z", 1.0, float("nan"), t, u, u)
+    with pytest.raises(DataError, match="runs on axes x, z"):
+        estimate_limits([x, z], _paper_entry())

@@ -44,10 +44,29 @@ AFTER_LIMITER = "after_limiter"
 
 
 def axis_limits(entry: dict) -> tuple[float | None, float | None]:
-    """The entry's acceleration and jerk limits (m/s^2, m/s^3); None where it has none."""
-    accel = entry.get("accel_limit_mps2")
-    jerk = entry.get("jerk_limit_mps3") if accel is not None else None
-    return (None if accel is None else float(accel)), (None if jerk is None else float(jerk))
+    """The entry's acceleration and jerk limits (m/s^2, m/s^3); None where it has none.
+
+    Raises
+    ------
+    ModelError
+        If a limit is not a positive number, or ``linear_part`` is not a known value.
+    """
+    out = []
+    for key in ("accel_limit_mps2", "jerk_limit_mps3"):
+        value = entry.get(key)
+        ok = value is None or (
+            isinstance(value, int | float) and not isinstance(value, bool) and value > 0
+        )
+        if not ok or (value is not None and not np.isfinite(value)):
+            raise ModelError(f"axis entry: {key} must be a positive number or null, got {value!r}")
+        out.append(None if value is None else float(value))
+    if entry.get("linear_part", SMALL_SIGNAL) not in (SMALL_SIGNAL, AFTER_LIMITER):
+        raise ModelError(
+            f"axis entry: linear_part must be {SMALL_SIGNAL!r} or {AFTER_LIMITER!r}, "
+            f"got {entry.get('linear_part')!r}"
+        )
+    accel, jerk = out
+    return accel, (jerk if accel is not None else None)
 
 
 def uniform_grid(t: np.ndarray) -> tuple[np.ndarray, float, bool]:

@@ -102,6 +102,9 @@ def estimate_limits(
     sines = [r for r in _runs(sine_runs) if r.kind == "sine"] if sine_runs is not None else []
     if not steps and not sines:
         raise DataError("estimate_limits: no step or sine runs given")
+    axes = sorted({r.axis for r in steps + sines})
+    if len(axes) > 1:
+        raise DataError(f"estimate_limits: runs on axes {', '.join(axes)}; give one axis's runs")
     rows = [_peaks(r, entry) for r in steps + sines]
     limited = [i for i, row in enumerate(rows) if row["limited"]]
     sine_lim = sorted((i for i in limited if rows[i]["kind"] == "sine"), key=_ratio(rows))

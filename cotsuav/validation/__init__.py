@@ -1,6 +1,14 @@
 """Model validation on step runs: MAPD (the paper's measure) and NRMSE fit."""
 
 from .mapd import NEAR_ZERO_FRACTION, mapd, nrmse_fit
-from .validate import simulate, validate
+from .validate import axis_entry, simulate, validate, validate_runs
 
-__all__ = ["NEAR_ZERO_FRACTION", "mapd", "nrmse_fit", "simulate", "validate"]
+__all__ = [
+    "NEAR_ZERO_FRACTION",
+    "axis_entry",
+    "mapd",
+    "nrmse_fit",
+    "simulate",
+    "validate",
+    "validate_runs",
+]
