@@ -206,7 +206,7 @@ def _fit_runs(runs: list[Run], peaks: np.ndarray, entry: dict, rng: np.random.Ge
         "jerk": float(jerk) if shown and reached else None,
         "jerk_ci95": _interval(draws[:, 1]) if shown and reached else None,
         "jerk_error_reduction": reduction,
-        "unreached_error_ratio": pinned_by,
+        "unreached_error_ratio": pinned_by if np.isfinite(pinned_by) else None,  # JSON
         "per_run": _best(fine, a_f, j_f).tolist(),
     }
 
