@@ -163,6 +163,9 @@ def identify_cmd(
         "lowest_frequency",
         help="--method paper only: lowest_frequency (the paper) or joint (K and tau by LS).",
     ),
+    strict: bool = typer.Option(
+        False, help="Refuse the file at its first bad run (default: set bad runs aside)."
+    ),
 ) -> None:
     """Identify a per-axis model (the paper's framework, or the default beyond it)."""
     from .report.tables import model_table
@@ -170,9 +173,26 @@ def identify_cmd(
 
     if settle_s is not None:
         check_option("--settle-s", settle_s)
-    model = identify_stage(data, out, plots, settle_s, gain_method, method.lower())
+    model = identify_stage(data, out, plots, settle_s, gain_method, method.lower(), strict)
+    warn_skipped(data, model["skipped_runs"])
+    excluded = model.get("excluded_runs") or {}
+    if excluded:
+        err_console.print(
+            f"note: {len(excluded)} sine run(s) kept out of the linear fit (LTI gate, "
+            f"limits); reasons in {out} under excluded_runs",
+            highlight=False,
+            soft_wrap=True,
+        )
     console.print(model_table(model))
     console.print(f"wrote {out}")
+
+
+def warn_skipped(data: Path, skipped: dict[str, str]) -> None:
+    """One warning line per run the dataset checks set aside."""
+    for run, why in skipped.items():
+        err_console.print(
+            f"warning: {data}: run {run!r} set aside: {why}", highlight=False, soft_wrap=True
+        )
 
 
 @app.command("validate")
@@ -182,12 +202,16 @@ def validate_cmd(
     data: Path = typer.Argument(..., help="Dataset file with step runs."),
     out: Path = typer.Option(..., "--out", help="Validation report to write (JSON)."),
     plots: Path | None = typer.Option(None, help="Folder for the figures."),
+    strict: bool = typer.Option(
+        False, help="Refuse the file at its first bad run (default: set bad runs aside)."
+    ),
 ) -> None:
-    """Simulate the model on every step run and score it (MAPD, NRMSE fit)."""
+    """Simulate the whole model (limits and dead time too) on every step run; score it."""
     from .report.tables import validation_table
     from .stages import validate_stage
 
-    report = validate_stage(model, data, out, plots)
+    report = validate_stage(model, data, out, plots, strict)
+    warn_skipped(data, report["skipped_runs"])
     console.print(validation_table(report))
     console.print(f"wrote {out}")
 

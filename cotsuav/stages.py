@@ -64,6 +64,11 @@ def import_stage(
     return path, int(result.frame["run"].nunique()), result.notes
 
 
+def skipped_runs(df) -> dict[str, str]:
+    """Run id -> reason, for the runs :func:`read_dataset` set aside."""
+    return {str(run): why for run, why in df.attrs.get("skipped_runs", [])}
+
+
 def identify_stage(
     data: str | os.PathLike[str],
     out: str | os.PathLike[str],
@@ -71,19 +76,24 @@ def identify_stage(
     settle_s: float | None = None,
     gain_method: str = "lowest_frequency",
     method: str = "default",
+    strict: bool = False,
 ) -> dict:
-    """Identify a model from a dataset file, write it, and optionally the figures."""
+    """Identify a model from a dataset file, write it, and optionally the figures.
+
+    Runs that break the dataset rules are set aside and named in the model's
+    ``skipped_runs`` (``strict``: the first one stops it, with its one-line error)."""
     from .identification.identify import GAIN_METHODS, METHODS
 
     if method not in METHODS:
         raise ConfigError(f"--method must be one of {', '.join(METHODS)}")
     if gain_method not in GAIN_METHODS:
         raise ConfigError(f"--gain-method must be one of {', '.join(GAIN_METHODS)}")
-    df = read_dataset(data)
+    df = read_dataset(data, strict=strict)
     kwargs = {} if settle_s is None else {"settle_s": settle_s}
     ident = ModelIdentifier(method=method, gain_method=gain_method, **kwargs).fit(
         df, source=str(data)
     )
+    ident.model_["skipped_runs"] = skipped_runs(df)
     write_model(ident.model_, out)
     if plots is not None:
         from .report import figures
@@ -101,12 +111,15 @@ def validate_stage(
     data: str | os.PathLike[str],
     out: str | os.PathLike[str],
     plots: str | os.PathLike[str] | None = None,
+    strict: bool = False,
 ) -> dict:
-    """Validate a model file on the step runs of a dataset file; write the report JSON."""
+    """Validate a model file on the step runs of a dataset file; write the report JSON
+    (bad runs set aside and named in ``skipped_runs`` unless ``strict``)."""
     model = read_model(model_path)
-    df = read_dataset(data)
+    df = read_dataset(data, strict=strict)
     report, sims = validate(model, df, source=str(data))
     report["model"] = str(model_path)
+    report["skipped_runs"] = skipped_runs(df)
     write_json(out, report)
     if plots is not None:
         from .report import figures

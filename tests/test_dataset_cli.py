@@ -125,9 +125,37 @@ def test_bad_dataset_is_refused_in_one_line(tmp_path, good, case, suffix):
     else:
         df.to_parquet(path, index=False)
     out = tmp_path / "model.json"
-    _one_line_error(_run("identify", str(path), "--out", str(out)), str(path), needle)
+    _one_line_error(_run("identify", str(path), "--out", str(out), "--strict"), str(path), needle)
     assert not out.exists()
     assert not list(tmp_path.glob(".model.json*"))  # no temp file left behind
+
+
+#: Cases that break one run only: without --strict that run is set aside and named.
+ONE_RUN = ("nan", "unsorted", "duplicate", "gap", "short-sine", "unsettled-step")
+
+
+@pytest.mark.parametrize("case", ONE_RUN)
+def test_one_bad_run_is_set_aside_named_and_the_rest_identified(tmp_path, good, case):
+    breaker, needle = CASES[case]
+    bad_run = str(good.loc[(_first_step if "step" in case else _first_sine)(good)[0], "run"])
+    path = tmp_path / "bad.parquet"
+    breaker(good).to_parquet(path, index=False)
+    out = tmp_path / "model.json"
+    result = _run("identify", str(path), "--out", str(out))
+    assert result.exit_code == 0, result.output
+    warnings = [ln for ln in result.output.splitlines() if ln.startswith("warning:")]
+    assert len(warnings) == 1, result.output
+    assert str(path) in warnings[0] and repr(bad_run) in warnings[0] and needle in warnings[0]
+    model = json.loads(out.read_text())
+    assert list(model["skipped_runs"]) == [bad_run]
+    assert needle in model["skipped_runs"][bad_run]
+    assert model["axes"]["x"]["gain"] == pytest.approx(1.16, rel=0.03)
+
+
+def test_a_file_with_no_good_run_is_still_refused(tmp_path, good):
+    path = tmp_path / "ms.parquet"
+    _milliseconds(good).to_parquet(path, index=False)
+    _one_line_error(_run("identify", str(path), "--out", str(tmp_path / "m.json")), "no usable run")
 
 
 def test_empty_and_missing_files(tmp_path):

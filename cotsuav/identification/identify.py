@@ -23,6 +23,8 @@ The paper's numbers are kept beside the default ones in every axis (``paper``).
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pandas as pd
 
@@ -31,6 +33,7 @@ from ..errors import DataError
 from .bootstrap import DEFAULT_DRAWS, bootstrap, named
 from .fit import Fit, choose_structure, denominator, fit_structure, log_h_of, time_constants
 from .frequency_response import DEFAULT_SETTLE_S, frequency_response
+from .limits import estimate_limits
 from .lti import LTIThresholds, lti_check, lti_gate
 from .paper import fit_axis_paper
 from .sharing import compare_xy
@@ -38,8 +41,10 @@ from .sharing import compare_xy
 MIN_FREQUENCIES = 6
 METHODS = ("default", "paper")
 GAIN_METHODS = ("lowest_frequency", "joint")
-#: A sine run is kept out of the linear fit when its command asks for more than this share of
-#: the estimated acceleration (K A w) or jerk (K A w^2) limit.
+#: Frequencies that must remain after the gates for a linear fit.
+MIN_GATED_FREQS = 3
+#: A sine run is kept out of the linear fit when its shaped reference asks for more than this
+#: share of the estimated acceleration or jerk limit (:func:`_limit_gate`).
 LIMIT_GATE_FRACTION = 0.9
 
 
@@ -141,9 +146,14 @@ class ModelIdentifier:
             if self.method == "paper":
                 pooled = fit_axis_paper(fr[fr["axis"].isin(["x", "y"])], self.gain_method)
             else:
-                pooled = self._fit_default(df, fr, ["x", "y"], source)
+                known = {a: _limit_keys(axes[a]) for a in ("x", "y")}
+                pooled = self._fit_default(df, fr, ["x", "y"], source, known)
+                pooled_limits = self._limits(df, "x+y", self._to_bootstrap["x+y"][0])
+                if pooled_limits is not None:
+                    pooled.update(pooled_limits)
             for axis in ("x", "y"):
                 own = {k: axes[axis][k] for k in ("gain", "time_constant_s", "delay_s")}
+                own.update(_limit_keys(axes[axis]))
                 keep = {
                     k: axes[axis][k]
                     for k in ("lti", "paper", "slopes_db_per_decade")
@@ -166,32 +176,50 @@ class ModelIdentifier:
         }
         return self
 
-    def _fit_default(self, df: pd.DataFrame, fr: pd.DataFrame, axes: list[str], source: str):
-        """The default method on the pooled sine runs of ``axes`` (module docstring)."""
-        g = fr[fr["axis"].isin(axes) & ~fr["run"].astype(str).isin(self.excluded_runs_)]
+    def _fit_default(
+        self,
+        df: pd.DataFrame,
+        fr: pd.DataFrame,
+        axes: list[str],
+        source: str,
+        known_limits: dict[str, dict] | None = None,
+    ) -> dict:
+        """The default method on the pooled sine runs of ``axes`` (module docstring).
+
+        One axis: its limits are estimated here (and again after the limit gate, on the better
+        linear part). Pooled axes: ``known_limits`` (per axis) only gate their sine runs.
+        """
         name = "+".join(axes)
-        if g["omega"].nunique() < 3:
-            raise DataError(
-                f"{source}: axis {name}: only {g['omega'].nunique()} frequencies pass the LTI "
-                "check; see excluded_runs"
-            )
-        omega, log_h, weight = _arrays(g)
-        fit, cv = choose_structure(omega, log_h, weight)
+        g = self._good(fr, axes, source)
+        fit, cv = choose_structure(*_arrays(g))
         limits = None
-        if self.limits:
-            limits = self._limits(df, axes, fit)
-            gated = _limit_gate(g, fit.params["gain"], limits)
-            if gated and g["omega"].nunique() - _lost(g, gated) >= 3:
-                self.excluded_runs_.update(gated)
-                g = g[~g["run"].astype(str).isin(gated)]
-                omega, log_h, weight = _arrays(g)
-                fit, cv = choose_structure(omega, log_h, weight)
-                limits = self._limits(df, axes, fit)
+        if self.limits and known_limits is None:
+            limits = self._limits(df, axes[0], fit)
+        for_gate = known_limits or ({axes[0]: limits} if limits else {})
+        gated = {}
+        for axis, lim in for_gate.items():
+            gated.update(_limit_gate(g[g["axis"] == axis], fit.params["gain"], lim))
+        if gated and g[~g["run"].astype(str).isin(gated)]["omega"].nunique() >= MIN_GATED_FREQS:
+            self.excluded_runs_.update(gated)
+            g = self._good(fr, axes, source)
+            fit, cv = choose_structure(*_arrays(g))
+            if known_limits is None:
+                limits = self._limits(df, axes[0], fit)
         entry = axis_entry(fit, cv, g)
         if limits is not None:
             entry.update(limits)
-        self._to_bootstrap[name] = (fit, omega, log_h, weight)
+        self._to_bootstrap[name] = (fit, *_arrays(g))
         return entry
+
+    def _good(self, fr: pd.DataFrame, axes: list[str], source: str) -> pd.DataFrame:
+        """The sine runs of ``axes`` that passed the gates; enough frequencies or an error."""
+        g = fr[fr["axis"].isin(axes) & ~fr["run"].astype(str).isin(self.excluded_runs_)]
+        if g["omega"].nunique() < MIN_GATED_FREQS:
+            raise DataError(
+                f"{source}: axis {'+'.join(axes)}: only {g['omega'].nunique()} frequencies "
+                f"pass the LTI check (at least {MIN_GATED_FREQS} needed); see excluded_runs"
+            )
+        return g
 
     def _bootstrap(self, entry: dict, name: str) -> None:
         """Add the 95 % intervals to a final entry (only those: it is the costly part)."""
@@ -201,18 +229,23 @@ class ModelIdentifier:
         entry["ci95"] = {**entry.get("ci95", {}), **bs["ci95"]}
         entry["bode_band_95"], entry["bootstrap_draws"] = bs["band"], bs["draws"]
 
-    def _limits(self, df: pd.DataFrame, axes: list[str], fit: Fit) -> dict | None:
-        """Acceleration / jerk limits from the step runs of ``axes`` (None: no step runs)."""
-        steps = [r for r in iter_runs(df) if r.kind == "step" and r.axis in axes]
-        if not steps:
+    def _limits(self, df: pd.DataFrame, axis: str, fit: Fit) -> dict | None:
+        """Acceleration / jerk limits of ``axis`` ("x+y": both, as one) from its step runs and
+        its gated sine runs (None: no step run and no gated sine run to learn them from)."""
+        names = axis.split("+")
+        # The estimator takes one axis's runs: pooled runs are all given the first's name.
+        runs = [replace(r, axis=names[0]) for r in iter_runs(df) if r.axis in names]
+        steps = [r for r in runs if r.kind == "step"]
+        sines = [r for r in runs if r.kind == "sine" and r.run in self.excluded_runs_]
+        if not steps and not sines:
             return None
-        try:
-            from .limits import estimate_limits
-        except ImportError:  # interim, until the limits module lands
-            return None
+        return estimate_limits(steps, axis_entry(fit, {}, None), sines, rng=self.seed)
 
-        linear = axis_entry(fit, {}, None)
-        return estimate_limits(steps, linear, seed=self.seed)
+
+def _limit_keys(entry: dict) -> dict:
+    """The limit fields of an entry."""
+    prefixes = ("accel_limit", "jerk_limit", "limits_")
+    return {k: v for k, v in entry.items() if k.startswith(prefixes)}
 
 
 def _arrays(g: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -223,24 +256,26 @@ def _arrays(g: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _limit_gate(g: pd.DataFrame, gain: float, limits: dict | None) -> dict[str, str]:
-    """Sine runs whose command asks for more than the estimated limits (module docstring)."""
+    """Sine runs whose shaped reference asks for more than the estimated limits.
+
+    In its linear range a jerk-limited shaper is a lag of time constant ``a/j``; the reference
+    of a sine ``A sin(w t)`` then has the acceleration ``K A w / sqrt(1 + (w a/j)^2)`` and ``w``
+    times that as jerk. A run asking for more than :data:`LIMIT_GATE_FRACTION` of either limit
+    is not in the limiter's linear range and is kept out of the linear fit.
+    """
     out: dict[str, str] = {}
     if not limits:
         return out
     a_lim, j_lim = limits.get("accel_limit_mps2"), limits.get("jerk_limit_mps3")
+    lag = a_lim / j_lim if a_lim and j_lim else 0.0
     for row in g.itertuples():
-        accel, jerk = gain * row.amplitude * row.omega, gain * row.amplitude * row.omega**2
+        accel = gain * row.amplitude * row.omega / np.hypot(1.0, row.omega * lag)
+        jerk = accel * row.omega
         if a_lim and accel > LIMIT_GATE_FRACTION * a_lim:
             out[str(row.run)] = f"asks {accel:.2g} m/s^2 of an acceleration limit of {a_lim:.2g}"
         elif j_lim and jerk > LIMIT_GATE_FRACTION * j_lim:
             out[str(row.run)] = f"asks {jerk:.2g} m/s^3 of a jerk limit of {j_lim:.2g}"
     return out
-
-
-def _lost(g: pd.DataFrame, gated: dict[str, str]) -> int:
-    """Frequencies left with no run once ``gated`` is removed."""
-    keep = g[~g["run"].astype(str).isin(gated)]
-    return g["omega"].nunique() - keep["omega"].nunique()
 
 
 def axis_entry(fit: Fit, cv: dict[str, float], g: pd.DataFrame | None) -> dict:
