@@ -141,7 +141,7 @@ def test_lti_gate_names_the_saturated_runs_and_keeps_them_out():
     assert big and big <= set(gate)
     assert not small & set(gate)
     assert all(isinstance(why, str) and why for why in gate.values())
-    model = _model(df, n_bootstrap=0)
+    model = _model(df, n_bootstrap=0, limits=False)  # the LTI gate alone
     assert set(model["excluded_runs"]) == set(gate)
     assert model["axes"]["x"]["gain"] == pytest.approx(1.0, rel=0.02)
     assert model["axes"]["x"]["time_constant_s"] == pytest.approx(0.3, rel=0.03)

@@ -285,9 +285,9 @@ def test_cli_import_then_identify_recovers_the_model(tmp_path):
     result = CliRunner().invoke(app, ["import", str(log), "--out", str(out)])
     assert result.exit_code == 0, result.output
     df = read_dataset(out)
-    # every experiment, and the release of the last step (5 m/s -> rest: a step from 5 m/s)
-    assert df["run"].nunique() == len(camp.experiments()) + 1
-    assert df["run"].iloc[-1].startswith("x-step-5-to-0-")
+    # every experiment; each step and its return to rest is one run, a pulse 0 -> A -> 0
+    assert df["run"].nunique() == len(camp.experiments())
+    assert df["run"].iloc[-1].startswith("x-pulse-5-")
     model = ModelIdentifier(gain_method="joint").fit(df).model_
     assert model["axes"]["x"]["gain"] == pytest.approx(K[0], rel=0.05)
     assert model["axes"]["x"]["time_constant_s"] == pytest.approx(TAU[0], rel=0.1)

@@ -110,3 +110,36 @@ def test_acquire_on_arducopter_sitl_identifies_the_gain_the_steps_show(arducopte
     )
     assert 0.7 < k_step < 1.3  # ArduCopter tracks velocity commands with a gain near one
     assert abs(k - k_step) <= 0.15 * k_step
+
+
+@pytest.fixture(scope="module")
+def retuned_campaign():
+    """A quick x/z campaign on ArduCopter SITL re-tuned away from its defaults."""
+    from .sitl_common import sitl_name
+
+    tune = {"WPNAV_ACCEL": 200, "WPNAV_ACCEL_Z": 80, "PSC_JERK_XY": 4}
+    camp = Campaign.for_autopilot(axes=("x", "z"), quick=True)
+    df = acquire(camp, vehicle=sitl_name(INSTANCE, **tune), note=lambda _: None)
+    if os.environ.get("COTSUAV_KEEP_SITL_DATA"):  # for looking into a failure by hand
+        df.to_parquet(os.environ["COTSUAV_KEEP_SITL_DATA"], index=False)
+    return df, {"x": tune["WPNAV_ACCEL"] / 100, "z": tune["WPNAV_ACCEL_Z"] / 100}
+
+
+def test_identified_hammerstein_model_validates_on_a_retuned_autopilot(retuned_campaign):
+    from cotsuav.validation import validate
+
+    df, configured = retuned_campaign
+    model = ModelIdentifier().fit(df, source="sitl").model_
+    report, _ = validate(model, df, source="sitl")
+    for axis, limit in configured.items():
+        e, v = model["axes"][axis], report["axes"][axis]
+        print(
+            f"SITL {axis}: {e['structure']} K={e['gain']:.3f} tau={e['time_constant_s']:.3f} "
+            f"d={e['delay_s']:.3f} a={e.get('accel_limit_mps2')} (configured {limit}) "
+            f"MAPD {v['mean_mapd_pct']:.1f} / {v['max_mapd_pct']:.1f} %"
+        )
+        assert v["mean_mapd_pct"] <= 5.0 and v["max_mapd_pct"] <= 10.0, axis
+        assert e["accel_limit_mps2"] == pytest.approx(limit, rel=0.2), axis
+        lo, hi = e["accel_limit_ci95"]
+        assert lo <= e["accel_limit_mps2"] <= hi
+        assert 0.05 < e["delay_s"] < 0.4 or e["structure"] == "second_order", axis

@@ -89,8 +89,8 @@ def test_pulse_out_and_back_and_non_zero_start_steps_are_validated(jerk):
     # The true model, 20 mm/s sensor noise: the score is the noise's (largest where the
     # response passes close to its start level, out and back).
     assert all(r["mapd_pct"] < 2.0 for r in rows.values()), rows
-    # Held at 1 m/s, the vehicle flies at its stabilizer gain, 1.134 m/s: the start level.
-    assert rows["x-step-1to3"]["start_level_mps"] == pytest.approx(1.134, abs=0.02)
+    # Held at 1 m/s, the vehicle flies at its stabilizer gain (1.164 m/s): the start level.
+    assert rows["x-step-1to3"]["start_level_mps"] == pytest.approx(p.stabilizer_gain[0], abs=0.02)
     assert rows["x-pulse-2"]["start_level_mps"] == pytest.approx(0.0, abs=0.02)
     paper, sims = validate(_model(_paper_entry(**limits)), df)
     assert paper["overall"]["max_mapd_pct"] < 6.0

@@ -106,11 +106,13 @@ class Campaign:
     ) -> Campaign:
         """The campaign for a real or SITL autopilot flown in one session (one take-off).
 
-        The paper's range 0.4-15 rad/s (10 frequencies; ``quick``: 6, the fewest
-        ``identify`` accepts); sine amplitudes 0.5 and 1 m/s on x/y, 0.3 and 0.6 m/s on z
-        (``quick``: 1 and 0.5 m/s), so the slowest sine travels at most 2 A / omega = 5 m;
-        steps out and back of 1 and 2 m/s (z: 0.5 and 0.8 m/s; ``quick``: 1 and 0.5 m/s) held
-        6 s each way (``quick``: 5 s), at most 12 m out. Every run is centred on a point 5 m
+        The paper's range 0.4-15 rad/s (10 frequencies; ``quick``: 6 over 0.4-8 rad/s, the
+        fewest ``identify`` accepts, and no higher: above that an autopilot's own limits leave
+        nothing linear to measure); sine amplitudes 0.5 and 1 m/s on x/y, 0.3 and 0.6 m/s on z
+        (two amplitudes, so the LTI gate can see a limiter lower the larger one's gain), so
+        the slowest sine travels at most 2 A / omega = 5 m; steps out and back of 1 and 2 m/s
+        (z: 0.5 and 0.8 m/s; the reversal asks for twice that, so the acceleration limit shows)
+        held 6 s each way (``quick``: 5 s), at most 12 m out. Every run is centred on a point 5 m
         above the take-off point, so nothing goes further than 6 m from it horizontally
         (the default geofence is +-20 m) or outside 2.6-7.4 m of height (fence 0.5-10 m), and
         no command exceeds 2 m/s (limits 5 m/s horizontal, 3 m/s vertical). Flight time:
@@ -126,11 +128,11 @@ class Campaign:
         )
         if quick:
             return cls(
-                omegas=tuple(np.geomspace(0.4, 15.0, 6).round(4)),
-                sine_amplitudes_xy=(1.0,),
-                sine_amplitudes_z=(0.5,),
-                step_heights_xy=(1.0,),
-                step_heights_z=(0.5,),
+                omegas=tuple(np.geomspace(0.4, 8.0, 6).round(4)),
+                sine_amplitudes_xy=(0.5, 1.0),
+                sine_amplitudes_z=(0.3, 0.6),
+                step_heights_xy=(1.0, 2.0),
+                step_heights_z=(0.5, 0.8),
                 periods=2,
                 min_sine_s=8.0,
                 step_hold_s=5.0,

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
+from scipy.signal import lombscargle
 
 from ..dataset import Run, iter_runs
 
@@ -52,25 +53,38 @@ def _phasor(t: np.ndarray, x: np.ndarray, omega: float) -> complex:
     return complex(a, b)
 
 
-def peak_frequency(t: np.ndarray, x: np.ndarray) -> float:
-    """Frequency (rad/s) of the largest spectral peak of ``x``, refined by parabolic fit.
+#: The output's peak is searched over this band around the input frequency (ratios) ...
+PEAK_SEARCH_BAND = (0.25, 4.0)
+#: ... on this many log-spaced frequencies, then refined by a parabola.
+PEAK_SEARCH_POINTS = 161
 
-    Telemetry is not sampled evenly: ``x`` is first interpolated onto a uniform grid at the
-    mean sample rate (an FFT assumes one).
+
+def peak_frequency(t: np.ndarray, x: np.ndarray, omega: float | None = None) -> float:
+    """Frequency (rad/s) of the largest spectral peak of ``x``, refined by a parabola.
+
+    The spectrum is the Lomb-Scargle periodogram (``scipy.signal.lombscargle``) of ``x`` with
+    its mean removed: unlike an FFT it needs no even sampling (telemetry is
+    not) and no window, so a record of one or two periods still peaks where it should. With
+    ``omega`` the search covers :data:`PEAK_SEARCH_BAND` around it; else 1/duration to Nyquist.
     """
-    n = len(x)
-    dt = float((t[-1] - t[0]) / (n - 1))
-    grid = t[0] + dt * np.arange(n)
-    x = np.interp(grid, t, x)
+    t = np.asarray(t, dtype=float) - t[0]
+    x = np.asarray(x, dtype=float)
     x = x - x.mean()
-    nfft = 1 << int(np.ceil(np.log2(n * 8)))  # zero-pad for a fine grid
-    spec = np.abs(np.fft.rfft(x * np.hanning(n), nfft))
-    k = int(np.argmax(spec[1:])) + 1
-    if 0 < k < len(spec) - 1:
-        a, b, c = np.log(spec[k - 1 : k + 2] + 1e-300)
+    if omega is None:
+        dt = float(np.median(np.diff(t)))
+        lo, hi = 2 * np.pi / max(t[-1], dt), np.pi / dt
+    else:
+        lo, hi = omega * PEAK_SEARCH_BAND[0], omega * PEAK_SEARCH_BAND[1]
+    w = np.geomspace(lo, hi, PEAK_SEARCH_POINTS)
+    p = lombscargle(t, x, w)
+    k = int(np.argmax(p))
+    lw = np.log(w)
+    if 0 < k < len(w) - 1:
+        a, b, c = p[k - 1 : k + 2]
         denom = a - 2 * b + c
-        k = k + (0.5 * (a - c) / denom if denom != 0 else 0.0)
-    return float(2 * np.pi * k / (nfft * dt))
+        shift = 0.5 * (a - c) / denom if denom != 0 else 0.0
+        return float(np.exp(lw[k] + shift * (lw[1] - lw[0])))
+    return float(w[k])
 
 
 def sine_response(run: Run, settle_s: float = DEFAULT_SETTLE_S) -> SineResponse:
@@ -93,7 +107,7 @@ def sine_response(run: Run, settle_s: float = DEFAULT_SETTLE_S) -> SineResponse:
         omega=run.omega,
         gain=abs(h),
         phase_deg=float(np.degrees(np.angle(h))),
-        peak_omega=peak_frequency(t, y),
+        peak_omega=peak_frequency(t, y, run.omega),
         distortion=float(harmonics / fundamental) if fundamental > 0 else float("inf"),
         coherence=coherence,
         periods=periods,

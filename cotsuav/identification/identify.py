@@ -148,9 +148,6 @@ class ModelIdentifier:
             else:
                 known = {a: _limit_keys(axes[a]) for a in ("x", "y")}
                 pooled = self._fit_default(df, fr, ["x", "y"], source, known)
-                pooled_limits = self._limits(df, "x+y", self._to_bootstrap["x+y"][0])
-                if pooled_limits is not None:
-                    pooled.update(pooled_limits)
             for axis in ("x", "y"):
                 own = {k: axes[axis][k] for k in ("gain", "time_constant_s", "delay_s")}
                 own.update(_limit_keys(axes[axis]))
@@ -161,8 +158,13 @@ class ModelIdentifier:
                 }
                 axes[axis] = {**pooled, **keep, "separate_fit": own}
         if self.method == "default":
-            for axis, entry in axes.items():
-                self._bootstrap(entry, "x+y" if shared and axis in "xy" else axis)
+            groups = {("x+y" if shared and a in "xy" else a) for a in axes}
+            for name in sorted(groups):
+                final = self._limits(df, name, self._to_bootstrap[name][0]) if self.limits else None
+                for axis in name.split("+"):
+                    if final is not None:
+                        axes[axis].update(final)
+                    self._bootstrap(axes[axis], name)
         self.model_ = {
             "schema": "cotsuav.model/2",
             "method": self.method,
@@ -186,8 +188,9 @@ class ModelIdentifier:
     ) -> dict:
         """The default method on the pooled sine runs of ``axes`` (module docstring).
 
-        One axis: its limits are estimated here (and again after the limit gate, on the better
-        linear part). Pooled axes: ``known_limits`` (per axis) only gate their sine runs.
+        One axis: its limits are estimated here, from the first linear fit, to gate the sine
+        runs (:meth:`fit` estimates them again on the final linear part). Pooled axes:
+        ``known_limits`` (per axis) gate their sine runs.
         """
         name = "+".join(axes)
         g = self._good(fr, axes, source)
@@ -203,8 +206,6 @@ class ModelIdentifier:
             self.excluded_runs_.update(gated)
             g = self._good(fr, axes, source)
             fit, cv = choose_structure(*_arrays(g))
-            if known_limits is None:
-                limits = self._limits(df, axes[0], fit)
         entry = axis_entry(fit, cv, g)
         if limits is not None:
             entry.update(limits)
