@@ -206,3 +206,22 @@ def test_cutoff_frequency_interpolates_in_log_frequency():
     # -3 dB is halfway in dB, so halfway in log10(w): sqrt(10).
     assert cutoff_frequency(w, db) == pytest.approx(np.sqrt(10.0))
     assert cutoff_frequency(w, np.array([0.0, -1.0])) is None
+
+
+def test_model_file_round_trip_gives_the_linear_part_and_the_limits_beside_it(tmp_path):
+    from cotsuav.experiments import acquire
+    from cotsuav.identification import load_axes, load_model, write_model
+
+    params = BuiltinParams(rate_limit_mps2=(2.0, 2.0, 1.0), jerk_limit_mps3=(6.0, 6.0, 4.0))
+    df = acquire(
+        Campaign.for_autopilot(axes=("x",), quick=True), vehicle="builtin", params=params, seed=2
+    )
+    model = _model(df, n_bootstrap=20)
+    path = write_model(model, tmp_path / "m.json")
+    axes = load_axes(path)
+    e = model["axes"]["x"]
+    assert ct.dcgain(axes["x"].tf) == pytest.approx(e["gain"], rel=1e-9)
+    assert ct.dcgain(load_model(path)["x"]) == pytest.approx(e["gain"], rel=1e-9)
+    assert axes["x"].delay_s == pytest.approx(e["delay_s"])
+    assert axes["x"].accel_limit_mps2 == pytest.approx(2.0, rel=0.2)
+    assert e["gain"] == pytest.approx(1.16, rel=0.05)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import control as ct
@@ -99,6 +100,41 @@ def transfer_functions(model: dict) -> dict[str, ct.TransferFunction]:
 def load_model(path: str | os.PathLike[str]) -> dict[str, ct.TransferFunction]:
     """Read a model file and return ``{"x": G_x, "y": G_y, "z": G_z}`` (python-control)."""
     return transfer_functions(read_model(path))
+
+
+@dataclass(frozen=True)
+class AxisModel:
+    """One axis of a model file: the linear part and what stands beside it.
+
+    Attributes
+    ----------
+    tf : control.TransferFunction
+        Velocity over command (m/s per m/s), delay not included.
+    delay_s : float
+        Dead time on the command (s).
+    accel_limit_mps2, jerk_limit_mps3 : float or None
+        The command shaping's limits in vehicle-velocity units (None: none identified).
+    """
+
+    tf: ct.TransferFunction
+    delay_s: float
+    accel_limit_mps2: float | None
+    jerk_limit_mps3: float | None
+
+
+def load_axes(path: str | os.PathLike[str]) -> dict[str, AxisModel]:
+    """Read a model file: per axis the transfer function, its dead time and its limits."""
+    model = read_model(path)
+    tfs = transfer_functions(model)
+    return {
+        axis: AxisModel(
+            tf=tfs[axis],
+            delay_s=float(entry.get("delay_s", 0.0)),
+            accel_limit_mps2=entry.get("accel_limit_mps2"),
+            jerk_limit_mps3=entry.get("jerk_limit_mps3"),
+        )
+        for axis, entry in model["axes"].items()
+    }
 
 
 def first_order_model(gain: float, tau: float, axis: str = "x") -> dict:
