@@ -1,13 +1,17 @@
 """Time the identification of the full default campaign (target: <= 2 s).
 
 Prints samples per second and the ratio against a baseline measured in the same process:
-one least-squares sine fit per run (the least any frequency-response method must do).
+one least-squares sine fit per run (the least any frequency-response method must do); the
+default method (gates, complex fits, cross-validation, limits, bootstrap) and the paper's
+steps, on the built-in vehicle and on the built-in vehicle with an autopilot's command shaping
+(0.2 s dead time, 2.5 / 1.0 m/s^2, 5 m/s^3), flown with the autopilot campaign.
 
     python benchmarks/bench_identify.py
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -15,6 +19,11 @@ import numpy as np
 from cotsuav.dataset import iter_runs, validate_dataset
 from cotsuav.experiments import Campaign, acquire
 from cotsuav.identification import ModelIdentifier
+from cotsuav.vehicles.builtin import DEFAULT_PARAMS
+
+AUTOPILOT = dataclasses.replace(
+    DEFAULT_PARAMS, delay_s=0.2, rate_limit_mps2=(2.5, 2.5, 1.0), jerk_limit_mps3=(5.0,) * 3
+)
 
 TARGET_S = 2.0
 
@@ -42,10 +51,15 @@ def main() -> None:
     n = len(df)
     t_val = best_of(lambda: validate_dataset(df))
     t_id = best_of(lambda: ModelIdentifier().fit(df))
+    t_paper = best_of(lambda: ModelIdentifier(method="paper").fit(df))
     t_base = best_of(lambda: baseline(df))
+    shaped = acquire(Campaign.for_autopilot(), vehicle="builtin", params=AUTOPILOT, seed=0)
+    t_shaped = best_of(lambda: ModelIdentifier().fit(shaped))
     print(f"campaign: {df['run'].nunique()} runs, {n} samples, acquired in {t_acq:.2f} s")
     print(f"validate dataset : {t_val:.3f} s ({n / t_val / 1e6:.2f} M samples/s)")
     print(f"identify         : {t_id:.3f} s ({n / t_id / 1e6:.2f} M samples/s)")
+    print(f"identify (paper) : {t_paper:.3f} s")
+    print(f"identify, shaped autopilot campaign ({shaped['run'].nunique()} runs): {t_shaped:.3f} s")
     print(f"baseline sine LS : {t_base:.3f} s; identify / baseline = {t_id / t_base:.1f}x")
     print(
         f"target {TARGET_S:.1f} s: {'met' if t_id <= TARGET_S else 'MISSED'} "

@@ -130,7 +130,10 @@ def test_the_autopilot_campaign_stays_well_inside_the_fence_and_speed_limits(qui
     sines = [e for e in exps if e.kind == "sine"]
     for axis in "xyz":
         w = sorted({e.omega for e in sines if e.axis == axis})
-        assert w[0] == pytest.approx(0.4) and w[-1] == pytest.approx(15.0) and len(w) >= 6
+        top = 8.0 if quick else 15.0  # quick: no higher than an autopilot leaves linear
+        assert w[0] == pytest.approx(0.4) and w[-1] == pytest.approx(top) and len(w) >= 6
+        amps = {e.amplitude for e in sines if e.axis == axis}
+        assert len(amps) == 2  # two amplitudes: the LTI gate sees a limiter
     for e in exps:
         limit = o.max_speed_z_mps if e.axis == "z" else o.max_speed_xy_mps
         t = np.arange(0.0, e.duration_s, 1e-3)
@@ -147,7 +150,7 @@ def test_the_autopilot_campaign_stays_well_inside_the_fence_and_speed_limits(qui
     minutes = camp.flight_time_s() / 60
     runs_and_rests = minutes + len(exps) * 10 / 60  # ~10 s to return and rest before a run
     if quick:
-        assert 3 <= minutes <= 6 and runs_and_rests <= 10
+        assert 6 <= minutes <= 12 and runs_and_rests <= 20
     else:
         assert 20 <= minutes <= 30 and runs_and_rests <= 45
 
