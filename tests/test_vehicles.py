@@ -34,11 +34,11 @@ def test_steady_state_gain_and_delay_of_the_default_vehicle():
     # The command acts after the transport delay: exactly delay_steps samples still at rest.
     assert np.all(vel[:delay_steps] == 0.0)
     assert np.all(vel[delay_steps] > 0.0)
-    # The PI zero sits on the drag pole: no slow overshoot, only the attitude loop's, tiny.
+    # The slight overshoot the paper saw (the PI's slow pole-zero pair): a few per cent.
     overshoot = vel.max(axis=0) / vel[-1] - 1
-    assert np.all(overshoot < 0.005)
-    # First order at the nominal mass: 63 % of the final value after tau (+ the dead time
-    # and the attitude loop's ~0.04 s), tau = 0.75 s on x/y and 0.30 s on z.
+    assert np.all((overshoot > 0.01) & (overshoot < 0.10))
+    # Nearly first order: 63 % of the final value after about tau (from the end of the dead
+    # time), tau = 0.75 s on x/y and 0.30 s on z.
     t63 = (np.argmax(vel >= 0.632 * vel[-1], axis=0) * QUIET.dt) - QUIET.delay_s
     np.testing.assert_allclose(t63, [0.75, 0.75, 0.30], atol=0.06)
 

@@ -19,16 +19,18 @@ Per axis (ENU; index 0 = x East, 1 = y North, 2 = z Up) the vehicle is
   the payload's weight acts on z only);
 * measured velocity and position with white **sensor noise**.
 
-The integral gain puts the PI zero on the drag pole (``ki = kp c / m0``), so at the nominal
-mass the velocity loop is first order; the attitude loop and the delay are the unmodelled
-dynamics. The defaults (:data:`DEFAULT_PARAMS`) were solved for so that the vehicle's *true*
-response, fitted over the campaign band 0.4-15 rad/s (complex response, with a dead time), is the
-paper's ``Gx = Gy = 1.16/(1+0.75 s)`` and ``Gz = 0.98/(1+0.30 s)``, with about 0.085 s of
-equivalent dead time (0.04 s delay, the attitude loop, the 50 Hz sampling). The paper's own steps
-(``K`` read at 0.4 rad/s) read ``K`` low, as they do on any first-order vehicle:
-``1/sqrt(1 + (0.4 tau)^2)``. A payload makes the vehicle slower and breaks the cancellation, and,
-on z, makes it sink until the integrator has learned the extra weight; the stabilizer is never
-told. Wind pushes the vehicle downwind until the integrator catches up, and gusts keep pushing it.
+The defaults (:data:`DEFAULT_PARAMS`) were solved for so that the vehicle's *true* response,
+fitted over the campaign band 0.4-15 rad/s (complex response, with a dead time), is the paper's
+``Gx = Gy = 1.16/(1+0.75 s)`` and ``Gz = 0.98/(1+0.30 s)``, with about 0.085 s of equivalent
+dead time (0.04 s delay, the attitude loop, the 50 Hz sampling). The unmodelled dynamics are
+the attitude loop and the PI's slow pole-zero pair: the integral gain is above the one that
+would cancel the drag pole (``ki = kp c / m0``: 1.6 x on x/y, 2.5 x on z), so a step overshoots
+by a few per cent and then settles slowly to the maker's scaling ``stabilizer_gain`` (7 % below
+the band's K), as the paper's steps did (its MAPD: 9 % mean, 16 % max). The paper's own steps
+(``K`` read at 0.4 rad/s) read ``K`` low here, as on any first-order vehicle
+(``1/sqrt(1 + (0.4 tau)^2)``). A payload makes the vehicle slower and, on z, makes it sink
+until the integrator has learned the extra weight; the stabilizer is never told. Wind pushes
+the vehicle downwind until the integrator catches up, and gusts keep pushing it.
 
 The model is linear between payload changes, so each step is the exact zero-order-hold
 discretisation (matrix exponential), computed once per mass and applied to all ``n``
@@ -62,11 +64,11 @@ class BuiltinParams:
     #: Nominal (take-off) mass the stabilizer computes with (kg).
     mass_kg: float = 6.0
     #: Stabilizer velocity-loop proportional gain kp (1/s).
-    kp: tuple[float, float, float] = _axes(1.2535, 1.2535, 2.9648)
+    kp: tuple[float, float, float] = _axes(1.3341, 1.3341, 3.1161)
     #: Stabilizer velocity-loop integral gain ki (1/s^2).
-    ki: tuple[float, float, float] = _axes(0.2507, 0.2507, 0.5930)
+    ki: tuple[float, float, float] = _axes(0.4269, 0.4269, 1.5580)
     #: Scale from command to velocity reference (the maker's calibration).
-    stabilizer_gain: tuple[float, float, float] = _axes(1.1641, 1.1641, 0.9822)
+    stabilizer_gain: tuple[float, float, float] = _axes(1.0789, 1.0789, 0.9121)
     #: Linear drag coefficient c (N s/m).
     drag_ns_per_m: tuple[float, float, float] = _axes(1.2, 1.2, 1.2)
     #: Natural frequency (rad/s) and damping of the attitude / thrust loop.
