@@ -53,37 +53,44 @@ def _phasor(t: np.ndarray, x: np.ndarray, omega: float) -> complex:
     return complex(a, b)
 
 
-#: The output's peak is searched over this band around the input frequency (ratios) ...
+#: The output's peak is searched over this band around the input frequency (ratios), first on
+#: a coarse log grid, then on a fine one around the coarse peak, then refined by a parabola.
 PEAK_SEARCH_BAND = (0.25, 4.0)
-#: ... on this many log-spaced frequencies, then refined by a parabola.
-PEAK_SEARCH_POINTS = 161
+PEAK_COARSE_POINTS = 41
+PEAK_FINE_POINTS = 21
+#: Samples kept per period of the highest frequency searched (the rest are not needed).
+PEAK_SAMPLES_PER_PERIOD = 16
 
 
 def peak_frequency(t: np.ndarray, x: np.ndarray, omega: float | None = None) -> float:
-    """Frequency (rad/s) of the largest spectral peak of ``x``, refined by a parabola.
+    """Frequency (rad/s) of the largest spectral peak of ``x``.
 
     The spectrum is the Lomb-Scargle periodogram (``scipy.signal.lombscargle``) of ``x`` with
-    its mean removed: unlike an FFT it needs no even sampling (telemetry is
-    not) and no window, so a record of one or two periods still peaks where it should. With
-    ``omega`` the search covers :data:`PEAK_SEARCH_BAND` around it; else 1/duration to Nyquist.
+    its mean removed: unlike an FFT it needs no even sampling (telemetry is not) and no window,
+    so a record of one or two periods still peaks where it should. With ``omega`` the search
+    covers :data:`PEAK_SEARCH_BAND` around it; else 1/duration to Nyquist.
     """
     t = np.asarray(t, dtype=float) - t[0]
     x = np.asarray(x, dtype=float)
-    x = x - x.mean()
+    dt = float(np.median(np.diff(t)))
     if omega is None:
-        dt = float(np.median(np.diff(t)))
         lo, hi = 2 * np.pi / max(t[-1], dt), np.pi / dt
     else:
         lo, hi = omega * PEAK_SEARCH_BAND[0], omega * PEAK_SEARCH_BAND[1]
-    w = np.geomspace(lo, hi, PEAK_SEARCH_POINTS)
+    stride = max(1, int(2 * np.pi / hi / dt / PEAK_SAMPLES_PER_PERIOD))
+    t, x = t[::stride], x[::stride]
+    x = x - x.mean()
+    coarse = np.geomspace(lo, hi, PEAK_COARSE_POINTS)
+    k = int(np.argmax(lombscargle(t, x, coarse)))
+    step = np.log(coarse[1] / coarse[0])
+    w = np.exp(np.log(coarse[k]) + np.linspace(-step, step, PEAK_FINE_POINTS))
     p = lombscargle(t, x, w)
     k = int(np.argmax(p))
-    lw = np.log(w)
     if 0 < k < len(w) - 1:
         a, b, c = p[k - 1 : k + 2]
         denom = a - 2 * b + c
         shift = 0.5 * (a - c) / denom if denom != 0 else 0.0
-        return float(np.exp(lw[k] + shift * (lw[1] - lw[0])))
+        return float(w[k] * np.exp(shift * np.log(w[1] / w[0])))
     return float(w[k])
 
 
