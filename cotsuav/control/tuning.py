@@ -2,8 +2,10 @@
 
 What a developer without a model does, done exhaustively: fly a test move with every
 candidate ``(k_p, k_d)`` on the nominal vehicle without wind, and keep the pair that settles
-into the band soonest. Horizontal gains are tuned on an x move and used for x and y; the
-vertical gains on a z move.
+into the band soonest -- of the pairs within :data:`SETTLE_TIE_FRACTION` of the soonest, the
+gentlest (smallest ``k_p``, then ``k_d``): times that close are no real difference, and lower
+gains leave more margin for what the nominal vehicle lacks. Horizontal gains are tuned on an x
+move and used for x and y; the vertical gains on a z move.
 
 On a batched backend all candidates of one move fly together in one batch (16 x 8 grid).
 Any other backend flies a coarser grid (6 x 4): a simulator of one vehicle per instance
@@ -30,6 +32,17 @@ COARSE_KD_GRID = (0.0, 0.2, 0.5, 0.8)
 TEST_MOVES = {"x": np.array([5.0, 0.0, 0.0]), "z": np.array([0.0, 0.0, 2.0])}
 #: Longest test flight (s) of one candidate on an autopilot simulator.
 SESSION_DURATION_S = 20.0
+
+
+#: Settle times within this fraction of the soonest count as a tie (the gentlest pair wins).
+SETTLE_TIE_FRACTION = 0.05
+
+
+def gentlest_of_the_fastest(settle: np.ndarray) -> int:
+    """Index of the first candidate (grid order: ``k_p`` then ``k_d`` ascending) whose settle
+    time is within :data:`SETTLE_TIE_FRACTION` of the soonest."""
+    fastest = float(np.min(settle))
+    return int(np.flatnonzero(settle <= fastest * (1.0 + SETTLE_TIE_FRACTION))[0])
 
 
 def _settle_times(
@@ -130,7 +143,7 @@ def tune_pd(
                         progress(offset + done, total)
         if progress is not None:
             progress(offset + len(grid), total)
-        i = int(np.argmin(settle))
+        i = gentlest_of_the_fastest(settle)
         best[axis] = {"kp": float(grid[i, 0]), "kd": float(grid[i, 1])}
         record[axis] = {
             "test_move_m": move.tolist(),
