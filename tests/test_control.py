@@ -340,17 +340,17 @@ def test_braking_limit_survives_a_profile_switch():
 
 
 def test_an_identified_delay_and_limit_go_into_the_design():
-    from cotsuav.control.design import DesignSpec, loop_delay
+    from cotsuav.control.design import FITTED_DELAY_MARGIN_S, DesignSpec, loop_delay
 
     spec = DesignSpec()
     model = paper_model()
     slow = {**model["axes"]["x"], "delay_s": 0.35, "delay_fitted": True, "accel_limit_mps2": 1.5}
     model["axes"] = {**model["axes"], "x": slow}
-    # A fitted dead time is the model's own (no 0.1 s default under it), plus the margin.
-    assert loop_delay(slow, spec) == pytest.approx(0.35 + spec.delay_margin_s)
+    # A fitted dead time is known: no 0.1 s default under it, only the loop's own sampling.
+    assert loop_delay(slow, spec) == pytest.approx(0.35 + FITTED_DELAY_MARGIN_S)
     assert loop_delay({**slow, "delay_s": 0.05}, spec) == pytest.approx(spec.min_loop_delay_s)
     gains = design_smc(model, spec)["profiles"]["unladen"]
-    budget = 0.5 / (0.35 + spec.delay_margin_s)
+    budget = 0.5 / (0.35 + FITTED_DELAY_MARGIN_S)
     assert gains["x"]["q"] == pytest.approx(0.6 * budget)
     assert gains["x"]["a_brake"] == pytest.approx(0.8 * 1.5)
     # The axis without either keeps the floor and the default limit.

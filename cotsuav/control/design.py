@@ -1,9 +1,10 @@
 """From a model file to controller gains: the documented design rule and the profiles.
 
-Design rule, per axis, for a model ``K / (1 + tau s)``. The loop delay ``d`` is what the model
-says (the dead time ``delay_s`` it fitted on the phase; else the paper method's
+Design rule, per axis, for a model ``K / (1 + tau s)``. The loop delay ``d`` is the dead time
+``delay_s`` the identification fitted on the phase plus :data:`FITTED_DELAY_MARGIN_S` (0.04 s,
+the loop's own sampling); for a model without a fitted one, what it says (the paper method's
 ``phase_delay_estimate_s``, at least its ``delay_s``; :data:`DEFAULT_DELAY_S` if it says
-nothing) plus a margin ``delay_margin_s`` (0.1 s) for what it does not, and never less than
+nothing) plus a margin ``delay_margin_s`` (0.1 s) for what it does not; never less than
 ``min_loop_delay_s`` (0.3 s): what a COTS autopilot's own command shaping (acceleration and jerk
 limits, about 0.2 s of dead time on ArduCopter and PX4 SITL) and its telemetry link add to a
 model identified elsewhere. ``DesignSpec(delay_s=...)`` sets ``d`` outright.
@@ -47,6 +48,9 @@ AXES = ("x", "y", "z")
 DEFAULT_DELAY_S = 0.1
 #: Added to the model's own delay for what it does not know (s).
 DELAY_MARGIN_S = 0.1
+#: Added to a dead time the identification fitted (s): the control loop's own sampling and
+#: link (two 50 Hz telemetry periods), the one part of the loop the fit did not see.
+FITTED_DELAY_MARGIN_S = 0.04
 #: The smallest loop delay a design assumes (s): a COTS autopilot's shaping and link.
 MIN_LOOP_DELAY_S = 0.3
 DEFAULT_U_MAX = {"x": 3.0, "y": 3.0, "z": 1.5}
@@ -128,8 +132,8 @@ def loop_delay(entry: dict, spec: DesignSpec) -> float:
     """The loop delay ``d`` (s) the design budgets for one model axis (module docstring)."""
     if spec.delay_s is not None:
         return max(float(spec.delay_s), 0.02)
-    if entry.get("delay_fitted"):  # a dead time fitted on the phase (the default method)
-        own = float(entry["delay_s"])
+    if entry.get("delay_fitted"):  # a dead time fitted on the phase: known, no margin for it
+        return max(float(entry["delay_s"]) + FITTED_DELAY_MARGIN_S, spec.min_loop_delay_s)
     else:
         est = entry.get("phase_delay_estimate_s")
         own = max(DEFAULT_DELAY_S if est is None else float(est), float(entry.get("delay_s", 0.0)))
