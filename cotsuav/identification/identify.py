@@ -31,7 +31,7 @@ import pandas as pd
 from ..dataset import iter_runs
 from ..errors import DataError
 from .bootstrap import DEFAULT_DRAWS, bootstrap, named
-from .fit import Fit, choose_structure, denominator, fit_structure, log_h_of, time_constants
+from .fit import Fit, choose_structure, denominator, log_h_of, time_constants
 from .frequency_response import DEFAULT_SETTLE_S, frequency_response
 from .limits import estimate_limits
 from .lti import LTIThresholds, lti_check, lti_gate
@@ -314,9 +314,3 @@ def _paper_summary(paper: dict) -> dict:
     out["slopes_db_per_decade"] = paper["slopes_db_per_decade"]
     out["tau_range_s"] = paper["tau_range_s"]
     return out
-
-
-def refit(structure: str, g: pd.DataFrame) -> Fit:
-    """Fit one named structure on a frequency-response table (for tests and comparisons)."""
-    omega, log_h, weight = _arrays(g)
-    return fit_structure(structure, omega, log_h, weight)
