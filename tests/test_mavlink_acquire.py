@@ -142,7 +142,8 @@ def test_the_autopilot_campaign_stays_well_inside_the_fence_and_speed_limits(qui
         # the path of a unit-gain vehicle, integrated from the run's start point
         path = e.start_m[e.axis_index] + np.concatenate([[0.0], np.cumsum(u[1:] * 1e-3)])
         if e.axis == "z":
-            assert path.min() >= o.min_height_m + 2.0 and path.max() <= o.fence_height_m - 2.5
+            assert path.min() >= o.min_height_m + 2.0 - 1e-9  # (rounding of the sum)
+            assert path.max() <= o.fence_height_m - 2.5 + 1e-9
         else:
             assert np.abs(path).max() <= 0.35 * o.fence_xy_m, e.run
         if e.kind == "step":  # out and back: it ends near where it started

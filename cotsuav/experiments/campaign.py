@@ -83,7 +83,7 @@ class Campaign:
     sine_amplitudes_xy: tuple[float, ...] = (0.5, 1.5, 3.0, 5.0)
     sine_amplitudes_z: tuple[float, ...] = (0.5, 1.0, 2.0, 3.0)
     step_heights_xy: tuple[float, ...] = (1.0, 2.0, 3.0, 4.0, 5.0)
-    step_heights_z: tuple[float, ...] = (1.0, 2.0, 3.0)
+    step_heights_z: tuple[float, ...] = (1.0, 2.0, 2.5)
     #: Settling time before the periods that are analysed (s).
     settle_s: float = 5.0
     #: Settled periods recorded per sine run.
@@ -110,13 +110,14 @@ class Campaign:
         fewest ``identify`` accepts, and no higher: above that an autopilot's own limits leave
         nothing linear to measure); sine amplitudes 0.5 and 1 m/s on x/y, 0.3 and 0.6 m/s on z
         (two amplitudes, so the LTI gate can see a limiter lower the larger one's gain), so
-        the slowest sine travels at most 2 A / omega = 5 m; steps out and back of 1 and 2 m/s
-        (z: 0.5 and 0.8 m/s; the reversal asks for twice that, so the acceleration limit shows)
-        held 6 s each way (``quick``: 5 s), at most 12 m out. Every run is centred on a point 5 m
-        above the take-off point, so nothing goes further than 6 m from it horizontally
-        (the default geofence is +-20 m) or outside 2.6-7.4 m of height (fence 0.5-10 m), and
-        no command exceeds 2 m/s (limits 5 m/s horizontal, 3 m/s vertical). Flight time:
-        about 26 min of runs (``quick``: 5 min), see :meth:`flight_time_s`, plus the return
+        the slowest sine travels at most 2 A / omega = 5 m; steps out and back of 1, 2 and
+        2.5 m/s (z: 0.5, 0.8 and 1 m/s; the reversal asks for twice that, so the acceleration
+        limit shows, and the largest holds it long enough, about 2 s, to tell it from the jerk
+        limit) held 5 s each way, at most 12.5 m out. Every run is centred on a point 5 m
+        above the take-off point, so nothing goes further than 6.3 m from it horizontally
+        (the default geofence is +-20 m) or outside 2.5-7.5 m of height (fence 0.5-10 m), and
+        no command exceeds 2.5 m/s (limits 5 m/s horizontal, 3 m/s vertical). Flight time:
+        about 27 min of runs (``quick``: 12 min), see :meth:`flight_time_s`, plus the return
         to the start point and the rest there before each run.
         """
         common = dict(
@@ -131,8 +132,8 @@ class Campaign:
                 omegas=tuple(np.geomspace(0.4, 8.0, 6).round(4)),
                 sine_amplitudes_xy=(0.5, 1.0),
                 sine_amplitudes_z=(0.3, 0.6),
-                step_heights_xy=(1.0, 2.0),
-                step_heights_z=(0.5, 0.8),
+                step_heights_xy=(1.0, 2.0, 2.5),
+                step_heights_z=(0.5, 0.8, 1.0),
                 periods=2,
                 min_sine_s=8.0,
                 step_hold_s=5.0,
@@ -142,11 +143,11 @@ class Campaign:
             omegas=tuple(np.geomspace(0.4, 15.0, 10).round(4)),
             sine_amplitudes_xy=(0.5, 1.0),
             sine_amplitudes_z=(0.3, 0.6),
-            step_heights_xy=(1.0, 2.0),
-            step_heights_z=(0.5, 0.8),
+            step_heights_xy=(1.0, 2.0, 2.5),
+            step_heights_z=(0.5, 0.8, 1.0),
             periods=4,
             min_sine_s=12.0,
-            step_hold_s=6.0,
+            step_hold_s=5.0,
             **common,
         )
 

@@ -11,13 +11,23 @@ the data and to the model.
 triangles are fitted worse) are fitted together, since one vehicle has one pair of limits:
 the Hammerstein model of :mod:`~cotsuav.identification.hammerstein` (the entry's linear part
 and dead time, a limiter ``a``, ``j`` in front) is simulated on every run's command for a grid
-of candidate pairs around the highest peak acceleration, all in one batch, then on a finer
-grid around the best; each run's mean squared velocity error is divided by its amplitude
-squared (small and large runs weigh alike) and the errors are summed over the runs. The best
-pair, refined by parabolas through the errors in ``log a`` and ``log j``, is the estimate;
-its 95 % interval is the percentiles of the same fit over runs drawn with replacement
-(:data:`BOOTSTRAP_SAMPLES`, seeded), computed from the per-run errors without new
-simulations. Each run's own best pair is kept as evidence.
+of candidate pairs around the highest peak acceleration, all in one batch; each run's mean
+squared velocity error is divided by its amplitude squared (small and large runs weigh alike)
+and the errors are summed over the runs.
+
+**A valley, not a point.** On an autopilot's steps the error can have a long valley in
+``(a, j)``: a lower acceleration limit with a lower jerk limit explains a few steps about as
+well as a higher one with a higher jerk, because the linear part's lag trades with the jerk
+limiter's (ArduCopter SITL, WPNAV_ACCEL 2 m/s^2, steps of 1 and 2 m/s: fits within 25 % of
+the least error from 1.7 to 2.4 m/s^2, and the least-error point fell at either end from one
+flight to the next; a 3 m/s step, 2.5 s at the limit, pins it). The estimate is the least
+error (refined by a parabola in ``log a``), the jerk limit the best one at that acceleration
+(refined in ``log j``). The accelerations whose best jerk explains the runs within
+:data:`VALLEY_RATIO` of the least error (the stretch of the valley around it) are kept as
+``accel_limit_consistent_mps2``: what the data cannot tell apart. The 95 % interval is the
+percentiles of the same fit over runs drawn with replacement (:data:`BOOTSTRAP_SAMPLES`,
+seeded), computed from the per-run errors without new simulations, widened to that stretch.
+Each run's own best pair is kept as evidence.
 
 **Reached or not.** Runs can be limited by the jerk, or by the dynamics, without reaching the
 acceleration limit. The grid therefore also holds limits far above anything seen
@@ -25,9 +35,9 @@ acceleration limit. The grid therefore also holds limits far above anything seen
 runs at least :data:`PINNED_RATIO` times worse than the best reached one. Otherwise, and where
 no run is limited, the limit is None and the highest acceleration seen is a lower bound.
 
-**Jerk.** The jerk limit is reported only where it changes the response: the best finite jerk
-must lower the summed error by more than :data:`JERK_SHOWN_GAIN` against the best fit without
-one, below the top of the jerk grid; else None.
+**Jerk.** The jerk limit is reported only where it changes the response: at the estimated
+acceleration, the best finite jerk must lower the summed error by more than
+:data:`JERK_SHOWN_GAIN` against no jerk limit, below the top of the jerk grid; else None.
 """
 
 from __future__ import annotations
@@ -47,18 +57,18 @@ LIMITED_FRACTION = 0.8
 #: Savitzky-Golay window of the acceleration estimate (s) and its polynomial order.
 SG_WINDOW_S = 0.4
 SG_ORDER = 2
-#: Candidate accelerations, as multiples of a run's own peak acceleration (coarse grid), and
-#: the fine grid around the best candidate (multiples of it).
-COARSE_ACCEL = tuple(np.geomspace(0.6, 2.0, 11))
-FINE_ACCEL = tuple(np.geomspace(0.8, 1.25, 15))
+#: Candidate accelerations, as multiples of the highest peak acceleration of the fitted runs.
+ACCEL_GRID = tuple(np.geomspace(0.6, 2.0, 31))
 #: Candidate accelerations of a limit the runs do not reach (multiples of the peak): the limit
 #: is pinned down only when the best of these explains the runs at least
 #: :data:`PINNED_RATIO` times worse (squared error) than the best reached one.
 UNREACHED_ACCEL = (3.0, 4.5, 6.5)
 PINNED_RATIO = 1.25
-#: Candidate jerk limits (m/s^3); ``inf`` is no jerk limit. Fine grid: multiples of the best.
-COARSE_JERK = (*np.geomspace(0.5, 40.0, 11), np.inf)
-FINE_JERK = tuple(np.geomspace(0.6, 1.67, 7))
+#: Accelerations whose best jerk explains the runs within this ratio of the least summed
+#: squared error are consistent with the runs (``accel_limit_consistent_mps2``).
+VALLEY_RATIO = 1.25
+#: Candidate jerk limits (m/s^3); ``inf`` is no jerk limit.
+JERK_GRID = (*np.geomspace(0.5, 40.0, 17), np.inf)
 #: A run shows the jerk limit when the best finite jerk cuts its squared error by this much.
 JERK_SHOWN_GAIN = 0.2
 #: Sine runs fitted per axis at most (the most limited), and the seconds of each used.
@@ -180,35 +190,100 @@ def _fit_runs(runs: list[Run], peaks: np.ndarray, entry: dict, rng: np.random.Ge
             keep = t - t[0] <= SINE_FIT_S
             t, cmd, vel = t[keep], cmd[keep], vel[keep]
         data.append((t, cmd, vel, r))
-    grid = np.asarray(COARSE_ACCEL + UNREACHED_ACCEL)
-    a_c, j_c = np.meshgrid(peaks.max() * grid, COARSE_JERK, indexing="ij")
-    coarse = _errors(entry, data, a_c, j_c)
-    profile = coarse.sum(axis=0).min(axis=1)  # least error at each acceleration
-    n = len(COARSE_ACCEL)
-    ia = int(np.argmin(profile[:n]))
-    ij = int(np.argmin(coarse.sum(axis=0)[ia]))
-    pinned_by = float(profile[n:].min() / profile[:n].min()) if profile[:n].min() > 0 else np.inf
-    reached = bool(ia < n - 1 and pinned_by >= PINNED_RATIO)
-    a0, j0 = a_c[ia, ij], j_c[ia, ij]
-    fine_j = np.asarray(FINE_JERK) * j0 if np.isfinite(j0) else np.array([np.inf])
-    a_f, j_f = np.meshgrid(a0 * np.asarray(FINE_ACCEL), fine_j, indexing="ij")
-    fine = _errors(entry, data, a_f, j_f)
-    accel, jerk = _best(fine.sum(axis=0), a_f, j_f)
-    no_jerk = float(coarse.sum(axis=0)[:, -1].min())
-    reduction = 1.0 - float(fine.sum(axis=0).min()) / no_jerk if no_jerk > 0 else 0.0
-    shown = bool(np.isfinite(jerk) and reduction > JERK_SHOWN_GAIN and j0 < COARSE_JERK[-2])
+    n = len(ACCEL_GRID)
+    a_g, j_g = np.meshgrid(
+        peaks.max() * np.asarray(ACCEL_GRID + UNREACHED_ACCEL), JERK_GRID, indexing="ij"
+    )
+    err = _errors(entry, data, a_g, j_g)  # (runs, na, nj)
+    total = err.sum(axis=0)
+    profile = total.min(axis=1)  # least error at each acceleration
+    best_reached = profile[:n].min()
+    pinned_by = float(profile[n:].min() / best_reached) if best_reached > 0 else np.inf
+    accel, jerk, valley, gain = _estimate(total[None, :n], a_g[:n, 0], j_g[0])
+    reached = bool(pinned_by >= PINNED_RATIO and accel[0] < a_g[n - 1, 0])
+    reduction = float(gain[0])
+    top_jerk = JERK_GRID[-2]
+    shown = bool(np.isfinite(jerk[0]) and reduction > JERK_SHOWN_GAIN and jerk[0] < top_jerk)
     counts = np.stack([np.bincount(d, minlength=len(runs)) for d in _draws(len(runs), rng)])
-    boot = np.tensordot(counts, fine, axes=1)  # (draws, na, nj): the error of each draw
-    draws = _best(boot, a_f, j_f)
+    boot = np.tensordot(counts, err[:, :n], axes=1)  # (draws, na, nj): the error of each draw
+    b_accel, b_jerk, *_ = _estimate(boot, a_g[:n, 0], j_g[0])
+    per_run = [
+        (float(a[0]), float(j[0]))
+        for a, j, *_ in (_estimate(e[None, :n], a_g[:n, 0], j_g[0]) for e in err)
+    ]
+    lo, hi = valley[0]
+    ci = _interval(b_accel)
     return {
-        "accel": float(accel) if reached else None,
-        "accel_ci95": _interval(draws[:, 0]) if reached else None,
-        "jerk": float(jerk) if shown and reached else None,
-        "jerk_ci95": _interval(draws[:, 1]) if shown and reached else None,
+        "accel": float(accel[0]) if reached else None,
+        "accel_ci95": [min(ci[0], lo), max(ci[1], hi)] if reached else None,
+        "accel_consistent": [float(lo), float(hi)] if reached else None,
+        "jerk": float(jerk[0]) if shown and reached else None,
+        "jerk_ci95": _interval(b_jerk) if shown and reached else None,
         "jerk_error_reduction": reduction,
         "unreached_error_ratio": pinned_by if np.isfinite(pinned_by) else None,  # JSON
-        "per_run": _best(fine, a_f, j_f).tolist(),
+        "per_run": per_run,
     }
+
+
+def _estimate(
+    total: np.ndarray, accels: np.ndarray, jerks: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The least-error limits and the valley around them (module docstring), for each of a
+    stack of error tables.
+
+    ``total`` (k, na, nj) are summed squared errors over ``accels`` (na,) x ``jerks`` (nj,).
+    Returns the acceleration (k,), the jerk (k,; ``inf``: none), the valley's ends (k, 2)
+    and the fraction (k,) by which that jerk lowers the error at that acceleration against
+    no jerk limit.
+    """
+    profile = total.min(axis=2)  # (k, na)
+    best = profile.min(axis=1, keepdims=True)
+    inside = profile <= VALLEY_RATIO * best
+    log_a = np.log(accels)
+    # The valley around the least error (one connected stretch of the grid), its ends
+    # between the grid points where the profile crosses the threshold.
+    idx = np.arange(len(accels))
+    low = np.argmin(profile, axis=1)[:, None]
+    out_left = np.where(~inside & (idx < low), idx, -1).max(axis=1)
+    out_right = np.where(~inside & (idx > low), idx, len(accels)).min(axis=1)
+    first, last = out_left + 1, out_right - 1
+    ends = np.stack(
+        [
+            _crossing(log_a, profile, VALLEY_RATIO * best[:, 0], first, -1),
+            _crossing(log_a, profile, VALLEY_RATIO * best[:, 0], last, +1),
+        ],
+        axis=1,
+    )
+    # The estimate: the least error, refined by a parabola in log a.
+    est = _parabola(log_a, profile, low[:, 0])
+    # The jerk there: the error table read between the two nearest accelerations.
+    i = np.clip(np.searchsorted(log_a, est) - 1, 0, len(accels) - 2)
+    w = np.clip((est - log_a[i]) / (log_a[i + 1] - log_a[i]), 0.0, 1.0)
+    rows = np.arange(len(total))
+    at_est = (1 - w[:, None]) * total[rows, i] + w[:, None] * total[rows, i + 1]  # (k, nj)
+    ij = np.argmin(at_est, axis=1)
+    jerk = jerks[ij].astype(float)
+    finite = np.isfinite(jerk)
+    if finite.any():  # the parabola over the finite jerks only (inf is not on the log axis)
+        nf = int(np.isfinite(jerks).sum())
+        ij_f = np.minimum(ij, nf - 1)
+        refined = np.exp(_parabola(np.log(jerks[:nf]), at_est[:, :nf], ij_f))
+        jerk = np.where(finite, refined, jerk)
+    least, none = at_est[rows, ij], at_est[:, -1] if np.isinf(jerks[-1]) else at_est[rows, ij]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        gain = np.where(none > 0, 1.0 - least / none, 0.0)
+    return np.exp(est), jerk, np.exp(ends), gain
+
+
+def _crossing(x: np.ndarray, y: np.ndarray, level: np.ndarray, i: np.ndarray, side: int):
+    """Where row ``y[k]`` crosses ``level[k]`` between index ``i[k]`` (inside) and its
+    neighbour on ``side`` (outside), linearly in ``x``; ``x[i]`` at the grid's edge."""
+    rows = np.arange(len(y))
+    j = np.clip(i + side, 0, len(x) - 1)
+    y_in, y_out = y[rows, i], y[rows, j]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        frac = np.where(j != i, (level - y_in) / (y_out - y_in), 0.0)
+    return x[i] + np.clip(np.nan_to_num(frac), 0.0, 1.0) * (x[j] - x[i])
 
 
 def _draws(n: int, rng: np.random.Generator) -> np.ndarray:
@@ -216,25 +291,10 @@ def _draws(n: int, rng: np.random.Generator) -> np.ndarray:
     return rng.integers(0, n, size=(BOOTSTRAP_SAMPLES, n))
 
 
-def _interval(values: np.ndarray) -> list[float]:
-    """The 2.5 and 97.5 percentiles of ``values``."""
-    return [float(np.percentile(values, 2.5)), float(np.percentile(values, 97.5))]
-
-
-def _best(err: np.ndarray, a: np.ndarray, j: np.ndarray) -> np.ndarray:
-    """Acceleration and jerk of the least error on the grid, each refined by a parabola
-    in ``log``; ``err`` (..., na, nj) gives (..., 2)."""
-    lead = err.shape[:-2]
-    flat = err.reshape(-1, *a.shape)
-    ia, ij = np.unravel_index(np.argmin(flat.reshape(len(flat), -1), axis=1), a.shape)
-    rows = np.arange(len(flat))
-    accel = np.exp(_parabola(np.log(a[:, 0]), flat[rows, :, ij], ia))
-    jerk = j[0, ij].astype(float)
-    finite = np.isfinite(jerk)
-    if finite.any():
-        log_j = np.log(np.where(np.isfinite(j[0]), j[0], 1.0))
-        jerk = np.where(finite, np.exp(_parabola(log_j, flat[rows, ia, :], ij)), jerk)
-    return np.stack([accel, jerk], axis=-1).reshape(*lead, 2)
+def _interval(values: np.ndarray) -> list[float | None]:
+    """The 2.5 and 97.5 percentiles of ``values`` (None for an end at ``inf``: no limit)."""
+    ends = np.percentile(values, [2.5, 97.5], method="nearest")
+    return [float(v) if np.isfinite(v) else None for v in ends]
 
 
 def _errors(entry: dict, data: list, accel: np.ndarray, jerk: np.ndarray) -> np.ndarray:
@@ -289,6 +349,7 @@ def _summary(rows: list[dict], fit: dict | None, fit_idx: list[int]) -> dict:
         "accel_limit_mps2": accel,
         "accel_limit_ci95": None if fit is None else fit["accel_ci95"],
         "accel_limit_lower_bound_mps2": seen if accel is None else None,
+        "accel_limit_consistent_mps2": None if fit is None else fit["accel_consistent"],
         "jerk_limit_mps3": None if fit is None else fit["jerk"],
         "jerk_limit_ci95": None if fit is None else fit["jerk_ci95"],
         "limits_evidence": {
