@@ -12,9 +12,9 @@ import time
 
 import numpy as np
 
+from cotsuav.campaign import fly_cases, sample_cases
 from cotsuav.control import build_controller, design_controller
 from cotsuav.identification import paper_model
-from cotsuav.simulation.campaign import run_campaign, sample_cases
 from cotsuav.vehicles import BuiltinVehicle
 
 
@@ -46,7 +46,7 @@ def main() -> None:
             )
     cases = sample_cases(1000, seed=0)
     t0 = time.perf_counter()
-    res = run_campaign(model, ctrl, cases, ["smc", "pd"], seed=0)
+    res = fly_cases("builtin", cases, model, ctrl, ["smc", "pd"], seed=0)  # one process, one batch
     elapsed = time.perf_counter() - t0
     # Every case is stepped until all of its batch has landed or timed out (60 s at 50 Hz).
     steps = len(cases) * 2 * 3000

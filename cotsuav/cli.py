@@ -310,17 +310,42 @@ def campaign_cmd(
     cases: int = typer.Option(100, help="Number of Monte-Carlo cases."),
     controller: str = typer.Option("smc,pd", help="Controllers to compare."),
     controller_file: Path | None = typer.Option(None, help="Controller file."),
+    vehicle: str = typer.Option(
+        "builtin",
+        help="builtin, rotorpy or sitl[?binary=PATH&speedup=N&instance=FIRST] "
+        "(ArduCopter SITL: binary else $COTSUAV_SITL_BINARY; worker k uses instance FIRST+k).",
+    ),
+    workers: int = typer.Option(2, help="Local Dask workers (processes of one thread)."),
+    scheduler: str | None = typer.Option(
+        None, help="Existing Dask scheduler, tcp://HOST:8786 (instead of local workers)."
+    ),
+    resume: bool = typer.Option(False, help="Fly only the cases --out has no result for."),
     seed: int = typer.Option(0, help="Random seed."),
     out: Path = typer.Option(..., "--out", help="Output folder."),
 ) -> None:
-    """Monte-Carlo robustness campaign on the vectorised built-in vehicle."""
+    """Monte-Carlo robustness campaign, cases as tasks on dask.distributed."""
+    from .campaign import campaign_stage
+    from .campaign.stage import parse_campaign_vehicle
     from .report.tables import campaign_table
-    from .simulation.campaign import campaign_stage
 
     check_option("--cases", cases, 1)
     check_option("--seed", seed)
     kinds = parse_kinds(controller)
-    summary = campaign_stage(model, cases, kinds, out, controller_file, seed, progress_bar)
+    kind, options = parse_campaign_vehicle(vehicle)
+    summary = campaign_stage(
+        model,
+        cases,
+        kinds,
+        out,
+        controller_file,
+        seed,
+        vehicle=kind,
+        workers=workers,
+        scheduler=scheduler,
+        resume=resume,
+        options=options,
+        progress=progress_bar,
+    )
     console.print(campaign_table(summary))
     console.print(f"wrote {out}")
 

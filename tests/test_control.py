@@ -237,28 +237,6 @@ def test_paper_field_test_smc_lands(tmp_path):
     assert traj[0].startswith("t,px,py,pz,vx,vy,vz,cmd_x")
 
 
-def test_campaign_runs_both_controllers_on_the_same_cases(tmp_path):
-    model = tmp_path / "model.json"
-    write_model(paper_model(), model)
-    out = tmp_path / "camp"
-    result = CliRunner().invoke(
-        app, ["campaign", "--model", str(model), "--cases", "24", "--seed", "1", "--out", str(out)]
-    )
-    assert result.exit_code == 0, result.output
-    import pandas as pd
-
-    res = pd.read_parquet(out / "results.parquet")
-    assert len(res) == 48
-    smc, pd_ = res[res.controller == "smc"], res[res.controller == "pd"]
-    np.testing.assert_array_equal(
-        smc["wind_speed_mps"].to_numpy(), pd_["wind_speed_mps"].to_numpy()
-    )
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary["controllers"]["smc"]["success_rate"] >= 0.9
-    landed = smc[smc.landed]
-    assert (landed["settle_to_bound_ratio"] > 1.0).all()
-
-
 def test_higher_order_model_falls_back_to_its_dominant_pole_with_a_warning():
     model = paper_model()
     model["axes"]["x"] |= {

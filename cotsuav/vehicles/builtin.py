@@ -125,25 +125,42 @@ DEFAULT_PARAMS = BuiltinParams()
 
 @dataclass
 class BuiltinVehicle(Vehicle):
-    """A batch of ``n`` built-in vehicles (see module docstring)."""
+    """A batch of ``n`` built-in vehicles (see module docstring).
+
+    ``delay_s`` (s, shape ``(n,)``), ``accel_limit_mps2`` and ``jerk_limit_mps3`` (m/s^2,
+    m/s^3, shape ``(n, 3)``; ``inf`` jerk: none) give each vehicle of the batch its own dead
+    time and command shaping, in place of ``params``' (robustness campaigns).
+    """
 
     n: int = 1
     params: BuiltinParams = field(default_factory=BuiltinParams)
     seed: int | None = None
+    delay_s: np.ndarray | None = None
+    accel_limit_mps2: np.ndarray | None = None
+    jerk_limit_mps3: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         p = self.params
         self.dt = p.dt
         self._rng = np.random.default_rng(self.seed)
-        self._delay = max(0, int(round(p.delay_s / p.dt)))
+        delay = np.full(self.n, p.delay_s) if self.delay_s is None else self.delay_s
+        delay = np.broadcast_to(np.asarray(delay, float), (self.n,))
+        if not np.all(np.isfinite(delay) & (delay >= 0)):
+            raise ValueError("builtin vehicle: delay_s must be finite and >= 0 s")
+        self._delays = np.round(delay / p.dt).astype(int)
+        self._delay = int(self._delays.max())
         self._payload = np.zeros(self.n)
         self._wind = np.zeros((self.n, 3))
         self._cmd = np.zeros((self.n, 3))
         self._max = np.asarray(p.max_cmd_mps, dtype=float)
-        self._rate = None if p.rate_limit_mps2 is None else np.asarray(p.rate_limit_mps2, float)
-        self._jerk = None if p.jerk_limit_mps3 is None else np.asarray(p.jerk_limit_mps3, float)
+        rate = p.rate_limit_mps2 if self.accel_limit_mps2 is None else self.accel_limit_mps2
+        jerk = p.jerk_limit_mps3 if self.jerk_limit_mps3 is None else self.jerk_limit_mps3
+        self._rate = None if rate is None else np.broadcast_to(np.asarray(rate, float), (self.n, 3))
+        self._jerk = None if jerk is None else np.broadcast_to(np.asarray(jerk, float), (self.n, 3))
         if self._jerk is not None and self._rate is None:
             raise ValueError("builtin vehicle: a jerk limit needs an acceleration limit")
+        if self._rate is not None and not np.all(self._rate > 0):
+            raise ValueError("builtin vehicle: acceleration limits must be > 0 m/s^2")
         self._mats_for(self._payload)
         self.reset()
 
@@ -200,9 +217,12 @@ class BuiltinVehicle(Vehicle):
             self._mats_for(payload, changed)
 
     @property
-    def accel_limits_mps2(self) -> tuple[float, float, float] | None:
+    def accel_limits_mps2(self) -> tuple[float, float, float] | np.ndarray | None:
         """The command shaping's acceleration limits (m/s^2) per axis, as an autopilot
-        reports its configured ones; None without shaping."""
+        reports its configured ones (per vehicle, ``(n, 3)``, when each has its own); None
+        without shaping."""
+        if self.accel_limit_mps2 is not None:
+            return self._rate.copy()
         lim = self.params.rate_limit_mps2
         return None if lim is None else tuple(float(v) for v in lim)  # type: ignore[return-value]
 
@@ -215,7 +235,9 @@ class BuiltinVehicle(Vehicle):
         # Transport delay: the command applied now was sent `delay` steps ago.
         self._queue = np.roll(self._queue, -1, axis=0)
         self._queue[-1] = self._cmd
-        u = np.clip(self._queue[0], -self._max, self._max)
+        # Each vehicle reads the command sent its own number of steps ago.
+        sent = self._queue[self._delay - self._delays, np.arange(self.n)]
+        u = np.clip(sent, -self._max, self._max)
         target = u * np.asarray(self.params.stabilizer_gain)
         self._ref = self._shape(target)
         inputs = np.zeros((self.n, 3, _NU))
