@@ -177,3 +177,23 @@ def test_a_failing_task_is_recorded_with_its_reason_and_the_rest_finish(
     summary = summarize(cases.merge(rows, on="case"))["controllers"]["smc"]
     assert summary["failed"] == 2 and summary["flown"] == 6
     assert list(summary["failure_reasons"].values()) == [2]
+
+
+def test_rotorpy_cases_fly_as_one_batch_with_their_own_limits(model_and_ctrl):
+    from cotsuav.vehicles.rotorpy_batch import RotorPyBatchVehicle
+
+    veh = RotorPyBatchVehicle(n=2, seed=0)
+    veh.set_shaping(np.array([[1.0] * 3, [5.0] * 3]), np.full((2, 3), np.inf))
+    veh.reset()
+    vel = []
+    for _ in range(150):
+        veh.command(np.tile([3.0, 0.0, 0.0], (2, 1)))
+        veh.step()
+        vel.append(veh.true_velocity[:, 0])
+    accel = np.diff(np.array(vel), axis=0) / veh.dt
+    assert 0.95 <= accel[:, 0].max() <= 1.05 and accel[:, 1].max() > 2.5
+    model, ctrl = model_and_ctrl
+    cases = sample_cases(3, seed=7).assign(wind_speed_mps=1.0, gust_intensity=0.0)
+    rows = fly_cases("rotorpy", cases, model, ctrl, ["smc"], seed=0, duration_s=30.0)
+    assert list(rows["case"]) == [0, 1, 2] and set(rows["status"]) == {"ok"}
+    assert rows["rms_error_x_m"].notna().all() and (rows["time_optimal_bound_s"] > 0).all()

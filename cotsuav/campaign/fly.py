@@ -20,6 +20,7 @@ gives rows with ``status`` "failed" and a one-line ``reason``; the others are "o
 from __future__ import annotations
 
 import json
+import threading
 import time
 from pathlib import Path
 
@@ -176,33 +177,42 @@ def _fly_sitl(row, model, ctrl, kind, seed, options, duration_s) -> pd.DataFrame
     controller = build_controller(ctrl, kind, n=1, model_scale=scale)
     running = workdir / f"running-{i:06d}-{kind}.json"
     started = time.perf_counter()
+    stop_watch = threading.Event()
     try:
         inner = make_vehicle(name, n=1, seed=seed, keep_logs=str(folder))
         with DelayedVehicle(inner, float(row["delay_s"])) as veh:
-
-            def note_pid(t, pos, cmd, veh=veh) -> None:
-                if not running.exists():  # once the simulator runs: who to stop, by pid
-                    running.parent.mkdir(parents=True, exist_ok=True)
-                    running.write_text(json.dumps({"case": i, "pid": veh.process.pid}))
-
+            # The simulator starts inside the flight (after its frame mass is set): a watcher
+            # names its pid as soon as it exists, so an interrupted campaign can stop it.
+            watcher = threading.Thread(
+                target=_note_pid, args=(inner, running, i, stop_watch), daemon=True
+            )
+            watcher.start()
             res = fly_batch(
-                veh,
-                controller,
-                _plan(case, duration_s),
-                _env(case, seed, True),
-                record=False,
-                on_step=note_pid,
+                veh, controller, _plan(case, duration_s), _env(case, seed, True), record=False
             )
             limits = C.accel_limits(case)
         failed = None
     except (CotsuavError, OSError, TimeoutError) as exc:
         failed = " ".join(str(exc).split()) or type(exc).__name__
     finally:
+        stop_watch.set()
         running.unlink(missing_ok=True)
     wall = time.perf_counter() - started
     if failed is not None:
         return _failed(case, kind, failed, wall)
     return _rows(case, model, ctrl, kind, res.metrics, limits, wall)
+
+
+def _note_pid(vehicle, running: Path, case: int, stop: threading.Event) -> None:
+    """Write ``running`` with the simulator's pid once it has one (until ``stop``)."""
+    while not stop.wait(0.05):
+        pid = getattr(getattr(vehicle, "process", None), "pid", None)
+        if pid is not None:
+            running.parent.mkdir(parents=True, exist_ok=True)
+            running.write_text(json.dumps({"case": case, "pid": pid}))
+            if stop.is_set():  # the flight ended while this was being written
+                running.unlink(missing_ok=True)
+            return
 
 
 def _rows(cases, model, ctrl, kind, metrics, limits, wall) -> pd.DataFrame:

@@ -8,6 +8,8 @@
 * ``rotorpy`` -- a heavy-lift quadrotor on RotorPy's 6-DOF physics behind an opaque stabilizer
   (option ``params``: a :class:`~cotsuav.vehicles.rotorpy_params.RotorPyParams`); one vehicle
   per instance, so ``n`` must be 1. Needs the ``rotorpy`` extra; imported only when asked for;
+* ``rotorpy-batch`` -- the same vehicle, ``n`` of them stepped together with numpy
+  (:mod:`cotsuav.vehicles.rotorpy_batch`; option ``params``);
 * ``mavlink:URL[?option=value&...]`` -- one ArduPilot or PX4 multirotor over MAVLink 2
   (:mod:`cotsuav.vehicles.mavlink`); a real-time backend that keeps one flight (one take-off)
   for a whole campaign;
@@ -26,9 +28,9 @@ from .builtin import DEFAULT_PARAMS, BuiltinParams, BuiltinVehicle
 from .model import ModelVehicle
 
 #: Backends that can step many vehicles in one batch.
-BATCHED = {"builtin", "model"}
+BATCHED = {"builtin", "model", "rotorpy-batch"}
 #: Every backend name ``make_vehicle`` knows.
-VEHICLES = ("builtin", "model", "rotorpy", "sitl", "px4-sih")
+VEHICLES = ("builtin", "model", "rotorpy", "rotorpy-batch", "sitl", "px4-sih")
 
 
 def check_vehicle_name(name: str) -> None:
@@ -91,6 +93,14 @@ def make_vehicle(name: str, n: int = 1, seed: int | None = None, **options: obje
         if options:
             raise ConfigError(f"rotorpy vehicle: unknown option(s) {', '.join(options)}")
         return RotorPyVehicle(params=params, seed=seed, n=n)  # type: ignore[arg-type]
+    if name == "rotorpy-batch":
+        from .rotorpy_batch import RotorPyBatchVehicle
+        from .rotorpy_params import DEFAULT_ROTORPY_PARAMS
+
+        params = options.pop("params", DEFAULT_ROTORPY_PARAMS)
+        if options:
+            raise ConfigError(f"rotorpy-batch vehicle: unknown option(s) {', '.join(options)}")
+        return RotorPyBatchVehicle(params=params, seed=seed, n=n)  # type: ignore[arg-type]
     if name.startswith("mavlink:"):
         if n != 1:
             raise ConfigError(f"mavlink vehicle: flies one vehicle, not a batch of {n}")
