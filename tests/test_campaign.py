@@ -131,6 +131,11 @@ def test_campaign_streams_parts_refuses_to_overwrite_and_resumes_nothing_twice(t
     assert sum(map(sum, s["envelope"]["cases"])) == 30
     assert s["success_rate"] == pytest.approx(smc["landed"].mean())
     assert (out / "envelope.png").stat().st_size > 10_000
+    report = runner.invoke(app, ["report", str(out)])
+    assert report.exit_code == 0, report.output
+    html = (out / "report.html").read_text()
+    assert "Robustness campaign: 30 cases on builtin" in html and "smc: worst cases" in html
+    assert 'src="envelope.png"' in html
     parts = sorted((out / "parts").glob("part-*.parquet"))
     assert parts
     stamps = {p.name: p.stat().st_mtime_ns for p in parts}
@@ -159,7 +164,7 @@ def test_a_failing_task_is_recorded_with_its_reason_and_the_rest_finish(
 
     monkeypatch.setattr(D, "fly_cases", flaky)
     cases = sample_cases(8, seed=2)
-    with LocalCluster(n_workers=2, processes=False, dashboard_address=None) as cluster:
+    with LocalCluster(n_workers=2, processes=False, dashboard_address="127.0.0.1:0") as cluster:
         rows = D.run_distributed(
             "builtin",
             cases,

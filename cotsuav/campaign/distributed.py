@@ -116,7 +116,7 @@ def run_distributed(
             threads_per_worker=1,
             processes=True,
             host="127.0.0.1",
-            dashboard_address=None,
+            dashboard_address="127.0.0.1:0",  # its HTTP server, on loopback, any free port
             silence_logs=logging.ERROR,
         )
     try:

@@ -55,6 +55,11 @@ def collect(folder: str | os.PathLike[str]) -> dict:
     model_path = _first(folder, "model.json")
     validation_path = _first(folder, "validation.json")
     mission_path = _first(folder, "mission.json")
+    # A campaign folder: summary.json beside campaign.json (cotsuav.campaign.stage).
+    campaign_path = next(
+        (p for p in sorted(folder.rglob("summary.json")) if (p.parent / "campaign.json").is_file()),
+        None,
+    )
     # Every flight of the folder, side by side (vehicles and conditions may differ: the
     # built-in vehicle next to an autopilot's), labelled by where it was written.
     flights = {}
@@ -70,6 +75,11 @@ def collect(folder: str | os.PathLike[str]) -> dict:
     ident = [p for name in IDENTIFICATION_FIGURES for p in sorted(folder.rglob(name))]
     fly_figs = sorted(folder.rglob("comparison.png")) + sorted(folder.rglob("position_error.png"))
     mission_figs = sorted(folder.rglob("wall.png")) + sorted(folder.rglob("timeline.png"))
+    campaign_figs = (
+        [p for name in ("envelope.png", "settle_ratio.png") for p in [campaign_path.parent / name]]
+        if campaign_path
+        else []
+    )
     ctx = {
         "title": folder.resolve().name,
         "folder": str(folder),
@@ -85,10 +95,13 @@ def collect(folder: str | os.PathLike[str]) -> dict:
         "identification_figures": rel(ident),
         "flight_figures": rel(fly_figs),
         "mission_figures": rel(mission_figs),
+        "campaign": _load(campaign_path) if campaign_path else None,
+        "campaign_figures": rel([p for p in campaign_figs if p.is_file()]),
     }
-    if not any(ctx[k] for k in ("model", "validation", "mission", "flights")):
+    if not any(ctx[k] for k in ("model", "validation", "mission", "flights", "campaign")):
         raise ConfigError(
-            f"{folder}: no model.json, validation.json, metrics.json or mission.json to report on"
+            f"{folder}: no model.json, validation.json, metrics.json, mission.json or campaign "
+            "summary.json to report on"
         )
     return ctx
 
