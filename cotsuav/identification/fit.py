@@ -14,7 +14,11 @@ phase. Reading ``K`` at the lowest frequency (the paper) is biased low by
 
 **Structure choice** (documented criterion): 5-fold cross-validation over the runs (runs sorted
 by frequency and dealt round-robin, so every fold spans the band); the second order is chosen
-only when its held-out error is below :data:`ORDER_GAIN` times the first order's.
+only when its held-out error is below :data:`ORDER_GAIN` times the first order's, or below the
+first order's at all when the first order is degenerate: its time constant at the lower bound
+(:data:`DEGENERATE_TAU_S`), the dead time doing all its lag (ArduCopter SITL's z axis, whose
+response peaks at 1.13 near 2.4 rad/s, which no first order can follow, fitted
+``K = 1.05, tau = 0.001 s, d = 0.22 s`` on four frequencies and validated at 7.6 % MAPD).
 """
 
 from __future__ import annotations
@@ -29,6 +33,8 @@ STRUCTURES = ("first_order", "second_order")
 ORDER_GAIN = 0.8
 CV_FOLDS = 5
 MAX_DELAY_S = 1.0
+#: A first-order time constant at or below this (s) is the fit's lower bound: no lag left.
+DEGENERATE_TAU_S = 2e-3
 ZETA_RANGE = (0.05, 5.0)
 
 
@@ -186,7 +192,8 @@ def choose_structure(
     """The structure the held-out error chooses (module docstring), and both errors."""
     full = {s: fit_structure(s, omega, log_h, weight) for s in STRUCTURES}
     cv = {s: held_out_error(s, omega, log_h, weight, full[s]) for s in STRUCTURES}
-    name = "second_order" if cv["second_order"] < ORDER_GAIN * cv["first_order"] else "first_order"
+    gain = 1.0 if full["first_order"].params["tau"] <= DEGENERATE_TAU_S else ORDER_GAIN
+    name = "second_order" if cv["second_order"] < gain * cv["first_order"] else "first_order"
     return full[name], cv
 
 

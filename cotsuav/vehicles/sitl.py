@@ -333,6 +333,11 @@ class SitlVehicle(Vehicle):
         """The newest measured state."""
         return self._guard(lambda: self._mav().read())
 
+    def recorded(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Every telemetry sample since the last :meth:`reset`, with the command in force
+        (:meth:`MavlinkVehicle.recorded`): what an acquisition records, not one per slot."""
+        return self._guard(lambda: self._mav().recorded())
+
     def land(self) -> None:
         """Zero velocity, hold, land and wait until disarmed (the process keeps running)."""
         if self.vehicle is not None:

@@ -104,6 +104,7 @@ class MavlinkVehicle(Vehicle):
         self._check_in_fence(target)
         if not self._flying:
             self._take_off()
+            self._request_rates()
         self.link.clear_flags()
         self.command(np.zeros(3))
         target_ned = self._origin_ned + enu_to_ned(target)
@@ -263,11 +264,18 @@ class MavlinkVehicle(Vehicle):
             raise VehicleError(self._no_heartbeat_reason())
         self.flavour = flavour_of(link.autopilot)
         link.fixed_yaw = o.fixed_yaw
+        self._request_rates()
+
+    def _request_rates(self) -> None:
+        """Ask for the telemetry rates (SET_MESSAGE_INTERVAL). Asked again after take-off: an
+        autopilot connected to while it boots (a simulator cotsuav launched) sets its stream
+        rates from its parameters when its start-up ends, and ArduCopter SITL then sent
+        LOCAL_POSITION_NED every 60 ms instead of 20."""
         for msg_id, rate in (
-            (mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED, o.telemetry_hz),
+            (mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED, self.opts.telemetry_hz),
             (mav.MAVLINK_MSG_ID_ATTITUDE, 10.0),
         ):
-            if link.request_interval(msg_id, rate) is None:
+            if self.link.request_interval(msg_id, rate) is None:
                 raise VehicleError(self._no_ack_reason("SET_MESSAGE_INTERVAL"))
 
     def _no_heartbeat_reason(self) -> str:
