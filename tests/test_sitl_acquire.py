@@ -129,6 +129,8 @@ def test_identified_hammerstein_model_validates_on_a_retuned_autopilot(retuned_c
     from cotsuav.validation import validate
 
     df, configured = retuned_campaign
+    for r in iter_runs(df):  # every 50 Hz telemetry sample, not one per command slot
+        assert abs(np.median(np.diff(r.t)) - 0.02) <= 0.002, r.run
     model = ModelIdentifier().fit(df, source="sitl").model_
     report, _ = validate(model, df, source="sitl")
     for axis, limit in configured.items():
