@@ -202,3 +202,24 @@ def test_rotorpy_cases_fly_as_one_batch_with_their_own_limits(model_and_ctrl):
     rows = fly_cases("rotorpy", cases, model, ctrl, ["smc"], seed=0, duration_s=30.0)
     assert list(rows["case"]) == [0, 1, 2] and set(rows["status"]) == {"ok"}
     assert rows["rms_error_x_m"].notna().all() and (rows["time_optimal_bound_s"] > 0).all()
+
+
+def test_an_existing_scheduler_flies_the_cases_and_the_table_names_the_failures(tmp_path):
+    """``--scheduler ADDRESS``: the cases go to that cluster's workers, none is started."""
+    from distributed import LocalCluster
+
+    model = tmp_path / "model.json"
+    write_model(paper_model(), model)
+    out = tmp_path / "camp"
+    with LocalCluster(n_workers=1, processes=False, dashboard_address="127.0.0.1:0") as cluster:
+        args = ["campaign", "--model", str(model), "--cases", "6", "--controller", "smc"]
+        result = CliRunner().invoke(
+            app, [*args, "--scheduler", cluster.scheduler_address, "--out", str(out)]
+        )
+        assert result.exit_code == 0, result.output
+        assert len(cluster.workers) == 1  # its own worker, no local cluster beside it
+    res = pd.read_parquet(out / "results.parquet")
+    assert sorted(res["case"]) == list(range(6)) and set(res["controller"]) == {"smc"}
+    assert "Campaign: 6 cases on builtin" in result.output and "failed" in result.output
+    bad = CliRunner().invoke(app, [*args, "--vehicle", "px4", "--out", str(tmp_path / "x")])
+    assert bad.exit_code == 2 and "a campaign flies builtin, rotorpy, sitl" in bad.output

@@ -185,26 +185,37 @@ def flight_table(results: dict[str, dict]) -> Table:
 
 
 def campaign_table(summary: dict) -> Table:
-    t = Table(title=f"Campaign: {summary['cases']} cases")
+    where = f" on {summary['vehicle']}" if summary.get("vehicle") else ""
+    t = Table(title=f"Campaign: {summary['cases']} cases{where}")
     for col in (
         "controller",
+        "flown",
+        "failed",
         "success",
         "settle p50 (s)",
         "p90 (s)",
         "p99 (s)",
         "settle/bound p50",
+        "p90",
     ):
         t.add_column(col)
+    reasons = []
     for kind, s in summary["controllers"].items():
         p = s["settle_time_s"]
         t.add_row(
             kind,
-            f"{100 * s['success_rate']:.1f} %",
+            str(s.get("flown", "-")),
+            str(s.get("failed", 0)),
+            _f(None if s["success_rate"] is None else 100 * s["success_rate"], ".1f") + " %",
             _f(p["p50"], ".1f"),
             _f(p["p90"], ".1f"),
             _f(p["p99"], ".1f"),
             _f(s["settle_to_bound_p50"], ".2f"),
+            _f(s.get("settle_to_bound", {}).get("p90"), ".2f"),
         )
+        reasons += [f"{kind}: {n} failed: {why}" for why, n in s.get("failure_reasons", {}).items()]
+    if reasons:
+        t.caption = "\n".join(reasons)
     return t
 
 
