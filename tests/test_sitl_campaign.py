@@ -14,6 +14,7 @@ import pandas as pd
 import pytest
 
 from cotsuav.identification.model_file import first_order_model, write_model
+from cotsuav.vehicles.launcher import wait_gone
 
 from .sitl_common import ARDUCOPTER, needs_arducopter
 
@@ -55,14 +56,6 @@ def _wait(proc, until, timeout_s: float, what: str):
     pytest.fail(f"no {what} within {timeout_s} s: {proc.communicate()[0][-2000:]}")
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    return True
-
-
 def test_sitl_campaign_resumes_only_the_missing_cases_and_records_a_killed_simulator(tmp_path):
     model, out = tmp_path / "model.json", tmp_path / "camp"
     _model(model)
@@ -76,8 +69,8 @@ def test_sitl_campaign_resumes_only_the_missing_cases_and_records_a_killed_simul
     kept = {p.name: p.stat().st_mtime_ns for p in _parts(out)}
     done_before = set(pd.concat(pd.read_parquet(p) for p in _parts(out))["case"])
     assert 2 <= len(done_before) < 4
-    time.sleep(1.0)
-    assert not [pid for pid in flying if _alive(pid)], "a simulator outlived the interruption"
+    outlived = [pid for pid in flying if not wait_gone(pid, 2.0)]  # exited (or a zombie)
+    assert not outlived, "a simulator outlived the interruption"
     assert not list(out.glob("running-*.json"))
     # 2. Resumed: only the missing cases fly; the first simulator seen is killed under its case.
     second = _campaign(model, out, "--resume")

@@ -32,9 +32,12 @@ import pandas as pd
 
 from ..errors import ConfigError
 from ..fileio import write_atomic
+from ..vehicles.launcher import wait_gone
 from .fly import CHUNK, RESULT_COLUMNS, failed_rows, fly_cases
 
 PARTS = "parts"
+#: Wait for a simulator to stop after SIGTERM before SIGKILL (s).
+STOP_TIMEOUT_S = 5.0
 
 
 def finished_cases(out: str | os.PathLike[str], kinds: list[str]) -> set[int]:
@@ -143,9 +146,11 @@ def run_distributed(
                 if progress is not None:
                     progress(finished, total)
     finally:
-        if cluster is not None:
-            cluster.close()
-        stop_orphans(out)
+        try:
+            if cluster is not None:
+                cluster.close()
+        finally:  # also when closing the cluster fails or is interrupted
+            stop_orphans(out)
     return read_parts(out)
 
 
@@ -165,4 +170,11 @@ def stop_orphans(out: str | os.PathLike[str]) -> list[int]:
         except (ProcessLookupError, PermissionError):
             pass
         note.unlink(missing_ok=True)
+    for pid in stopped:  # SIGTERM first, as the launcher does; what is left gets SIGKILL
+        if not wait_gone(pid, STOP_TIMEOUT_S):
+            try:
+                os.killpg(pid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass
+            wait_gone(pid, 2.0)
     return stopped
