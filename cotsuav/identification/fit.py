@@ -103,6 +103,30 @@ def _residual(structure: str, omega: np.ndarray, log_h: np.ndarray, weight: np.n
     return f
 
 
+def _jacobian(structure: str, omega: np.ndarray, weight: np.ndarray):
+    """Jacobian of :func:`_residual` in the packed parameters: ``-weight d ln G / dx``
+    (``ln G`` is analytic in them; the numerical one cost four residuals a step)."""
+    s = 1j * omega
+
+    def jac(x: np.ndarray) -> np.ndarray:
+        if structure == "first_order":
+            tau = np.exp(x[1])
+            d = [np.ones_like(s), -s * tau / (1.0 + s * tau), -s]
+        else:
+            wn, z = np.exp(x[1]), np.exp(x[2])
+            den = wn**2 + 2 * z * wn * s + s**2  # s^2 + 2 zeta wn s + wn^2
+            d = [
+                np.ones_like(s),
+                2.0 - (2 * wn**2 + 2 * z * wn * s) / den,
+                -2 * z * wn * s / den,
+                -s,
+            ]
+        g = -np.stack(d, axis=1) * weight[:, None]
+        return np.vstack([g.real, g.imag])
+
+    return jac
+
+
 def _starts(structure: str, omega: np.ndarray, log_h: np.ndarray) -> list[dict[str, float]]:
     """Initial guesses: gain at the lowest frequency, tau from the -45 deg / -3 dB point."""
     order = np.argsort(omega)
@@ -145,11 +169,12 @@ def fit_structure(
     log_h = np.asarray(h, dtype=complex)
     weight = np.ones_like(omega) if weight is None else np.asarray(weight, dtype=float)
     f = _residual(structure, omega, log_h, weight)
+    jac = _jacobian(structure, omega, weight)
     lo, hi = _bounds(structure)
     best = None
     for p0 in [start] if start is not None else _starts(structure, omega, log_h):
         x0 = np.clip(_pack(structure, p0), np.array(lo) + 1e-9, np.array(hi) - 1e-9)
-        res = least_squares(f, x0, bounds=(lo, hi), method="trf", x_scale=1.0)
+        res = least_squares(f, x0, jac=jac, bounds=(lo, hi), method="trf", x_scale=1.0)
         if best is None or res.cost < best.cost:
             best = res
     mse = float(2 * best.cost / len(omega))

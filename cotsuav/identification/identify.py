@@ -235,7 +235,9 @@ class ModelIdentifier:
         its gated sine runs (None: no step run and no gated sine run to learn them from)."""
         names = axis.split("+")
         # The estimator takes one axis's runs: pooled runs are all given the first's name.
-        runs = [replace(r, axis=names[0]) for r in iter_runs(df) if r.axis in names]
+        if getattr(self, "_runs_of", (None,))[0] is not df:  # split the table once per fit
+            self._runs_of = (df, list(iter_runs(df)))
+        runs = [replace(r, axis=names[0]) for r in self._runs_of[1] if r.axis in names]
         steps = [r for r in runs if r.kind == "step"]
         sines = [r for r in runs if r.kind == "sine" and r.run in self.excluded_runs_]
         if not steps and not sines:

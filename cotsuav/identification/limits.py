@@ -58,7 +58,7 @@ LIMITED_FRACTION = 0.8
 SG_WINDOW_S = 0.4
 SG_ORDER = 2
 #: Candidate accelerations, as multiples of the highest peak acceleration of the fitted runs.
-ACCEL_GRID = tuple(np.geomspace(0.6, 2.0, 31))
+ACCEL_GRID = tuple(np.geomspace(0.6, 2.0, 21))
 #: Candidate accelerations of a limit the runs do not reach (multiples of the peak): the limit
 #: is pinned down only when the best of these explains the runs at least
 #: :data:`PINNED_RATIO` times worse (squared error) than the best reached one.
@@ -71,6 +71,8 @@ VALLEY_RATIO = 1.25
 JERK_GRID = (*np.geomspace(0.5, 40.0, 17), np.inf)
 #: A run shows the jerk limit when the best finite jerk cuts its squared error by this much.
 JERK_SHOWN_GAIN = 0.2
+#: Sample period (s) the candidates are simulated and scored at, at most (decimated to it).
+FIT_DT_S = 0.04
 #: Sine runs fitted per axis at most (the most limited), and the seconds of each used.
 MAX_SINE_RUNS = 6
 SINE_FIT_S = 8.0
@@ -189,7 +191,10 @@ def _fit_runs(runs: list[Run], peaks: np.ndarray, entry: dict, rng: np.random.Ge
         if r.kind == "sine":
             keep = t - t[0] <= SINE_FIT_S
             t, cmd, vel = t[keep], cmd[keep], vel[keep]
-        data.append((t, cmd, vel, r))
+        # Fitted at FIT_DT_S at most: the limiter's ramps last tenths of a second, and the
+        # candidates' simulation costs a Python step per sample (50 Hz telemetry: half).
+        k = max(1, int(FIT_DT_S / dt + 1e-9))
+        data.append((t[::k], cmd[::k], vel[::k], r))
     n = len(ACCEL_GRID)
     a_g, j_g = np.meshgrid(
         peaks.max() * np.asarray(ACCEL_GRID + UNREACHED_ACCEL), JERK_GRID, indexing="ij"
