@@ -28,6 +28,11 @@ class VehicleError(CotsuavError):
     """A vehicle link failed or an autopilot refused (no heartbeat, a command denied, ...)."""
 
 
+class NotSettled(VehicleError):
+    """The vehicle did not come to rest at a run's start point in time; it is still flying
+    under control (holding its position), so the run can be flown again."""
+
+
 class SafetyStop(VehicleError):
     """A safety rule stopped the flight (telemetry lost, geofence breach); the vehicle holds,
     then lands."""

@@ -195,3 +195,26 @@ def _small_frame():
         from cotsuav.dataset import runs_to_frame
 
         return runs_to_frame(fly_batch(v, SMALL.experiments()))
+
+
+def test_a_run_whose_start_point_is_not_reached_in_time_is_flown_again(monkeypatch):
+    """PX4 SIH's hold wandered past the settle timeout once in a 45-run campaign, and the
+    whole campaign was lost; now the run is flown again, the others are kept."""
+    from cotsuav.errors import NotSettled
+    from cotsuav.vehicles.mavlink.vehicle import MavlinkVehicle
+
+    real, calls = MavlinkVehicle._settle_at, []
+
+    def wandering(self, target_ned):
+        calls.append(1)
+        if len(calls) == 2:  # the second run's first start
+            raise NotSettled(f"mavlink:{self.url}: not at rest at the start point within 60 s")
+        return real(self, target_ned)
+
+    monkeypatch.setattr(MavlinkVehicle, "_settle_at", wandering)
+    notes: list[str] = []
+    with peer() as sim:
+        df = acquire(SMALL, vehicle=f"mavlink:{sim.url}", note=notes.append, **FAST)
+    assert len(notes) == 1 and "not at rest at the start point" in notes[0], notes
+    assert "retry 1 of 2" in notes[0]
+    assert _ids(validate_dataset(df, "mavlink")) == [e.run for e in SMALL.experiments()]

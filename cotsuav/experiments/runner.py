@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 
 from ..dataset import Run, check_run, runs_to_frame
-from ..errors import ConfigError, DataError
+from ..errors import ConfigError, DataError, NotSettled
 from ..vehicles import BATCHED, Vehicle, keeps_session, make_vehicle
 from .campaign import Campaign, Experiment
 
@@ -145,8 +145,10 @@ def acquire(
     ``reset()`` and recorded on the vehicle's clock (:func:`fly_timed`), one landing at the
     end (also on Ctrl-C or an error). Each session run is checked as ``identify`` would check
     it (:func:`~cotsuav.dataset.check_run`: a hole in the telemetry of more than 5 median
-    sample periods, a step not settled, ...); a refused run is flown again up to ``retries``
-    times, then left out (the campaign goes on), each time with a note (``note(text)``;
+    sample periods, a step not settled, ...); a refused run, or one whose start point the
+    vehicle did not come to rest at in time (:class:`~cotsuav.errors.NotSettled`: PX4 SIH's
+    position hold wanders), is flown again up to ``retries`` times, then left out (the
+    campaign goes on), each time with a note (``note(text)``;
     default: a warning); ``on_run`` is told which run starts. The others fly one vehicle
     per run, each seeded ``seed + i`` (run ``i``), in ``workers`` processes (default: the
     CPUs this process may use); the data do not depend on ``workers``. The processes are
@@ -210,10 +212,10 @@ def _fly_session(
             for attempt in range(retries + 1):
                 if on_run is not None:
                     on_run(i, total, e.run + (f" (retry {attempt})" if attempt else ""))
-                run = fly_timed(v, e, sub)
-                try:
+                try:  # a vehicle that did not settle at the start is still flying: again
+                    run = fly_timed(v, e, sub)
                     check_run(run, "acquire")
-                except DataError as exc:
+                except (DataError, NotSettled) as exc:
                     if attempt < retries:
                         tell(f"{exc}; flying it again (retry {attempt + 1} of {retries})")
                         continue
@@ -223,7 +225,7 @@ def _fly_session(
                 runs.append(run)
                 break
     if not runs:
-        raise DataError(f"acquire: every run was refused by the dataset checks ({total} runs)")
+        raise DataError(f"acquire: every run was refused or did not start ({total} runs)")
     if left_out:
         tell(f"{len(left_out)} of {total} runs left out: {', '.join(left_out)}")
     return runs

@@ -24,7 +24,7 @@ import warnings
 
 import numpy as np
 
-from ...errors import ConfigError, SafetyStop, VehicleError
+from ...errors import ConfigError, NotSettled, SafetyStop, VehicleError
 from ..base import State, Vehicle, as_batch
 from .autopilot import Flavour, flavour_of, is_armed
 from .frames import enu_to_ned, ned_to_enu
@@ -411,7 +411,7 @@ class MavlinkVehicle(Vehicle):
             tel = link.telemetry
             if tel is None or time.monotonic() - tel.received > o.telemetry_timeout_s:
                 self._safety_stop("telemetry lost while flying to the start point")
-            raise VehicleError(
+            raise NotSettled(
                 f"mavlink:{self.url}: not at rest at the start point within {o.reset_timeout_s:g} s"
             )
 
