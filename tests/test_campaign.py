@@ -223,3 +223,10 @@ def test_an_existing_scheduler_flies_the_cases_and_the_table_names_the_failures(
     assert "Campaign: 6 cases on builtin" in result.output and "failed" in result.output
     bad = CliRunner().invoke(app, [*args, "--vehicle", "px4", "--out", str(tmp_path / "x")])
     assert bad.exit_code == 2 and "a campaign flies builtin, rotorpy, sitl" in bad.output
+    import sys
+
+    sitl = f"sitl?binary={sys.executable}&instance=8"  # any executable: refused before launch
+    many = CliRunner().invoke(
+        app, [*args, "--vehicle", sitl, "--workers", "3", "--out", str(tmp_path / "y")]
+    )
+    assert many.exit_code == 2 and "instances run 0-9" in many.output, many.output

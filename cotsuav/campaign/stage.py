@@ -57,6 +57,12 @@ def campaign_stage(
         raise ConfigError(f"--vehicle {vehicle}: a campaign flies {', '.join(VEHICLES)}")
     if workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {workers}")
+    first = int((options or {}).get("instance_base", 1))
+    if vehicle == "sitl" and scheduler is None and not 0 <= first <= first + workers - 1 <= 9:
+        raise ConfigError(
+            f"--workers {workers} from SITL instance {first}: instances run 0-9 "
+            f"(at most {10 - first} workers from instance {first})"
+        )
     model = read_model(model_path)
     require_all_axes(model, model_path)
     ctrl = (
