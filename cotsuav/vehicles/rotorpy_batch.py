@@ -25,14 +25,13 @@ stock ``Multirotor.step``.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 
 from ..errors import ConfigError
 from ..kinematics import shape_step
 from .base import State, Vehicle, as_batch
 from .rotorpy_params import DEFAULT_ROTORPY_PARAMS, GRAVITY, RotorPyParams
+from .rotorpy_vehicle import rk4_step
 
 _N_STATE = 20  # RotorPy's packed state: x(3) v(3) q(4) w(3) wind(3) rotor speeds(4)
 _POS, _VEL, _QUAT, _RATE, _WIND, _ROT = (
@@ -378,7 +377,7 @@ class RotorPyBatchVehicle(Vehicle):
         s[_WIND] = self._wind.T
         v_sp = self.shaper.setpoint(self._cmd, s[_VEL].T, h).T
         cmd = self._rotor_cmd = self._stabilizer(s, v_sp)
-        s = _rk4(lambda x: self._s_dot(x, cmd), s, h)
+        s = rk4_step(lambda x: self._s_dot(x, cmd), s, h)
         s[_QUAT] /= np.sqrt((s[_QUAT] ** 2).sum(axis=0))  # as Multirotor.step after its solver
         self._s = s
 
@@ -413,12 +412,3 @@ class RotorPyBatchVehicle(Vehicle):
     def rotor_speeds(self) -> np.ndarray:
         """Rotor speeds (rad/s), shape ``(n, 4)``."""
         return self._s[_ROT].T.copy()
-
-
-def _rk4(f: Callable[[np.ndarray], np.ndarray], s: np.ndarray, h: float) -> np.ndarray:
-    """One classical RK4 step of ``s' = f(s)`` over ``h`` (s), as ``rotorpy_vehicle.rk4_step``."""
-    k1 = f(s)
-    k2 = f(s + 0.5 * h * k1)
-    k3 = f(s + 0.5 * h * k2)
-    k4 = f(s + h * k3)
-    return s + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
