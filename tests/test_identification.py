@@ -6,9 +6,12 @@ import control as ct
 import numpy as np
 import pytest
 
+from cotsuav.control.design import dominant_first_order
+from cotsuav.dataset import iter_runs
 from cotsuav.experiments import Campaign
 from cotsuav.identification import ModelIdentifier, frequency_response, lti_check, lti_gate
 from cotsuav.identification.parameters import cutoff_frequency
+from cotsuav.validation.validate import validate_runs
 from cotsuav.vehicles import BuiltinParams
 
 from .conftest import first_order, tf_dataset
@@ -60,6 +63,35 @@ def test_second_order_damping_and_natural_frequency_within_5_percent(wn, zeta):
     cv = e["held_out_error"]
     assert cv["second_order"] < 0.8 * cv["first_order"]
     assert ct.dcgain(ct.tf(e["num"], e["den"])) == pytest.approx(0.9, rel=0.02)
+
+
+def dipole(k: float, tau: float, slow: float, zero: float) -> ct.TransferFunction:
+    """``K (1 + zero s) / ((1 + tau s)(1 + slow s))``."""
+    return ct.tf([k * zero, k], [tau * slow, tau + slow, 1.0])
+
+
+def test_a_slow_dipole_is_chosen_on_held_out_runs_and_recovered():
+    # PX4 SIH's shape: a step rises with 0.25 s to 0.76 of its end value, then creeps 2.5 s.
+    k, tau, slow, zero = 1.0, 0.25, 2.5, 1.9
+    df = tf_dataset({a: dipole(k, tau, slow, zero) for a in "xyz"}, noise=0.03, delay_s=0.1)
+    e = _model(df, n_bootstrap=0)["axes"]["x"]
+    assert e["structure"] == "first_order_dipole"
+    cv = e["held_out_error"]
+    assert cv["first_order_dipole"] < 0.2 * min(cv["first_order"], cv["second_order"])
+    assert e["gain"] == pytest.approx(k, rel=0.03)
+    assert e["fast_time_constant_s"] == pytest.approx(tau, rel=0.05)
+    assert e["dipole_pole_s"] == pytest.approx(slow, rel=0.15)
+    assert e["dipole_zero_s"] / e["dipole_pole_s"] == pytest.approx(zero / slow, rel=0.05)
+    assert e["delay_s"] == pytest.approx(0.1, abs=0.02)
+    assert e["relative_order"] == 1
+    assert ct.dcgain(ct.tf(e["num"], e["den"])) == pytest.approx(k, rel=0.03)
+    steps = [r for r in iter_runs(df) if r.axis == "x" and r.kind == "step"]
+    mapd = [row["mapd_pct"] for row in validate_runs(e, steps)]
+    assert np.mean(mapd) < 3.0 and max(mapd) < 5.0
+    # The design sees the loop's band: the first order K a / b with the fast tau.
+    assert dominant_first_order(e) == pytest.approx(
+        (e["gain"] * e["dipole_zero_s"] / e["dipole_pole_s"], e["fast_time_constant_s"])
+    )
 
 
 def test_paper_method_reads_the_gain_low_and_both_are_reported():

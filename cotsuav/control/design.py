@@ -89,9 +89,17 @@ class DesignSpec:
 
 
 def dominant_first_order(entry: dict, axis: str = "?") -> tuple[float, float]:
-    """``(K, tau)`` of a model-file axis; higher order or delay fall back to the dominant pole."""
+    """``(K, tau)`` of a model-file axis; higher order or delay fall back to the dominant pole.
+
+    A first order with a slow dipole (``first_order_dipole``) is, in the position loop's band
+    (above the dipole's ``1/a``), the first order ``K a / b`` with its fast ``tau``: the
+    creep (or the slow overshoot) it adds is a slow disturbance the surface rejects.
+    """
     gain, tau = float(entry["gain"]), float(entry["time_constant_s"])
-    if entry.get("relative_order", 1) > 1 or len(entry.get("time_constants_s", [tau])) > 1:
+    if entry.get("structure") == "first_order_dipole":
+        gain *= float(entry["dipole_zero_s"]) / float(entry["dipole_pole_s"])
+        tau = float(entry["fast_time_constant_s"])
+    elif entry.get("relative_order", 1) > 1 or len(entry.get("time_constants_s", [tau])) > 1:
         warnings.warn(
             f"axis {axis}: model of relative order {entry.get('relative_order')}; the SMC uses "
             f"its dominant pole K={gain:.3g}, tau={tau:.3g} s",

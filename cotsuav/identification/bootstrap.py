@@ -30,7 +30,8 @@ def bootstrap(
     -------
     dict
         ``ci95``: ``{name: [lo, hi]}`` for ``gain``, ``time_constant_s``, ``delay_s`` (and
-        ``natural_frequency_rad_s``, ``damping`` for the second order); ``band``: the 95 % band
+        ``natural_frequency_rad_s``, ``damping`` for the second order, ``fast_time_constant_s``,
+        ``dipole_pole_s``, ``dipole_zero_s`` for the dipole); ``band``: the 95 % band
         of the model response, ``omega`` (rad/s), ``gain_db`` and ``phase_deg`` as
         ``[low, high]`` lists; ``draws``.
     """
@@ -75,4 +76,8 @@ def named(fit: Fit) -> dict[str, float]:
     if fit.structure == "second_order":
         out["natural_frequency_rad_s"] = p["wn"]
         out["damping"] = p["zeta"]
+    if fit.structure == "first_order_dipole":
+        out["fast_time_constant_s"] = p["tau"]
+        out["dipole_pole_s"] = p["slow"]
+        out["dipole_zero_s"] = p["zero"]
     return out

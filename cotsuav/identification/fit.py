@@ -4,7 +4,12 @@ Each structure is a linear model with a dead time ``d`` (s) on the command:
 
 * ``first_order``:  ``K e^{-d s} / (1 + tau s)``, parameters ``(K, tau, d)``;
 * ``second_order``: ``K wn^2 e^{-d s} / (s^2 + 2 zeta wn s + wn^2)``, parameters
-  ``(K, wn, zeta, d)``; ``zeta < 1`` is under-damped, ``zeta >= 1`` two real poles.
+  ``(K, wn, zeta, d)``; ``zeta < 1`` is under-damped, ``zeta >= 1`` two real poles;
+* ``first_order_dipole``: ``K (1 + a s) e^{-d s} / ((1 + tau s)(1 + b s))``, parameters
+  ``(K, tau, b, a, d)``: a first order with a slow pole-zero pair (``b`` the slow pole, ``a``
+  its zero). A velocity loop with an integrator behind a fast inner loop responds so: a step
+  rises with ``tau`` to ``K a / b`` of its end value, then creeps the rest of the way with
+  ``b`` (PX4 SIH: about 0.75 in half a second, then seconds more). Its relative order is 1.
 
 The fit minimises the **log-complex error** over the sine runs,
 ``sum_r |ln H_r - ln G(j w_r)|^2``: the real part is the log-magnitude ratio, the imaginary part
@@ -13,12 +18,15 @@ phase. Reading ``K`` at the lowest frequency (the paper) is biased low by
 ``1/sqrt(1 + (w_l tau)^2)``; fitting the whole complex curve is not.
 
 **Structure choice** (documented criterion): 5-fold cross-validation over the runs (runs sorted
-by frequency and dealt round-robin, so every fold spans the band); the second order is chosen
-only when its held-out error is below :data:`ORDER_GAIN` times the first order's, or below the
-first order's at all when the first order is degenerate: its time constant at the lower bound
+by frequency and dealt round-robin, so every fold spans the band). The structures are tried
+from the simplest, and a richer one is chosen only when its held-out error is below
+:data:`ORDER_GAIN` times the best simpler one's, or below it at all when the first order is
+degenerate: its time constant at the lower bound
 (:data:`DEGENERATE_TAU_S`), the dead time doing all its lag (ArduCopter SITL's z axis, whose
 response peaks at 1.13 near 2.4 rad/s, which no first order can follow, fitted
 ``K = 1.05, tau = 0.001 s, d = 0.22 s`` on four frequencies and validated at 7.6 % MAPD).
+A dipole is a candidate only when its zero and pole differ by more than
+:data:`DIPOLE_MIN_RATIO` (:func:`significant_dipole`).
 """
 
 from __future__ import annotations
@@ -28,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-STRUCTURES = ("first_order", "second_order")
+STRUCTURES = ("first_order", "second_order", "first_order_dipole")
 #: The richer structure must cut the held-out error by at least 20 % to be chosen.
 ORDER_GAIN = 0.8
 CV_FOLDS = 5
@@ -36,6 +44,14 @@ MAX_DELAY_S = 1.0
 #: A first-order time constant at or below this (s) is the fit's lower bound: no lag left.
 DEGENERATE_TAU_S = 2e-3
 ZETA_RANGE = (0.05, 5.0)
+#: Range of the dipole's zero over its pole, ``a / b``: a lag (< 1) or a lead (> 1) pair; at 1
+#: it cancels (the first order again), which the held-out error then does not reward.
+DIPOLE_RATIO = (0.05, 20.0)
+#: A dipole is chosen only when its zero and pole differ by more than this factor: a smaller
+#: pair moves a step by less than a fifth of its height, slowly, which the first order's
+#: gain absorbs and the design's margin covers (the built-in vehicle's PI pair, a ratio of
+#: 1.13, is the paper's "unmodelled dynamics"; PX4 SIH's velocity integrator is 0.7-0.8).
+DIPOLE_MIN_RATIO = 1.2
 
 
 @dataclass(frozen=True)
@@ -56,6 +72,8 @@ def response(structure: str, p: dict[str, float], omega: np.ndarray) -> np.ndarr
     s = 1j * np.asarray(omega, dtype=float)
     if structure == "first_order":
         g = p["gain"] / (1.0 + p["tau"] * s)
+    elif structure == "first_order_dipole":
+        g = p["gain"] * (1.0 + p["zero"] * s) / ((1.0 + p["tau"] * s) * (1.0 + p["slow"] * s))
     else:
         wn, z = p["wn"], p["zeta"]
         g = p["gain"] * wn**2 / (s**2 + 2 * z * wn * s + wn**2)
@@ -68,6 +86,12 @@ def log_response(structure: str, p: dict[str, float], omega: np.ndarray) -> np.n
     if structure == "first_order":
         mag = np.log(p["gain"]) - 0.5 * np.log1p((w * p["tau"]) ** 2)
         ph = -np.arctan(w * p["tau"])
+    elif structure == "first_order_dipole":
+        a, b, tau = p["zero"], p["slow"], p["tau"]
+        mag = np.log(p["gain"]) + 0.5 * (
+            np.log1p((w * a) ** 2) - np.log1p((w * tau) ** 2) - np.log1p((w * b) ** 2)
+        )
+        ph = np.arctan(w * a) - np.arctan(w * tau) - np.arctan(w * b)
     else:
         wn, z = p["wn"], p["zeta"]
         re, im = wn**2 - w**2, 2 * z * wn * w
@@ -79,18 +103,43 @@ def log_response(structure: str, p: dict[str, float], omega: np.ndarray) -> np.n
 def _unpack(structure: str, x: np.ndarray) -> dict[str, float]:
     if structure == "first_order":
         return {"gain": np.exp(x[0]), "tau": np.exp(x[1]), "delay": x[2]}
+    if structure == "first_order_dipole":  # the zero as a ratio to its pole: bounded simply
+        b = np.exp(x[2])
+        return {
+            "gain": np.exp(x[0]),
+            "tau": np.exp(x[1]),
+            "slow": b,
+            "zero": b * np.exp(x[3]),
+            "delay": x[4],
+        }
     return {"gain": np.exp(x[0]), "wn": np.exp(x[1]), "zeta": np.exp(x[2]), "delay": x[3]}
 
 
 def _pack(structure: str, p: dict[str, float]) -> np.ndarray:
     if structure == "first_order":
         return np.array([np.log(p["gain"]), np.log(p["tau"]), p["delay"]])
+    if structure == "first_order_dipole":
+        return np.array(
+            [
+                np.log(p["gain"]),
+                np.log(p["tau"]),
+                np.log(p["slow"]),
+                np.log(p["zero"] / p["slow"]),
+                p["delay"],
+            ]
+        )
     return np.array([np.log(p["gain"]), np.log(p["wn"]), np.log(p["zeta"]), p["delay"]])
 
 
 def _bounds(structure: str) -> tuple[list[float], list[float]]:
     if structure == "first_order":
         return [-np.inf, np.log(1e-3), 0.0], [np.inf, np.log(100.0), MAX_DELAY_S]
+    if structure == "first_order_dipole":
+        lo_r, hi_r = np.log(DIPOLE_RATIO[0]), np.log(DIPOLE_RATIO[1])
+        return (
+            [-np.inf, np.log(1e-3), np.log(1e-2), lo_r, 0.0],
+            [np.inf, np.log(100.0), np.log(100.0), hi_r, MAX_DELAY_S],
+        )
     lo_z, hi_z = np.log(ZETA_RANGE[0]), np.log(ZETA_RANGE[1])
     return [-np.inf, np.log(1e-2), lo_z, 0.0], [np.inf, np.log(1e3), hi_z, MAX_DELAY_S]
 
@@ -112,6 +161,11 @@ def _jacobian(structure: str, omega: np.ndarray, weight: np.ndarray):
         if structure == "first_order":
             tau = np.exp(x[1])
             d = [np.ones_like(s), -s * tau / (1.0 + s * tau), -s]
+        elif structure == "first_order_dipole":
+            tau, b = np.exp(x[1]), np.exp(x[2])
+            a = b * np.exp(x[3])
+            da = s * a / (1.0 + s * a)
+            d = [np.ones_like(s), -s * tau / (1.0 + s * tau), da - s * b / (1.0 + s * b), da, -s]
         else:
             wn, z = np.exp(x[1]), np.exp(x[2])
             den = wn**2 + 2 * z * wn * s + s**2  # s^2 + 2 zeta wn s + wn^2
@@ -136,6 +190,12 @@ def _starts(structure: str, omega: np.ndarray, log_h: np.ndarray) -> list[dict[s
     tau0 = 1.0 / w[below[0]] if below.size else 1.0 / w[-1]
     if structure == "first_order":
         return [{"gain": k0, "tau": tau0, "delay": d} for d in (0.0, 0.1, 0.3)]
+    if structure == "first_order_dipole":  # a slow pair near the band's low end, lag or lead
+        return [
+            {"gain": k0, "tau": tau0, "slow": b / w[0], "zero": r * b / w[0], "delay": 0.1}
+            for b in (0.5, 2.0)
+            for r in (0.6, 1.6)
+        ]
     return [
         {"gain": k0, "wn": 2 * z / tau0, "zeta": z, "delay": d}
         for z in (0.3, 0.7, 1.5)
@@ -154,7 +214,7 @@ def fit_structure(
 
     Parameters
     ----------
-    structure : {"first_order", "second_order"}
+    structure : {"first_order", "second_order", "first_order_dipole"}
     omega : array
         Frequencies (rad/s), one per run.
     h : array of complex
@@ -217,20 +277,38 @@ def choose_structure(
     """The structure the held-out error chooses (module docstring), and both errors."""
     full = {s: fit_structure(s, omega, log_h, weight) for s in STRUCTURES}
     cv = {s: held_out_error(s, omega, log_h, weight, full[s]) for s in STRUCTURES}
-    gain = 1.0 if full["first_order"].params["tau"] <= DEGENERATE_TAU_S else ORDER_GAIN
-    name = "second_order" if cv["second_order"] < gain * cv["first_order"] else "first_order"
+    degenerate = full["first_order"].params["tau"] <= DEGENERATE_TAU_S
+    name = STRUCTURES[0]
+    for richer in STRUCTURES[1:]:
+        if richer == "first_order_dipole" and not significant_dipole(full[richer].params):
+            continue
+        gain = 1.0 if degenerate and name == "first_order" else ORDER_GAIN
+        if cv[richer] < gain * cv[name]:
+            name = richer
     return full[name], cv
 
 
+def significant_dipole(p: dict[str, float]) -> bool:
+    """Whether a dipole's zero and pole differ by more than :data:`DIPOLE_MIN_RATIO`."""
+    return abs(np.log(p["zero"] / p["slow"])) > np.log(DIPOLE_MIN_RATIO)
+
+
 def equivalent_time_constant(structure: str, p: dict[str, float]) -> float:
-    """The first-order time constant with the same first moment: ``tau`` or ``2 zeta / wn``."""
-    return p["tau"] if structure == "first_order" else 2 * p["zeta"] / p["wn"]
+    """The first-order time constant with the same first moment (mean delay of the impulse
+    response): ``tau``, ``2 zeta / wn``, or ``tau + b - a`` for the dipole."""
+    if structure == "first_order":
+        return p["tau"]
+    if structure == "first_order_dipole":
+        return max(p["tau"] + p["slow"] - p["zero"], 1e-3)
+    return 2 * p["zeta"] / p["wn"]
 
 
 def time_constants(structure: str, p: dict[str, float]) -> list[float]:
     """Real pole time constants (s), slowest first; under-damped: the equivalent one."""
     if structure == "first_order":
         return [p["tau"]]
+    if structure == "first_order_dipole":
+        return sorted([p["tau"], p["slow"]], reverse=True)
     wn, z = p["wn"], p["zeta"]
     if z < 1.0:
         return [2 * z / wn]
@@ -238,8 +316,17 @@ def time_constants(structure: str, p: dict[str, float]) -> list[float]:
     return sorted([1.0 / (wn * (z - r)), 1.0 / (wn * (z + r))], reverse=True)
 
 
+def numerator(structure: str, p: dict[str, float]) -> list[float]:
+    """Numerator coefficients (python-control order) that go with :func:`denominator`."""
+    if structure == "first_order_dipole":
+        return [p["gain"] * p["zero"], p["gain"]]
+    return [p["gain"]]
+
+
 def denominator(structure: str, p: dict[str, float]) -> list[float]:
-    """Denominator coefficients (python-control order, constant term 1) for numerator ``[K]``."""
+    """Denominator coefficients (python-control order, constant term 1)."""
     if structure == "first_order":
         return [p["tau"], 1.0]
+    if structure == "first_order_dipole":
+        return [p["tau"] * p["slow"], p["tau"] + p["slow"], 1.0]
     return [1.0 / p["wn"] ** 2, 2 * p["zeta"] / p["wn"], 1.0]

@@ -31,7 +31,7 @@ import pandas as pd
 from ..dataset import iter_runs
 from ..errors import DataError
 from .bootstrap import DEFAULT_DRAWS, bootstrap, named
-from .fit import Fit, choose_structure, denominator, log_h_of, time_constants
+from .fit import Fit, choose_structure, denominator, log_h_of, numerator, time_constants
 from .frequency_response import DEFAULT_SETTLE_S, frequency_response
 from .limits import estimate_limits
 from .lti import LTIThresholds, lti_check, lti_gate
@@ -287,13 +287,13 @@ def axis_entry(fit: Fit, cv: dict[str, float], g: pd.DataFrame | None) -> dict:
     names = named(fit)
     entry = {
         "structure": fit.structure,
-        "relative_order": 1 if fit.structure == "first_order" else 2,
+        "relative_order": 2 if fit.structure == "second_order" else 1,
         "gain": names["gain"],
         "time_constant_s": names["time_constant_s"],
         "time_constants_s": time_constants(fit.structure, p),
         "delay_s": names["delay_s"],
         "delay_fitted": True,
-        "num": [names["gain"]],
+        "num": numerator(fit.structure, p),
         "den": denominator(fit.structure, p),
         "fit_rms_error_log": float(np.sqrt(fit.mse)),
         "held_out_error": {k: float(v) for k, v in cv.items()},
@@ -301,6 +301,10 @@ def axis_entry(fit: Fit, cv: dict[str, float], g: pd.DataFrame | None) -> dict:
     if fit.structure == "second_order":
         entry["natural_frequency_rad_s"] = names["natural_frequency_rad_s"]
         entry["damping"] = names["damping"]
+    if fit.structure == "first_order_dipole":
+        entry["fast_time_constant_s"] = names["fast_time_constant_s"]
+        entry["dipole_pole_s"] = names["dipole_pole_s"]
+        entry["dipole_zero_s"] = names["dipole_zero_s"]
     if g is not None:
         entry["n_sine_runs"] = int(len(g))
         entry["frequencies"] = [

@@ -18,7 +18,6 @@ import pandas as pd  # noqa: E402
 
 from ..dataset import iter_runs  # noqa: E402
 from ..fileio import write_atomic  # noqa: E402
-from ..identification.fit import log_response  # noqa: E402
 from ..identification.parameters import model_magnitude_db  # noqa: E402
 
 AXIS_COLORS = {"x": "tab:blue", "y": "tab:orange", "z": "tab:green"}
@@ -64,15 +63,11 @@ def spectral_analysis(fr: pd.DataFrame, path: str | os.PathLike[str]) -> Path:
 
 def model_curve(entry: dict, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Magnitude (dB) and phase (deg, continuous) of a model-file axis, delay included."""
-    if entry.get("natural_frequency_rad_s"):
-        p = {
-            "gain": entry["gain"],
-            "wn": entry["natural_frequency_rad_s"],
-            "zeta": entry["damping"],
-            "delay": entry.get("delay_s", 0.0),
-        }
-        lr = log_response("second_order", p, omega)
-        return 20 / np.log(10) * lr.real, np.degrees(lr.imag)
+    if "num" in entry and "den" in entry:
+        s = 1j * omega
+        g = np.polyval(entry["num"], s) / np.polyval(entry["den"], s)
+        ph = np.unwrap(np.angle(g)) - omega * entry.get("delay_s", 0.0)
+        return 20 * np.log10(np.abs(g)), np.degrees(ph)
     taus = np.array(entry["time_constants_s"])
     ph = -np.degrees(sum(np.arctan(omega * t) for t in taus) + omega * entry.get("delay_s", 0.0))
     return model_magnitude_db(omega, entry["gain"], taus), ph
