@@ -289,6 +289,24 @@ def step_onset(cmd: np.ndarray, amplitude: float) -> int:
     return int(hit[0]) if hit.size else -1
 
 
+#: Seconds before a step over which the measured start level is averaged (s).
+START_WINDOW_S = 0.5
+
+
+def step_levels(run: Run, gain: float) -> tuple[int, float, float]:
+    """Onset index, measured start level (m/s: the mean velocity over the
+    :data:`START_WINDOW_S` before the step) and a model's start level (m/s: ``gain`` times the
+    start command) of a step run; what a step's response is taken relative to."""
+    start = step_start(run.cmd, run.amplitude)
+    onset = max(step_onset(run.cmd, run.amplitude), 0)
+    before = run.t >= run.t[onset] - START_WINDOW_S
+    before[onset:] = False
+    exp_start = float(np.mean(run.vel[before])) if before.any() else 0.0
+    if onset == 0 and start != 0.0:
+        exp_start = float(run.vel[0])
+    return onset, exp_start, gain * start
+
+
 def write_dataset(df: pd.DataFrame, path: str | os.PathLike[str]) -> Path:
     """Write a dataset atomically as CSV or Parquet, chosen by the file suffix."""
     path = Path(path)

@@ -44,7 +44,9 @@ def bootstrap(
         pick = rng.integers(0, n, n)
         if np.unique(omega[pick]).size < 3:  # a degenerate draw cannot fit a curve
             continue
-        f = fit_structure(fit.structure, omega[pick], log_h[pick], weight[pick], start=fit.params)
+        f = fit_structure(
+            fit.structure, omega[pick], log_h[pick], weight[pick], fit.params, fit.fixed
+        )
         for k, v in named(f).items():
             samples.setdefault(k, []).append(v)
         curves.append(log_response(f.structure, f.params, grid))

@@ -44,23 +44,35 @@ MAX_DELAY_S = 1.0
 #: A first-order time constant at or below this (s) is the fit's lower bound: no lag left.
 DEGENERATE_TAU_S = 2e-3
 ZETA_RANGE = (0.05, 5.0)
-#: Range of the dipole's zero over its pole, ``a / b``: a lag (< 1) or a lead (> 1) pair; at 1
-#: it cancels (the first order again), which the held-out error then does not reward.
-DIPOLE_RATIO = (0.05, 20.0)
+#: Range of the dipole's zero over its pole, ``a / b``: a lag pair, the creep of an integrator;
+#: at 1 it cancels (the first order again). A lead pair (a step that overshoots and decays
+#: over seconds to a lower level) is left to the first order.
+DIPOLE_RATIO = (0.05, 1.0)
 #: A dipole is chosen only when its zero and pole differ by more than this factor: a smaller
 #: pair moves a step by less than a fifth of its height, slowly, which the first order's
 #: gain absorbs and the design's margin covers (the built-in vehicle's PI pair, a ratio of
-#: 1.13, is the paper's "unmodelled dynamics"; PX4 SIH's velocity integrator is 0.7-0.8).
+#: 1.13 and a lead, is the paper's "unmodelled dynamics"; PX4 SIH's velocity integrator is
+#: 0.75-0.8).
 DIPOLE_MIN_RATIO = 1.2
+
+
+#: The packed parameters of each structure, in order (what ``fixed`` names).
+PACKED = {
+    "first_order": ("gain", "tau", "delay"),
+    "second_order": ("gain", "wn", "zeta", "delay"),
+    "first_order_dipole": ("gain", "tau", "slow", "ratio", "delay"),
+}
 
 
 @dataclass(frozen=True)
 class Fit:
-    """One fitted structure: parameters by name, and the mean squared log-complex error."""
+    """One fitted structure: parameters by name, the mean squared log-complex error, and the
+    packed parameters held out of the fit (``fixed``: e.g. a dipole fitted on the steps)."""
 
     structure: str
     params: dict[str, float]
     mse: float
+    fixed: tuple[str, ...] = ()
 
     def response(self, omega: np.ndarray) -> np.ndarray:
         """``G(j omega)`` of this fit, delay included."""
@@ -194,7 +206,7 @@ def _starts(structure: str, omega: np.ndarray, log_h: np.ndarray) -> list[dict[s
         return [
             {"gain": k0, "tau": tau0, "slow": b / w[0], "zero": r * b / w[0], "delay": 0.1}
             for b in (0.5, 2.0)
-            for r in (0.6, 1.6)
+            for r in (0.5, 0.8)
         ]
     return [
         {"gain": k0, "wn": 2 * z / tau0, "zeta": z, "delay": d}
@@ -209,6 +221,7 @@ def fit_structure(
     h: np.ndarray,
     weight: np.ndarray | None = None,
     start: dict[str, float] | None = None,
+    fixed: tuple[str, ...] = (),
 ) -> Fit:
     """Least-squares fit of ``structure`` to measured responses ``h`` at ``omega`` (rad/s).
 
@@ -218,28 +231,46 @@ def fit_structure(
     omega : array
         Frequencies (rad/s), one per run.
     h : array of complex
-        Measured ``H = Y/U`` per run; its phase must be unwrapped along frequency
+        Measured ``ln H = ln(Y/U)`` per run; its phase must be unwrapped along frequency
         (``np.angle`` of a response whose phase passes -180 deg is not).
     weight : array, optional
         Per-run weight (e.g. coherence); default 1.
     start : dict, optional
         One initial guess (skips the multi-start; used by the bootstrap).
+    fixed : tuple of str
+        Packed parameters (:data:`PACKED`) held at their ``start`` values.
     """
     omega = np.asarray(omega, dtype=float)
     log_h = np.asarray(h, dtype=complex)
     weight = np.ones_like(omega) if weight is None else np.asarray(weight, dtype=float)
     f = _residual(structure, omega, log_h, weight)
     jac = _jacobian(structure, omega, weight)
-    lo, hi = _bounds(structure)
-    best = None
+    lo, hi = (np.array(b, dtype=float) for b in _bounds(structure))
+    free = np.array([n not in fixed for n in PACKED[structure]])
+    if fixed and start is None:
+        raise ValueError("fixed parameters need a start")
+    best = best_x = None
     for p0 in [start] if start is not None else _starts(structure, omega, log_h):
-        x0 = np.clip(_pack(structure, p0), np.array(lo) + 1e-9, np.array(hi) - 1e-9)
-        res = least_squares(f, x0, jac=jac, bounds=(lo, hi), method="trf", x_scale=1.0)
+        x_all = np.clip(_pack(structure, p0), lo + 1e-9, hi - 1e-9)
+
+        def whole(xf: np.ndarray, x_all: np.ndarray = x_all) -> np.ndarray:
+            x = x_all.copy()
+            x[free] = xf
+            return x
+
+        res = least_squares(
+            lambda xf, whole=whole: f(whole(xf)),
+            x_all[free],
+            jac=lambda xf, whole=whole: jac(whole(xf))[:, free],
+            bounds=(lo[free], hi[free]),
+            method="trf",
+            x_scale=1.0,
+        )
         if best is None or res.cost < best.cost:
-            best = res
+            best, best_x = res, whole(res.x)
     mse = float(2 * best.cost / len(omega))
-    params = {k: float(v) for k, v in _unpack(structure, best.x).items()}
-    return Fit(structure, params, mse)
+    params = {k: float(v) for k, v in _unpack(structure, best_x).items()}
+    return Fit(structure, params, mse, tuple(fixed))
 
 
 def log_h_of(gain: np.ndarray, phase_deg: np.ndarray) -> np.ndarray:
@@ -265,22 +296,28 @@ def held_out_error(
         train, test = fold != k, fold == k
         if train.sum() < 4 or not test.any():
             continue
-        fit = fit_structure(structure, omega[train], log_h[train], weight[train], full.params)
+        fit = fit_structure(
+            structure, omega[train], log_h[train], weight[train], full.params, full.fixed
+        )
         r = (log_h[test] - log_response(structure, fit.params, omega[test])) * weight[test]
         errs.append(np.abs(r) ** 2)
     return float(np.mean(np.concatenate(errs))) if errs else float("inf")
 
 
 def choose_structure(
-    omega: np.ndarray, log_h: np.ndarray, weight: np.ndarray
+    omega: np.ndarray, log_h: np.ndarray, weight: np.ndarray, dipole: bool = True
 ) -> tuple[Fit, dict[str, float]]:
-    """The structure the held-out error chooses (module docstring), and both errors."""
+    """The structure the held-out error chooses (module docstring), and every structure's
+    held-out error; ``dipole=False`` leaves the dipole out of the choice (the step runs
+    decide it, :mod:`.slow_pair`)."""
     full = {s: fit_structure(s, omega, log_h, weight) for s in STRUCTURES}
     cv = {s: held_out_error(s, omega, log_h, weight, full[s]) for s in STRUCTURES}
     degenerate = full["first_order"].params["tau"] <= DEGENERATE_TAU_S
     name = STRUCTURES[0]
     for richer in STRUCTURES[1:]:
-        if richer == "first_order_dipole" and not significant_dipole(full[richer].params):
+        if richer == "first_order_dipole" and not (
+            dipole and significant_dipole(full[richer].params)
+        ):
             continue
         gain = 1.0 if degenerate and name == "first_order" else ORDER_GAIN
         if cv[richer] < gain * cv[name]:

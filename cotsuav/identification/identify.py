@@ -31,12 +31,23 @@ import pandas as pd
 from ..dataset import iter_runs
 from ..errors import DataError
 from .bootstrap import DEFAULT_DRAWS, bootstrap, named
-from .fit import Fit, choose_structure, denominator, log_h_of, numerator, time_constants
+from .fit import (
+    ORDER_GAIN,
+    Fit,
+    choose_structure,
+    denominator,
+    fit_structure,
+    log_h_of,
+    numerator,
+    significant_dipole,
+    time_constants,
+)
 from .frequency_response import DEFAULT_SETTLE_S, frequency_response
 from .limits import estimate_limits
 from .lti import LTIThresholds, lti_check, lti_gate
 from .paper import fit_axis_paper
 from .sharing import compare_xy
+from .slow_pair import fit_slow_pair, step_data, step_error, step_gate
 
 MIN_FREQUENCIES = 6
 METHODS = ("default", "paper")
@@ -194,7 +205,9 @@ class ModelIdentifier:
         """
         name = "+".join(axes)
         g = self._good(fr, axes, source)
-        fit, cv = choose_structure(*_arrays(g))
+        steps = [r for r in self._runs(df) if r.axis in axes and r.kind == "step"]
+        # With step runs, the dipole is the steps' to decide (:mod:`.slow_pair`).
+        fit, cv = choose_structure(*_arrays(g), dipole=not steps)
         limits = None
         if self.limits and known_limits is None:
             limits = self._limits(df, axes[0], fit)
@@ -205,8 +218,14 @@ class ModelIdentifier:
         if gated and g[~g["run"].astype(str).isin(gated)]["omega"].nunique() >= MIN_GATED_FREQS:
             self.excluded_runs_.update(gated)
             g = self._good(fr, axes, source)
-            fit, cv = choose_structure(*_arrays(g))
+            fit, cv = choose_structure(*_arrays(g), dipole=not steps)
+        step_errors = None
+        if steps:
+            shaping = limits or (known_limits or {}).get(axes[0]) or {}
+            fit, step_errors = _dipole_by_steps(fit, _arrays(g), steps, shaping)
         entry = axis_entry(fit, cv, g)
+        if step_errors is not None:
+            entry["step_error"] = step_errors
         if limits is not None:
             entry.update(limits)
         self._to_bootstrap[name] = (fit, *_arrays(g))
@@ -230,19 +249,43 @@ class ModelIdentifier:
         entry["ci95"] = {**entry.get("ci95", {}), **bs["ci95"]}
         entry["bode_band_95"], entry["bootstrap_draws"] = bs["band"], bs["draws"]
 
+    def _runs(self, df: pd.DataFrame) -> list:
+        """The runs of ``df``, split once per table."""
+        if getattr(self, "_runs_of", (None,))[0] is not df:
+            self._runs_of = (df, list(iter_runs(df)))
+        return self._runs_of[1]
+
     def _limits(self, df: pd.DataFrame, axis: str, fit: Fit) -> dict | None:
         """Acceleration / jerk limits of ``axis`` ("x+y": both, as one) from its step runs and
         its gated sine runs (None: no step run and no gated sine run to learn them from)."""
         names = axis.split("+")
         # The estimator takes one axis's runs: pooled runs are all given the first's name.
-        if getattr(self, "_runs_of", (None,))[0] is not df:  # split the table once per fit
-            self._runs_of = (df, list(iter_runs(df)))
-        runs = [replace(r, axis=names[0]) for r in self._runs_of[1] if r.axis in names]
-        steps = [r for r in runs if r.kind == "step"]
+        runs = [replace(r, axis=names[0]) for r in self._runs(df) if r.axis in names]
+        # A step whose level falls short is saturated, not rate limited: not the limiter's.
+        steps = step_gate([r for r in runs if r.kind == "step"])[0]
         sines = [r for r in runs if r.kind == "sine" and r.run in self.excluded_runs_]
         if not steps and not sines:
             return None
         return estimate_limits(steps, axis_entry(fit, {}, None), sines, rng=self.seed)
+
+
+def _dipole_by_steps(fit: Fit, sines: tuple, steps: list, limits: dict) -> tuple[Fit, dict]:
+    """``fit`` or the slow dipole the step runs in the linear range show, whichever their
+    error prefers (:mod:`.slow_pair`), and both step errors (with the runs set aside)."""
+    shaping = {k: limits.get(k) for k in ("accel_limit_mps2", "jerk_limit_mps3")}
+    steps, nonlinear = step_gate(steps)
+    if not steps:
+        return fit, {"steps_out_of_linear_range": nonlinear}
+    data = step_data(steps)
+    pair = fit_slow_pair(fit_structure("first_order", *sines), data, sines, shaping)
+    errors = {
+        fit.structure: step_error(fit, data, shaping),
+        "first_order_dipole": step_error(pair, data, shaping),
+    }
+    better = errors["first_order_dipole"] < ORDER_GAIN * errors[fit.structure]
+    if nonlinear:
+        errors["steps_out_of_linear_range"] = nonlinear
+    return (pair if better and significant_dipole(pair.params) else fit), errors
 
 
 def _limit_keys(entry: dict) -> dict:

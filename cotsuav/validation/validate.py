@@ -23,13 +23,10 @@ import control as ct
 import numpy as np
 import pandas as pd
 
-from ..dataset import Run, iter_runs, step_onset, step_start
+from ..dataset import START_WINDOW_S, Run, iter_runs, step_levels  # noqa: F401 (documented here)
 from ..errors import DataError, ModelError
 from ..identification.hammerstein import axis_limits, simulate_runs
 from .mapd import NEAR_ZERO_FRACTION, mapd, nrmse_fit
-
-#: Seconds before the step over which the measured start level is averaged (s).
-START_WINDOW_S = 0.5
 
 Model = Mapping[str, dict | ct.TransferFunction]
 
@@ -53,25 +50,13 @@ def simulate(g: dict | ct.TransferFunction, t: np.ndarray, u: np.ndarray) -> np.
     return simulate_runs(axis_entry(g), [(t, u, 0.0)])[0]
 
 
-def _levels(run: Run, gain: float) -> tuple[int, float, float]:
-    """Onset index, measured start level (m/s) and the model's start level (m/s)."""
-    start = step_start(run.cmd, run.amplitude)
-    onset = max(step_onset(run.cmd, run.amplitude), 0)
-    before = run.t >= run.t[onset] - START_WINDOW_S
-    before[onset:] = False
-    exp_start = float(np.mean(run.vel[before])) if before.any() else 0.0
-    if onset == 0 and start != 0.0:
-        exp_start = float(run.vel[0])
-    return onset, exp_start, gain * start
-
-
 def validate_runs(
     entry: dict, runs: list[Run], near_zero: float = NEAR_ZERO_FRACTION, limits: bool = True
 ) -> list[dict]:
     """MAPD and NRMSE fit of step runs of one axis; each row's ``sim`` holds the simulated
     velocity (m/s) on the run's measured start level (what is compared)."""
     gain = float(entry["gain"])
-    levels = [_levels(r, gain) for r in runs]
+    levels = [step_levels(r, gain) for r in runs]
     sims = simulate_runs(
         entry, [(r.t, r.cmd, lv[2]) for r, lv in zip(runs, levels, strict=True)], limits=limits
     )

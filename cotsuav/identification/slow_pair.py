@@ -1,0 +1,182 @@
+"""A slow pole-zero pair fitted on the step runs, below the sine band (beyond the paper).
+
+A velocity loop with an integrator behind a fast inner loop answers a step with a fast rise to
+part of its end value and a creep over seconds for the rest (PX4 SIH: 0.72 of a 1 m/s step
+after 1.5 s, 0.87 after 5 s). That is the dipole of
+``K (1 + a s) e^{-d s} / ((1 + tau s)(1 + b s))`` with ``1/b`` below the campaign's lowest
+sine (0.4 rad/s): the sines see only ``K a / b`` and ``tau``, and only the steps see ``b``
+and ``a``. So:
+
+1. the pair ``(b, a/b)`` is fitted on the step runs by least squares on their velocity
+   (relative to each run's start level, per unit of step height, the model's limiter
+   included), holding the sines' ``K a / b``, ``tau`` and ``d``;
+2. ``K``, ``tau`` and ``d`` are refitted on the sines holding the pair; twice.
+
+The step runs are held out of the sine fit, so their error is the criterion: the dipole is
+chosen when its step error is below ``ORDER_GAIN`` times the sine-chosen structure's and its
+pair is significant (:func:`~cotsuav.identification.fit.significant_dipole`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from ..dataset import Run, step_levels
+from .fit import Fit, _bounds, _pack, _residual, _unpack, denominator, numerator
+from .hammerstein import hold, simulate_runs, uniform_grid
+
+#: Step runs are compared on this period at most (s): the pair is slow.
+STEP_FIT_DT_S = 0.04
+#: Slowest dipole pole the steps may give (s); the fastest is ``1 / omega_min``: the pair lies
+#: below the sine band (within it, the sines would have seen it).
+SLOWEST_POLE_S = 30.0
+#: Window before a step's command next changes over which its level is read (s).
+LEVEL_WINDOW_S = 1.0
+#: A step run whose level falls more than this below the smallest step's is not linear.
+STEP_GAIN_DROP = 0.2
+#: Starts of the pair: (b in s, a / b), clipped to the bounds.
+STARTS = ((3.0, 0.75), (8.0, 0.75), (3.0, 0.5))
+
+
+@dataclass(frozen=True)
+class StepData:
+    """One step run on a coarse uniform grid, with its start levels."""
+
+    t: np.ndarray
+    cmd: np.ndarray
+    rel: np.ndarray  # measured velocity minus its start level (m/s)
+    onset: int
+    start_cmd: float
+    amplitude: float
+
+
+def step_data(runs: list[Run]) -> list[StepData]:
+    """The step runs prepared for :func:`step_error` (non-uniform times resampled)."""
+    out = []
+    for r in runs:
+        grid, dt, uniform = uniform_grid(r.t)
+        cmd = r.cmd if uniform else hold(r.t, r.cmd, grid)
+        vel = r.vel if uniform else np.interp(grid, r.t, r.vel)
+        k = max(1, int(STEP_FIT_DT_S / dt + 1e-9))
+        onset, exp_start, start_cmd = step_levels(replace(r, t=grid, cmd=cmd, vel=vel), 1.0)
+        out.append(
+            StepData(
+                grid[::k], cmd[::k], (vel - exp_start)[::k], onset // k, start_cmd, r.amplitude
+            )
+        )
+    return out
+
+
+def step_gate(runs: list[Run]) -> tuple[list[Run], dict[str, str]]:
+    """The step runs in the linear range, and the others with why.
+
+    A step's level is its mean response over the :data:`LEVEL_WINDOW_S` before its command
+    next changes (or before its end), per unit of the step; a saturation or a limit only lowers
+    it, and the more the larger the step. A run whose level is more than
+    :data:`STEP_GAIN_DROP` below the smallest step's is out of the linear range.
+    """
+    levels = {}
+    for r in runs:
+        onset, exp_start, start_cmd = step_levels(r, 1.0)
+        held = r.cmd[onset]
+        moved = np.flatnonzero(np.abs(r.cmd[onset:] - held) >= 0.5 * r.amplitude)
+        end = onset + int(moved[0]) if moved.size else len(r.t)
+        window = (r.t >= r.t[end - 1] - LEVEL_WINDOW_S) & (np.arange(len(r.t)) < end)
+        window[:onset] = False
+        if held == start_cmd or not window.any():
+            continue
+        levels[r.run] = float(np.mean(r.vel[window]) - exp_start) / (held - start_cmd)
+    if not levels:
+        return [], {}
+    smallest = min((r for r in runs if r.run in levels), key=lambda r: r.amplitude)
+    ref = levels[smallest.run]
+    out = {
+        run: f"step level {lv:.2f} is {1 - lv / ref:.0%} below the smallest step's {ref:.2f}"
+        for run, lv in levels.items()
+        if lv < (1 - STEP_GAIN_DROP) * ref
+    }
+    return [r for r in runs if r.run in levels and r.run not in out], out
+
+
+def entry_of(fit: Fit, limits: dict | None) -> dict:
+    """The simulation entry of a fit (``num``, ``den``, ``gain``, delay) with its limits."""
+    p = fit.params
+    entry = {
+        "num": numerator(fit.structure, p),
+        "den": denominator(fit.structure, p),
+        "gain": p["gain"],
+        "delay_s": p["delay"],
+    }
+    return {**entry, **(limits or {})}
+
+
+def _residuals(entry: dict, data: list[StepData]) -> np.ndarray:
+    gain = float(entry["gain"])
+    sims = simulate_runs(entry, [(d.t, d.cmd, gain * d.start_cmd) for d in data])
+    parts = []
+    for d, sim in zip(data, sims, strict=True):
+        rel = sim - gain * d.start_cmd
+        parts.append((rel[d.onset :] - d.rel[d.onset :]) / d.amplitude / np.sqrt(len(rel)))
+    return np.concatenate(parts)
+
+
+def step_error(fit: Fit, data: list[StepData], limits: dict | None) -> float:
+    """Mean squared velocity error of the fit on the step runs from their onsets, per unit of
+    step height squared (each run weighed alike)."""
+    r = _residuals(entry_of(fit, limits), data)
+    return float(np.sum(r**2) / len(data))
+
+
+def _with_pair(base: Fit, slow: float, ratio: float) -> Fit:
+    """``base``'s sine-band first order with the pair ``(slow, ratio)`` below it."""
+    p = base.params
+    band_gain = p["gain"] * (
+        p["zero"] / p["slow"] if base.structure == "first_order_dipole" else 1.0
+    )
+    params = {
+        "gain": band_gain / ratio,
+        "tau": p["tau"],
+        "slow": slow,
+        "zero": ratio * slow,
+        "delay": p["delay"],
+    }
+    return Fit("first_order_dipole", params, base.mse, ("slow", "ratio"))
+
+
+def fit_slow_pair(
+    base: Fit,
+    data: list[StepData],
+    sines: tuple[np.ndarray, np.ndarray, np.ndarray],
+    limits: dict | None,
+) -> Fit:
+    """The dipole of the module docstring, from the first-order sine fit ``base``, the step
+    runs ``data`` and the sine runs ``(omega, log_h, weight)``: the pair first, on the
+    steps, holding the sines' band; then all five parameters on sines and steps together."""
+    lo_all, hi_all = (np.array(b, dtype=float) for b in _bounds("first_order_dipole"))
+    lo_all[2], hi_all[2] = -np.log(np.min(sines[0])), np.log(SLOWEST_POLE_S)
+    lo, hi = lo_all[2:4], hi_all[2:4]
+    best = None
+    for b0, r0 in STARTS:
+        res = least_squares(
+            lambda x: _residuals(entry_of(_with_pair(base, *np.exp(x)), limits), data),
+            np.clip(np.log([b0, r0]), lo + 1e-9, hi - 1e-9),
+            bounds=(lo, hi),
+            diff_step=1e-3,
+        )
+        if best is None or res.cost < best.cost:
+            best = res
+    paired = _with_pair(base, *np.exp(best.x))
+    sine_f = _residual("first_order_dipole", *sines)
+
+    def joint(x: np.ndarray) -> np.ndarray:
+        fit = Fit("first_order_dipole", _unpack("first_order_dipole", x), 0.0)
+        return np.concatenate([sine_f(x), _residuals(entry_of(fit, limits), data)])
+
+    x0 = np.clip(_pack("first_order_dipole", paired.params), lo_all + 1e-9, hi_all - 1e-9)
+    res = least_squares(joint, x0, bounds=(lo_all, hi_all), diff_step=1e-3)
+    params = {k: float(v) for k, v in _unpack("first_order_dipole", res.x).items()}
+    sine_mse = float(np.sum(sine_f(res.x) ** 2) / len(sines[0]))
+    return Fit("first_order_dipole", params, sine_mse, ("slow", "ratio"))
