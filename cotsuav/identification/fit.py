@@ -310,14 +310,13 @@ def choose_structure(
     """The structure the held-out error chooses (module docstring), and every structure's
     held-out error; ``dipole=False`` leaves the dipole out of the choice (the step runs
     decide it, :mod:`.slow_pair`)."""
-    full = {s: fit_structure(s, omega, log_h, weight) for s in STRUCTURES}
-    cv = {s: held_out_error(s, omega, log_h, weight, full[s]) for s in STRUCTURES}
+    names = STRUCTURES if dipole else tuple(s for s in STRUCTURES if s != "first_order_dipole")
+    full = {s: fit_structure(s, omega, log_h, weight) for s in names}
+    cv = {s: held_out_error(s, omega, log_h, weight, full[s]) for s in names}
     degenerate = full["first_order"].params["tau"] <= DEGENERATE_TAU_S
     name = STRUCTURES[0]
-    for richer in STRUCTURES[1:]:
-        if richer == "first_order_dipole" and not (
-            dipole and significant_dipole(full[richer].params)
-        ):
+    for richer in names[1:]:
+        if richer == "first_order_dipole" and not significant_dipole(full[richer].params):
             continue
         gain = 1.0 if degenerate and name == "first_order" else ORDER_GAIN
         if cv[richer] < gain * cv[name]:

@@ -277,7 +277,9 @@ def _dipole_by_steps(fit: Fit, sines: tuple, steps: list, limits: dict) -> tuple
     if not steps:
         return fit, {"steps_out_of_linear_range": nonlinear}
     data = step_data(steps)
-    pair = fit_slow_pair(fit_structure("first_order", *sines), data, sines, shaping)
+    # Fitted without the limiter (each simulation of it costs a Python step per sample), and
+    # judged with it.
+    pair = fit_slow_pair(fit_structure("first_order", *sines), data, sines, None)
     errors = {
         fit.structure: step_error(fit, data, shaping),
         "first_order_dipole": step_error(pair, data, shaping),

@@ -37,6 +37,8 @@ SLOWEST_POLE_S = 30.0
 LEVEL_WINDOW_S = 1.0
 #: A step run whose level falls more than this below the smallest step's is not linear.
 STEP_GAIN_DROP = 0.2
+#: Relative tolerance of the step fits: a step's error is noise below this.
+FIT_TOL = 1e-5
 #: Starts of the pair: (b in s, a / b), clipped to the bounds.
 STARTS = ((3.0, 0.75), (8.0, 0.75), (3.0, 0.5))
 
@@ -165,6 +167,8 @@ def fit_slow_pair(
             np.clip(np.log([b0, r0]), lo + 1e-9, hi - 1e-9),
             bounds=(lo, hi),
             diff_step=1e-3,
+            ftol=FIT_TOL,
+            xtol=FIT_TOL,
         )
         if best is None or res.cost < best.cost:
             best = res
@@ -176,7 +180,9 @@ def fit_slow_pair(
         return np.concatenate([sine_f(x), _residuals(entry_of(fit, limits), data)])
 
     x0 = np.clip(_pack("first_order_dipole", paired.params), lo_all + 1e-9, hi_all - 1e-9)
-    res = least_squares(joint, x0, bounds=(lo_all, hi_all), diff_step=1e-3)
+    res = least_squares(
+        joint, x0, bounds=(lo_all, hi_all), diff_step=1e-3, ftol=FIT_TOL, xtol=FIT_TOL
+    )
     params = {k: float(v) for k, v in _unpack("first_order_dipole", res.x).items()}
     sine_mse = float(np.sum(sine_f(res.x) ** 2) / len(sines[0]))
     return Fit("first_order_dipole", params, sine_mse, ("slow", "ratio"))
