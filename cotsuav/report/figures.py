@@ -15,6 +15,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
+from matplotlib.ticker import NullFormatter  # noqa: E402
 
 from ..dataset import iter_runs  # noqa: E402
 from ..fileio import write_atomic  # noqa: E402
@@ -102,9 +103,16 @@ def magnitude_plot(fr: pd.DataFrame, model: dict, path: str | os.PathLike[str]) 
                 axs[0, j].semilogx(w_fine, pm, "k:", lw=1.2, label="paper's steps")
                 axs[1, j].semilogx(w_fine, pp, "k:", lw=1.2)
             delay = entry.get("delay_s", 0.0)
+            extra = ""
+            tau = entry["time_constant_s"]
+            if entry.get("structure") == "first_order_dipole":
+                tau = entry["fast_time_constant_s"]
+                extra = (
+                    f", pair b {entry['dipole_pole_s']:.2f} s / a {entry['dipole_zero_s']:.2f} s"
+                )
             axs[0, j].set_title(
                 f"{axis} axis ({entry['structure'].replace('_', ' ')}): K={entry['gain']:.3f}, "
-                f"tau={entry['time_constant_s']:.3f} s\ndelay {delay:.3f} s"
+                f"tau={tau:.3f} s\ndelay {delay:.3f} s{extra}"
             )
         axs[0, j].set_ylabel("magnitude (dB)")
         axs[1, j].set_ylabel("phase (deg)")
@@ -112,6 +120,7 @@ def magnitude_plot(fr: pd.DataFrame, model: dict, path: str | os.PathLike[str]) 
         axs[0, j].legend(fontsize=7)
         for a in axs[:, j]:
             a.grid(True, which="both", alpha=0.3)
+            a.xaxis.set_minor_formatter(NullFormatter())  # decades only: minor labels overlap
     fig.suptitle("Magnitude plot")
     fig.tight_layout()
     return save(fig, path)
