@@ -76,8 +76,9 @@ def test_a_slow_dipole_is_chosen_on_held_out_runs_and_recovered():
     df = tf_dataset({a: dipole(k, tau, slow, zero) for a in "xyz"}, noise=0.03, delay_s=0.1)
     e = _model(df, n_bootstrap=0)["axes"]["x"]
     assert e["structure"] == "first_order_dipole"
-    cv = e["held_out_error"]
-    assert cv["first_order_dipole"] < 0.2 * min(cv["first_order"], cv["second_order"])
+    # Chosen on the step runs, held out of the sine fit: the first order does far worse there.
+    err = e["step_error"]
+    assert err["first_order_dipole"] < 0.2 * err["first_order"]
     assert e["gain"] == pytest.approx(k, rel=0.03)
     assert e["fast_time_constant_s"] == pytest.approx(tau, rel=0.05)
     assert e["dipole_pole_s"] == pytest.approx(slow, rel=0.15)
@@ -92,6 +93,27 @@ def test_a_slow_dipole_is_chosen_on_held_out_runs_and_recovered():
     assert dominant_first_order(e) == pytest.approx(
         (e["gain"] * e["dipole_zero_s"] / e["dipole_pole_s"], e["fast_time_constant_s"])
     )
+
+
+def test_without_steps_the_sines_choose_the_dipole_on_held_out_runs():
+    k, tau, slow, zero = 1.0, 0.25, 2.5, 1.9
+    df = tf_dataset({a: dipole(k, tau, slow, zero) for a in "xyz"}, noise=0.03)
+    e = _model(df[df["kind"] == "sine"], n_bootstrap=0)["axes"]["x"]
+    assert e["structure"] == "first_order_dipole"
+    cv = e["held_out_error"]
+    assert cv["first_order_dipole"] < 0.2 * min(cv["first_order"], cv["second_order"])
+    assert e["gain"] == pytest.approx(k, rel=0.05)
+    assert e["fast_time_constant_s"] == pytest.approx(tau, rel=0.05)
+
+
+def test_saturated_steps_are_named_and_kept_out_of_the_dipole():
+    # y clips at 1.2 m/s: its 3 and 5 m/s steps fall short and are set aside, not fitted.
+    g = first_order(1.0, 0.5)
+    df = tf_dataset({a: g for a in "xyz"}, max_cmd_mps=(50.0, 1.2, 50.0))
+    e = _model(df, n_bootstrap=0, share_xy=False)["axes"]["y"]
+    assert e["structure"] == "first_order"
+    assert set(e["step_error"]["steps_out_of_linear_range"]) == {"y-step-3", "y-step-5"}
+    assert e["gain"] == pytest.approx(1.0, rel=0.02)
 
 
 def test_paper_method_reads_the_gain_low_and_both_are_reported():
