@@ -106,6 +106,17 @@ def test_without_steps_the_sines_choose_the_dipole_on_held_out_runs():
     assert e["fast_time_constant_s"] == pytest.approx(tau, rel=0.05)
 
 
+def test_a_pair_far_slower_than_the_steps_are_held_is_not_fitted():
+    # b = 40 s against 6 s steps: a ramp, its time constant not in the data; the band's first
+    # order (K a / b = 0.75) is what the runs show.
+    df = tf_dataset({a: dipole(1.0, 0.3, 40.0, 30.0) for a in "xyz"}, noise=0.03)
+    e = _model(df, n_bootstrap=0)["axes"]["x"]
+    assert e["structure"] == "first_order"
+    assert "first_order_dipole" not in e["step_error"]
+    assert e["gain"] == pytest.approx(0.75, rel=0.03)
+    assert e["time_constant_s"] == pytest.approx(0.3, rel=0.05)
+
+
 def test_saturated_steps_are_named_and_kept_out_of_the_dipole():
     # y clips at 1.2 m/s: its 3 and 5 m/s steps fall short and are set aside, not fitted.
     g = first_order(1.0, 0.5)

@@ -280,14 +280,15 @@ def _dipole_by_steps(fit: Fit, sines: tuple, steps: list, limits: dict) -> tuple
     # Fitted without the limiter (each simulation of it costs a Python step per sample), and
     # judged with it.
     pair = fit_slow_pair(fit_structure("first_order", *sines), data, sines, None)
-    errors = {
-        fit.structure: step_error(fit, data, shaping),
-        "first_order_dipole": step_error(pair, data, shaping),
-    }
-    better = errors["first_order_dipole"] < ORDER_GAIN * errors[fit.structure]
+    errors = {fit.structure: step_error(fit, data, shaping)}
+    if pair is not None:  # None: no pair the steps pin down
+        errors["first_order_dipole"] = step_error(pair, data, shaping)
     if nonlinear:
         errors["steps_out_of_linear_range"] = nonlinear
-    return (pair if better and significant_dipole(pair.params) else fit), errors
+    if pair is None or not significant_dipole(pair.params):
+        return fit, errors
+    better = errors["first_order_dipole"] < ORDER_GAIN * errors[fit.structure]
+    return (pair if better else fit), errors
 
 
 def _limit_keys(entry: dict) -> dict:

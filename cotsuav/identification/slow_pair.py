@@ -30,9 +30,12 @@ from .hammerstein import hold, simulate_runs, uniform_grid
 
 #: Step runs are compared on this period at most (s): the pair is slow.
 STEP_FIT_DT_S = 0.04
-#: Slowest dipole pole the steps may give (s); the fastest is ``1 / omega_min``: the pair lies
-#: below the sine band (within it, the sines would have seen it).
-SLOWEST_POLE_S = 30.0
+#: Slowest dipole pole the steps may give, in step holds: a pole much slower than the steps
+#: are held looks like a ramp, and its time constant is not in the data. A fit at this bound
+#: is no pair (:func:`fit_slow_pair` returns None). The fastest pole is ``1 / omega_min``: the
+#: pair lies below the sine band (within it, the sines would have seen it).
+SLOWEST_POLE_HOLDS = 2.0
+AT_BOUND = 0.95
 #: Window before a step's command next changes over which its level is read (s).
 LEVEL_WINDOW_S = 1.0
 #: A step run whose level falls more than this below the smallest step's is not linear.
@@ -53,6 +56,7 @@ class StepData:
     onset: int
     start_cmd: float
     amplitude: float
+    hold_s: float  # the longest the command stays at one level after the step (s)
 
 
 def step_data(runs: list[Run]) -> list[StepData]:
@@ -64,9 +68,18 @@ def step_data(runs: list[Run]) -> list[StepData]:
         vel = r.vel if uniform else np.interp(grid, r.t, r.vel)
         k = max(1, int(STEP_FIT_DT_S / dt + 1e-9))
         onset, exp_start, start_cmd = step_levels(replace(r, t=grid, cmd=cmd, vel=vel), 1.0)
+        changes = onset + np.flatnonzero(np.abs(np.diff(cmd[onset:])) >= 0.5 * r.amplitude) + 1
+        edges = np.concatenate([[onset], changes, [len(grid) - 1]])
+        hold_s = float(np.max(np.diff(grid[edges])))
         out.append(
             StepData(
-                grid[::k], cmd[::k], (vel - exp_start)[::k], onset // k, start_cmd, r.amplitude
+                grid[::k],
+                cmd[::k],
+                (vel - exp_start)[::k],
+                onset // k,
+                start_cmd,
+                r.amplitude,
+                hold_s,
             )
         )
     return out
@@ -153,12 +166,15 @@ def fit_slow_pair(
     data: list[StepData],
     sines: tuple[np.ndarray, np.ndarray, np.ndarray],
     limits: dict | None,
-) -> Fit:
+) -> Fit | None:
     """The dipole of the module docstring, from the first-order sine fit ``base``, the step
     runs ``data`` and the sine runs ``(omega, log_h, weight)``: the pair first, on the
     steps, holding the sines' band; then all five parameters on sines and steps together."""
     lo_all, hi_all = (np.array(b, dtype=float) for b in _bounds("first_order_dipole"))
-    lo_all[2], hi_all[2] = -np.log(np.min(sines[0])), np.log(SLOWEST_POLE_S)
+    slowest = SLOWEST_POLE_HOLDS * max(d.hold_s for d in data)
+    lo_all[2], hi_all[2] = -np.log(np.min(sines[0])), np.log(slowest)
+    if lo_all[2] >= hi_all[2]:  # steps too short to see anything below the sine band
+        return None
     lo, hi = lo_all[2:4], hi_all[2:4]
     best = None
     for b0, r0 in STARTS:
@@ -184,5 +200,7 @@ def fit_slow_pair(
         joint, x0, bounds=(lo_all, hi_all), diff_step=1e-3, ftol=FIT_TOL, xtol=FIT_TOL
     )
     params = {k: float(v) for k, v in _unpack("first_order_dipole", res.x).items()}
+    if params["slow"] >= AT_BOUND * slowest:
+        return None
     sine_mse = float(np.sum(sine_f(res.x) ** 2) / len(sines[0]))
     return Fit("first_order_dipole", params, sine_mse, ("slow", "ratio"))
