@@ -19,6 +19,7 @@ import numpy as np
 from cotsuav.dataset import iter_runs, validate_dataset
 from cotsuav.experiments import Campaign, acquire
 from cotsuav.identification import ModelIdentifier
+from cotsuav.validation import validate
 from cotsuav.vehicles.builtin import DEFAULT_PARAMS
 
 AUTOPILOT = dataclasses.replace(
@@ -54,12 +55,19 @@ def main() -> None:
     t_paper = best_of(lambda: ModelIdentifier(method="paper").fit(df))
     t_base = best_of(lambda: baseline(df))
     shaped = acquire(Campaign.for_autopilot(), vehicle="builtin", params=AUTOPILOT, seed=0)
+    shaped_model = ModelIdentifier().fit(shaped).model_
     t_shaped = best_of(lambda: ModelIdentifier().fit(shaped))
+    # The whole Hammerstein model (limiter, linear part, dead time) on every step run.
+    t_steps = best_of(lambda: validate(shaped_model, shaped))
     print(f"campaign: {df['run'].nunique()} runs, {n} samples, acquired in {t_acq:.2f} s")
     print(f"validate dataset : {t_val:.3f} s ({n / t_val / 1e6:.2f} M samples/s)")
     print(f"identify         : {t_id:.3f} s ({n / t_id / 1e6:.2f} M samples/s)")
     print(f"identify (paper) : {t_paper:.3f} s")
     print(f"identify, shaped autopilot campaign ({shaped['run'].nunique()} runs): {t_shaped:.3f} s")
+    n_steps = int((shaped.groupby("run")["kind"].first() == "step").sum())
+    print(
+        f"validate the shaped campaign's {n_steps} step runs (limits, dead time): {t_steps:.3f} s"
+    )
     print(f"baseline sine LS : {t_base:.3f} s; identify / baseline = {t_id / t_base:.1f}x")
     print(
         f"target {TARGET_S:.1f} s: {'met' if t_id <= TARGET_S else 'MISSED'} "

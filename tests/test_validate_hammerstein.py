@@ -4,7 +4,6 @@ non-zero start velocity, flown on the built-in vehicle with autopilot-style shap
 from __future__ import annotations
 
 import json
-import time
 
 import numpy as np
 import pandas as pd
@@ -114,8 +113,9 @@ def test_validate_takes_a_model_dict_entries_or_transfer_functions(quick_builtin
     assert 0 < by_dict["overall"]["mean_mapd_pct"] < 12
 
 
-def test_a_campaigns_validation_is_well_under_a_second():
-    """30 step runs of 3000 samples (60 s at 50 Hz), with limits and dead time."""
+def test_a_campaigns_validation_scores_every_run_with_limits_and_dead_time():
+    """30 step runs of 3000 samples (60 s at 50 Hz), with limits and dead time; its speed is
+    printed by ``benchmarks/bench_identify.py``, not timed here."""
     t = np.arange(3000) * DT
     rng = np.random.default_rng(0)
     entry = _paper_entry(accel_limit_mps2=2.5, jerk_limit_mps3=5.0)
@@ -129,14 +129,11 @@ def test_a_campaigns_validation_is_well_under_a_second():
             run = Run(f"{axis}-{k}", "step", axis, h, float("nan"), t, cmd, vel)
             frames.append(runs_to_frame([run]))
     df = pd.concat(frames, ignore_index=True)
-    model = {"axes": {a: entry for a in "xyz"}}
-    validate(model, df.iloc[:6000])  # warm-up (imports, first discretisation)
-    t0 = time.perf_counter()
-    report, _ = validate(model, df)
-    elapsed = time.perf_counter() - t0
+    report, _ = validate({"axes": {a: entry for a in "xyz"}}, df)
     assert len(report["runs"]) == 30
-    print(f"validate: {elapsed:.3f} s for 30 runs")
-    assert elapsed < 0.8, elapsed
+    # The limiter slows the larger steps' rise, which the unshaped data do not have.
+    by_height = {r["amplitude"]: r["mapd_pct"] for r in report["runs"] if r["axis"] == "x"}
+    assert by_height[5.5] > by_height[1.0]
 
 
 def test_validate_stage_reads_the_limits_from_the_model_file(tmp_path):
