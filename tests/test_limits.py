@@ -3,7 +3,6 @@ on the built-in vehicle with autopilot-style shaping (acceleration and jerk limi
 
 from __future__ import annotations
 
-import time
 from dataclasses import replace
 
 import control as ct
@@ -140,15 +139,13 @@ def test_rate_limited_sines_give_the_limit_from_their_triangles():
     assert "x-sine-4-3" in fitted and "x-sine-1-1" not in fitted  # 1 m/s at 1 rad/s: linear
 
 
-def test_estimate_is_seeded_and_cheap():
+def test_estimate_is_seeded():
+    # Its cost is in benchmarks/bench_identify.py (the identification includes it).
     runs = _steps(_params(2.5, 5.0), (1.0, 2.0, 3.0, 4.0, 5.0), hold_s=14.0)
-    t0 = time.perf_counter()
     first = estimate_limits(runs, _paper_entry(), rng=7)
-    elapsed = time.perf_counter() - t0
     again = estimate_limits(runs, _paper_entry(), rng=7)
     assert first["accel_limit_ci95"] == again["accel_limit_ci95"]
     assert first["jerk_limit_mps3"] == pytest.approx(5.0, rel=0.25)
-    assert elapsed < 0.6  # one axis of a campaign: 5 steps of 750 samples
 
 
 def test_no_runs_is_a_data_error():
