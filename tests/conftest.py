@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import control as ct
 import numpy as np
 import pandas as pd
@@ -11,6 +13,22 @@ from cotsuav.dataset import runs_to_frame
 from cotsuav.experiments import Campaign, fly_batch
 from cotsuav.experiments.runner import acquire
 from cotsuav.vehicles import ModelVehicle
+
+from .sitl_common import BINARIES
+
+
+@pytest.hookimpl(tryfirst=True)  # before pytest-xdist reads the groups
+def pytest_collection_modifyitems(config, items):
+    """``autopilot(name)``: skip where the binary is absent, else group the test by autopilot."""
+    for item in items:
+        mark = item.get_closest_marker("autopilot")
+        if mark is None:
+            continue
+        name = mark.args[0]
+        binary = BINARIES[name]
+        if not os.access(binary, os.X_OK):
+            item.add_marker(pytest.mark.skip(reason=f"{name} binary not found at {binary}"))
+        item.add_marker(pytest.mark.xdist_group(name))
 
 
 def tf_dataset(

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest
@@ -11,10 +10,13 @@ SHARED = Path(__file__).resolve().parents[2] / "shared" / "sitl"
 ARDUCOPTER = SHARED / "arducopter"
 PX4 = SHARED / "px4" / "bin" / "px4"
 
-needs_arducopter = pytest.mark.skipif(
-    not os.access(ARDUCOPTER, os.X_OK), reason=f"ArduCopter SITL binary not found at {ARDUCOPTER}"
-)
-needs_px4 = pytest.mark.skipif(not os.access(PX4, os.X_OK), reason=f"PX4 binary not found at {PX4}")
+BINARIES = {"arducopter": ARDUCOPTER, "px4": PX4}
+
+# A test that runs an autopilot: skipped where its binary is absent, and kept on one pytest-xdist
+# worker with every other test of that autopilot (see conftest.py), so that two instances of one
+# autopilot never compete for the 2 cores (and for its ports) at once.
+needs_arducopter = pytest.mark.autopilot("arducopter")
+needs_px4 = pytest.mark.autopilot("px4")
 
 
 def sitl_name(instance: int, **options: object) -> str:

@@ -18,6 +18,8 @@ from cotsuav.vehicles import make_vehicle
 from cotsuav.vehicles.rotorpy_params import DEFAULT_ROTORPY_PARAMS, GRAVITY
 from cotsuav.vehicles.rotorpy_vehicle import RotorPyVehicle
 
+# One pytest-xdist worker for the module: its campaign fixture costs 10-30 s, once.
+pytestmark = pytest.mark.xdist_group("rotorpy_vehicle")
 QUIET = DEFAULT_ROTORPY_PARAMS.with_noise()
 #: The paper's family of time constants (s), which the default vehicle is designed into.
 TAU_RANGE_XY = (0.5, 0.9)

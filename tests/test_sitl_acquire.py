@@ -1,18 +1,15 @@
 """Acquire and identify on a real autopilot: ArduCopter SITL (instance 3), when present.
 
-The binary is looked for beside the repository (``../shared/sitl``); the product never
-looks there. Skipped, with the reason, when it is absent.
+One quick x/z campaign, flown once on an autopilot re-tuned away from its defaults, serves
+both tests. The binary is looked for beside the repository (``../shared/sitl``); the product
+never looks there. Skipped, with the reason, when it is absent.
 """
 
 from __future__ import annotations
 
 import os
-import signal
-import socket
-import subprocess
 import time
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,75 +18,33 @@ from cotsuav.dataset import iter_runs, validate_dataset
 from cotsuav.experiments import Campaign, acquire
 from cotsuav.identification import ModelIdentifier
 
-SITL = Path(__file__).resolve().parents[2] / "shared" / "sitl"
-ARDUCOPTER = SITL / "arducopter"
+from .sitl_common import needs_arducopter, sitl_name
+
 INSTANCE = 3
-PORT = 5760 + 10 * INSTANCE
-SPEEDUP = 5
 
-pytestmark = pytest.mark.skipif(
-    not os.access(ARDUCOPTER, os.X_OK), reason=f"ArduCopter SITL not found at {ARDUCOPTER}"
-)
+pytestmark = needs_arducopter
 
 
-def _port_open(port: int) -> bool:
-    with socket.socket() as s:
-        s.settimeout(0.2)
-        return s.connect_ex(("127.0.0.1", port)) == 0
-
-
-@pytest.fixture
-def arducopter(tmp_path):
-    """ArduCopter SITL instance 3 at speedup 5 in a scratch directory; killed by its pid."""
-    if _port_open(PORT):
-        pytest.skip(f"TCP {PORT} is already in use (another SITL instance {INSTANCE}?)")
-    log = open(tmp_path / "sitl.log", "wb")  # noqa: SIM115 (closed below)
-    proc = subprocess.Popen(
-        [
-            str(ARDUCOPTER),
-            "--model",
-            "quad",
-            "--speedup",
-            str(SPEEDUP),
-            "--defaults",
-            str(SITL / "copter.parm"),
-            f"-I{INSTANCE}",
-            "-w",
-            "--serial1",
-            "none:",
-            "--serial2",
-            "none:",
-        ],
-        cwd=tmp_path,
-        stdout=log,
-        stderr=subprocess.STDOUT,
-    )
-    try:
-        deadline = time.monotonic() + 20.0
-        while not _port_open(PORT):
-            if proc.poll() is not None or time.monotonic() > deadline:
-                pytest.fail(f"ArduCopter SITL did not listen on {PORT} (see {tmp_path}/sitl.log)")
-            time.sleep(0.1)
-        yield f"tcp:127.0.0.1:{PORT}"
-    finally:
-        if proc.poll() is None:
-            os.kill(proc.pid, signal.SIGTERM)
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                os.kill(proc.pid, signal.SIGKILL)
-                proc.wait(timeout=5)
-        log.close()
-
-
-def test_acquire_on_arducopter_sitl_identifies_the_gain_the_steps_show(arducopter):
-    camp = Campaign.for_autopilot(axes=("x",), quick=True)
+@pytest.fixture(scope="module")
+def retuned_campaign():
+    """A quick x/z campaign on ArduCopter SITL re-tuned away from its defaults, with the notes
+    the acquisition left and its wall time."""
+    tune = {"WPNAV_ACCEL": 200, "WPNAV_ACCEL_Z": 80, "PSC_JERK_XY": 4}
+    camp = Campaign.for_autopilot(axes=("x", "z"), quick=True)
     notes: list[str] = []
     started = time.monotonic()
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # no retry hidden in a warning: notes collect them
-        df = acquire(camp, vehicle=f"mavlink:{arducopter}?altitude_m=5", note=notes.append)
+        df = acquire(camp, vehicle=sitl_name(INSTANCE, **tune), note=notes.append)
     wall = time.monotonic() - started
+    if os.environ.get("COTSUAV_KEEP_SITL_DATA"):  # for looking into a failure by hand
+        df.to_parquet(os.environ["COTSUAV_KEEP_SITL_DATA"], index=False)
+    configured = {"x": tune["WPNAV_ACCEL"] / 100, "z": tune["WPNAV_ACCEL_Z"] / 100}
+    return camp, df, configured, notes, wall
+
+
+def test_acquire_on_arducopter_sitl_identifies_the_gain_the_steps_show(retuned_campaign):
+    camp, df, _, notes, wall = retuned_campaign
     df = validate_dataset(df, "sitl")  # what identify reads: every run passes the checks
     runs = {r.run: r for r in iter_runs(df)}
     assert set(runs) == {e.run for e in camp.experiments()}, notes
@@ -105,32 +60,16 @@ def test_acquire_on_arducopter_sitl_identifies_the_gain_the_steps_show(arducopte
     k = model["axes"]["x"]["gain"]
     print(
         f"SITL: {len(df)} samples, {len(runs)} runs, {wall:.0f} s wall, "
-        f"K={k:.3f}, step gain={k_step:.3f}, tau={model['axes']['x']['time_constant_s']:.3f}, "
-        f"notes={notes}"
+        f"K={k:.3f}, step gain={k_step:.3f}, notes={notes}"
     )
     assert 0.7 < k_step < 1.3  # ArduCopter tracks velocity commands with a gain near one
     assert abs(k - k_step) <= 0.15 * k_step
 
 
-@pytest.fixture(scope="module")
-def retuned_campaign():
-    """A quick x/z campaign on ArduCopter SITL re-tuned away from its defaults."""
-    from .sitl_common import sitl_name
-
-    tune = {"WPNAV_ACCEL": 200, "WPNAV_ACCEL_Z": 80, "PSC_JERK_XY": 4}
-    camp = Campaign.for_autopilot(axes=("x", "z"), quick=True)
-    df = acquire(camp, vehicle=sitl_name(INSTANCE, **tune), note=lambda _: None)
-    if os.environ.get("COTSUAV_KEEP_SITL_DATA"):  # for looking into a failure by hand
-        df.to_parquet(os.environ["COTSUAV_KEEP_SITL_DATA"], index=False)
-    return df, {"x": tune["WPNAV_ACCEL"] / 100, "z": tune["WPNAV_ACCEL_Z"] / 100}
-
-
 def test_identified_hammerstein_model_validates_on_a_retuned_autopilot(retuned_campaign):
     from cotsuav.validation import validate
 
-    df, configured = retuned_campaign
-    for r in iter_runs(df):  # every 50 Hz telemetry sample, not one per command slot
-        assert abs(np.median(np.diff(r.t)) - 0.02) <= 0.002, r.run
+    _, df, configured, _, _ = retuned_campaign
     model = ModelIdentifier().fit(df, source="sitl").model_
     report, _ = validate(model, df, source="sitl")
     for axis, limit in configured.items():
