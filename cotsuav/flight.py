@@ -61,13 +61,20 @@ def design_stage(
 
 def accel_limits(model: dict, vehicle: object = None) -> np.ndarray:
     """Per-axis acceleration limits (m/s^2, NaN where unknown) for the time-optimal bound:
-    the model's ``accel_limit_mps2``, else what the vehicle reports (an autopilot's
-    configured limits), else none."""
+    what the vehicle reports (an autopilot's configured limits, read back from it), else the
+    model's ``accel_limit_mps2``, else none.
+
+    The vehicle's own limits come first: the bound is the vehicle's, and an owner may have
+    re-tuned the autopilot since the model was identified.
+    """
     reported = getattr(vehicle, "accel_limits_mps2", None)
+    if reported is not None:
+        reported = np.asarray(reported, dtype=float)
+        reported = reported[0] if reported.ndim == 2 else reported  # one vehicle of a batch
     out = np.full(3, np.nan)
     for i, a in enumerate(AXES):
         value = model["axes"][a].get("accel_limit_mps2")
-        if value is None and reported is not None:
+        if reported is not None and np.isfinite(reported[i]):
             value = reported[i]
         if value is not None:
             out[i] = float(value)

@@ -334,3 +334,32 @@ def test_an_identified_delay_and_limit_go_into_the_design():
     # The axis without either keeps the floor and the default limit.
     assert gains["y"]["q"] == pytest.approx(0.6 * 0.5 / spec.min_loop_delay_s)
     assert gains["y"]["a_brake"] == pytest.approx(0.8 * 2.0)
+
+
+def test_the_bound_takes_the_vehicles_read_back_limits_over_the_models():
+    """An owner re-tuned the autopilot after the model was identified: the bound is the
+    vehicle's, so its configured limits come first, the model's estimate fills the gaps."""
+    from cotsuav.flight import accel_limits
+    from cotsuav.simulation.bounds import min_time_3d
+
+    model = paper_model()
+    for axis, value in zip("xyz", (2.5, 2.5, 1.0), strict=True):
+        model["axes"][axis]["accel_limit_mps2"] = value
+
+    class Retuned:
+        accel_limits_mps2 = (0.5, float("nan"), 0.4)  # y not reported
+
+    class Silent:
+        accel_limits_mps2 = None
+
+    assert accel_limits(model, Retuned()).tolist() == [0.5, 2.5, 0.4]
+    assert accel_limits(model, Silent()).tolist() == [2.5, 2.5, 1.0]
+    batch = BuiltinVehicle(n=3, accel_limit_mps2=np.array([[0.7, 0.7, 0.3]] * 3))
+    assert accel_limits(model, batch).tolist() == pytest.approx([0.7, 0.7, 0.3])
+    # Slower limits give a longer bound: the read-back one is the one to beat.
+    gains = np.array([model["axes"][a]["gain"] for a in "xyz"])
+    taus = np.array([model["axes"][a]["time_constant_s"] for a in "xyz"])
+    delta, u_max = np.array([10.0, 5.0, 3.0]), np.full(3, 3.0)
+    read_back = min_time_3d(delta, gains, taus, u_max, accel_limits(model, Retuned()))
+    own = min_time_3d(delta, gains, taus, u_max, accel_limits(model, Silent()))
+    assert read_back > 1.5 * own  # 8.9 s against 4.3 s
