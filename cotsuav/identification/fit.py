@@ -112,7 +112,9 @@ def log_response(structure: str, p: dict[str, float], omega: np.ndarray) -> np.n
     return mag + 1j * (ph - w * p["delay"])
 
 
-def _unpack(structure: str, x: np.ndarray) -> dict[str, float]:
+def unpack(structure: str, x: np.ndarray) -> dict[str, float]:
+    """The parameters of ``structure`` from the vector the fits search (logs of the positive
+    ones; the dipole's zero as its ratio to the pole)."""
     if structure == "first_order":
         return {"gain": np.exp(x[0]), "tau": np.exp(x[1]), "delay": x[2]}
     if structure == "first_order_dipole":  # the zero as a ratio to its pole: bounded simply
@@ -127,7 +129,8 @@ def _unpack(structure: str, x: np.ndarray) -> dict[str, float]:
     return {"gain": np.exp(x[0]), "wn": np.exp(x[1]), "zeta": np.exp(x[2]), "delay": x[3]}
 
 
-def _pack(structure: str, p: dict[str, float]) -> np.ndarray:
+def pack(structure: str, p: dict[str, float]) -> np.ndarray:
+    """The inverse of :func:`unpack`."""
     if structure == "first_order":
         return np.array([np.log(p["gain"]), np.log(p["tau"]), p["delay"]])
     if structure == "first_order_dipole":
@@ -143,7 +146,8 @@ def _pack(structure: str, p: dict[str, float]) -> np.ndarray:
     return np.array([np.log(p["gain"]), np.log(p["wn"]), np.log(p["zeta"]), p["delay"]])
 
 
-def _bounds(structure: str) -> tuple[list[float], list[float]]:
+def bounds(structure: str) -> tuple[list[float], list[float]]:
+    """Lower and upper bounds of the packed parameters of ``structure``."""
     if structure == "first_order":
         return [-np.inf, np.log(1e-3), 0.0], [np.inf, np.log(100.0), MAX_DELAY_S]
     if structure == "first_order_dipole":
@@ -156,16 +160,19 @@ def _bounds(structure: str) -> tuple[list[float], list[float]]:
     return [-np.inf, np.log(1e-2), lo_z, 0.0], [np.inf, np.log(1e3), hi_z, MAX_DELAY_S]
 
 
-def _residual(structure: str, omega: np.ndarray, log_h: np.ndarray, weight: np.ndarray):
+def sine_residual(structure: str, omega: np.ndarray, log_h: np.ndarray, weight: np.ndarray):
+    """The weighted complex log-response error on the sines as a function of the packed
+    parameters (real parts, then imaginary parts)."""
+
     def f(x: np.ndarray) -> np.ndarray:
-        r = (log_h - log_response(structure, _unpack(structure, x), omega)) * weight
+        r = (log_h - log_response(structure, unpack(structure, x), omega)) * weight
         return np.concatenate([r.real, r.imag])
 
     return f
 
 
 def _jacobian(structure: str, omega: np.ndarray, weight: np.ndarray):
-    """Jacobian of :func:`_residual` in the packed parameters: ``-weight d ln G / dx``
+    """Jacobian of :func:`sine_residual` in the packed parameters: ``-weight d ln G / dx``
     (``ln G`` is analytic in them; the numerical one cost four residuals a step)."""
     s = 1j * omega
 
@@ -243,15 +250,15 @@ def fit_structure(
     omega = np.asarray(omega, dtype=float)
     log_h = np.asarray(h, dtype=complex)
     weight = np.ones_like(omega) if weight is None else np.asarray(weight, dtype=float)
-    f = _residual(structure, omega, log_h, weight)
+    f = sine_residual(structure, omega, log_h, weight)
     jac = _jacobian(structure, omega, weight)
-    lo, hi = (np.array(b, dtype=float) for b in _bounds(structure))
+    lo, hi = (np.array(b, dtype=float) for b in bounds(structure))
     free = np.array([n not in fixed for n in PACKED[structure]])
     if fixed and start is None:
         raise ValueError("fixed parameters need a start")
     best = best_x = None
     for p0 in [start] if start is not None else _starts(structure, omega, log_h):
-        x_all = np.clip(_pack(structure, p0), lo + 1e-9, hi - 1e-9)
+        x_all = np.clip(pack(structure, p0), lo + 1e-9, hi - 1e-9)
 
         def whole(xf: np.ndarray, x_all: np.ndarray = x_all) -> np.ndarray:
             x = x_all.copy()
@@ -269,7 +276,7 @@ def fit_structure(
         if best is None or res.cost < best.cost:
             best, best_x = res, whole(res.x)
     mse = float(2 * best.cost / len(omega))
-    params = {k: float(v) for k, v in _unpack(structure, best_x).items()}
+    params = {k: float(v) for k, v in unpack(structure, best_x).items()}
     return Fit(structure, params, mse, tuple(fixed))
 
 

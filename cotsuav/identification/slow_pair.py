@@ -25,7 +25,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ..dataset import Run, step_levels
-from .fit import Fit, _bounds, _pack, _residual, _unpack, denominator, numerator
+from .fit import Fit, bounds, denominator, numerator, pack, sine_residual, unpack
 from .hammerstein import hold, simulate_runs, uniform_grid
 
 #: Step runs are compared on this period at most (s): the pair is slow.
@@ -146,13 +146,11 @@ def step_error(fit: Fit, data: list[StepData], limits: dict | None) -> float:
 
 
 def _with_pair(base: Fit, slow: float, ratio: float) -> Fit:
-    """``base``'s sine-band first order with the pair ``(slow, ratio)`` below it."""
+    """The first-order fit ``base`` in the sine band with the pair ``(slow, ratio)`` below it:
+    the band sees ``K a / b``, so ``K`` is ``base``'s gain over ``a / b``."""
     p = base.params
-    band_gain = p["gain"] * (
-        p["zero"] / p["slow"] if base.structure == "first_order_dipole" else 1.0
-    )
     params = {
-        "gain": band_gain / ratio,
+        "gain": p["gain"] / ratio,
         "tau": p["tau"],
         "slow": slow,
         "zero": ratio * slow,
@@ -170,7 +168,7 @@ def fit_slow_pair(
     """The dipole of the module docstring, from the first-order sine fit ``base``, the step
     runs ``data`` and the sine runs ``(omega, log_h, weight)``: the pair first, on the
     steps, holding the sines' band; then all five parameters on sines and steps together."""
-    lo_all, hi_all = (np.array(b, dtype=float) for b in _bounds("first_order_dipole"))
+    lo_all, hi_all = (np.array(b, dtype=float) for b in bounds("first_order_dipole"))
     slowest = SLOWEST_POLE_HOLDS * max(d.hold_s for d in data)
     lo_all[2], hi_all[2] = -np.log(np.min(sines[0])), np.log(slowest)
     if lo_all[2] >= hi_all[2]:  # steps too short to see anything below the sine band
@@ -189,17 +187,17 @@ def fit_slow_pair(
         if best is None or res.cost < best.cost:
             best = res
     paired = _with_pair(base, *np.exp(best.x))
-    sine_f = _residual("first_order_dipole", *sines)
+    sine_f = sine_residual("first_order_dipole", *sines)
 
     def joint(x: np.ndarray) -> np.ndarray:
-        fit = Fit("first_order_dipole", _unpack("first_order_dipole", x), 0.0)
+        fit = Fit("first_order_dipole", unpack("first_order_dipole", x), 0.0)
         return np.concatenate([sine_f(x), _residuals(entry_of(fit, limits), data)])
 
-    x0 = np.clip(_pack("first_order_dipole", paired.params), lo_all + 1e-9, hi_all - 1e-9)
+    x0 = np.clip(pack("first_order_dipole", paired.params), lo_all + 1e-9, hi_all - 1e-9)
     res = least_squares(
         joint, x0, bounds=(lo_all, hi_all), diff_step=1e-3, ftol=FIT_TOL, xtol=FIT_TOL
     )
-    params = {k: float(v) for k, v in _unpack("first_order_dipole", res.x).items()}
+    params = {k: float(v) for k, v in unpack("first_order_dipole", res.x).items()}
     if params["slow"] >= AT_BOUND * slowest:
         return None
     sine_mse = float(np.sum(sine_f(res.x) ** 2) / len(sines[0]))
