@@ -27,8 +27,8 @@ os.environ.setdefault("MKL_NUM_THREADS", "1")
 from cotsuav.campaign.cases import sample_cases  # noqa: E402
 from cotsuav.campaign.distributed import run_distributed  # noqa: E402
 from cotsuav.campaign.fly import DURATION_S, fly_cases  # noqa: E402
-from cotsuav.control import design_controller  # noqa: E402
 from cotsuav.identification import paper_model  # noqa: E402
+from cotsuav.stages import design_controller  # noqa: E402
 
 KINDS = ["smc", "pd"]
 

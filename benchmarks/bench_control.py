@@ -13,8 +13,9 @@ import time
 import numpy as np
 
 from cotsuav.campaign import fly_cases, sample_cases
-from cotsuav.control import build_controller, design_controller
+from cotsuav.control import build_controller
 from cotsuav.identification import paper_model
+from cotsuav.stages import design_controller
 from cotsuav.vehicles import BuiltinVehicle
 
 

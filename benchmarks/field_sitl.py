@@ -21,14 +21,14 @@ import tempfile
 import time
 from pathlib import Path
 
-from cotsuav.control import design_controller, write_controller
+from cotsuav.control import write_controller
 from cotsuav.dataset import write_dataset
 from cotsuav.experiments import Campaign, acquire
-from cotsuav.flight import fly_stage
 from cotsuav.identification import read_model
 from cotsuav.report.html import write_report
 from cotsuav.simulation.fly import Environment
-from cotsuav.stages import identify_stage
+from cotsuav.stages import design_controller, identify_stage
+from cotsuav.stages.flight import fly_stage
 
 TARGET = (10.0, 5.0, 3.0)
 #: Autopilot tunes flown besides the defaults: slower acceleration, jerk and attitude input

@@ -226,8 +226,8 @@ def design_cmd(
     ),
 ) -> None:
     """Design the SMC profiles from a model (and tune the PD baseline)."""
-    from .flight import design_stage
     from .report.tables import controller_table
+    from .stages import design_stage
 
     ctrl = design_stage(model, out, None if tune_pd_on == "none" else tune_pd_on, progress_bar)
     console.print(controller_table(ctrl))
@@ -259,9 +259,9 @@ def fly_cmd(
     out: Path = typer.Option(..., "--out", help="Output folder."),
 ) -> None:
     """Fly point to point: take off, move to the target, land after holding the band."""
-    from .flight import fly_stage, parse_target
     from .report.tables import flight_table
     from .simulation.fly import Environment
+    from .stages.flight import fly_stage, parse_target
 
     kinds = parse_kinds(controller)
     for name, value in (
@@ -324,9 +324,9 @@ def campaign_cmd(
     out: Path = typer.Option(..., "--out", help="Output folder."),
 ) -> None:
     """Monte-Carlo robustness campaign, cases as tasks on dask.distributed."""
-    from .campaign import campaign_stage
-    from .campaign.stage import parse_campaign_vehicle
     from .report.tables import campaign_table
+    from .stages import campaign_stage
+    from .stages.campaign import parse_campaign_vehicle
 
     check_option("--cases", cases, 1)
     check_option("--seed", seed)
@@ -369,8 +369,8 @@ def mission_cmd(
     out: Path = typer.Option(..., "--out", help="Output folder."),
 ) -> None:
     """Build the brick wall (MBZIRC 2020 Challenge 2) in simulation."""
-    from .mission.stage import mission_stage
     from .report.tables import mission_table
+    from .stages import mission_stage
 
     check_option("--wind-speed", wind_speed)
     check_option("--wind-dir", wind_dir, -math.inf)
@@ -423,7 +423,7 @@ def demo_cmd(
 ) -> None:
     """The whole method on one vehicle: acquire -> identify -> validate -> design -> fly SMC
     vs PD -> a shortened brick-wall mission; compared with the paper."""
-    from .demo import run_demo
+    from .stages import run_demo
 
     check_option("--seed", seed)
     run_demo(out, seed=seed, quick=quick, console=console, progress=progress_bar, vehicle=vehicle)

@@ -13,8 +13,8 @@ from cotsuav.campaign import cases as C
 from cotsuav.campaign import distributed as D
 from cotsuav.campaign import fly_cases, sample_cases, summarize
 from cotsuav.cli import app
-from cotsuav.control import design_controller
 from cotsuav.identification.model_file import paper_model, write_model
+from cotsuav.stages import design_controller
 from cotsuav.vehicles import BuiltinVehicle
 from cotsuav.vehicles.delay import DelayedVehicle
 

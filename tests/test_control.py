@@ -9,11 +9,12 @@ import pytest
 from typer.testing import CliRunner
 
 from cotsuav.cli import app
-from cotsuav.control import build_controller, design_controller, smc_gains
+from cotsuav.control import build_controller, smc_gains
 from cotsuav.control.design import design_smc
 from cotsuav.identification import paper_model, write_model
 from cotsuav.simulation.bounds import min_time_1d
 from cotsuav.simulation.fly import Environment, FlightPlan, fly_batch
+from cotsuav.stages import design_controller
 from cotsuav.vehicles import BuiltinVehicle, ModelVehicle
 
 from .test_dataset_cli import _one_line_error
@@ -339,8 +340,8 @@ def test_an_identified_delay_and_limit_go_into_the_design():
 def test_the_bound_takes_the_vehicles_read_back_limits_over_the_models():
     """An owner re-tuned the autopilot after the model was identified: the bound is the
     vehicle's, so its configured limits come first, the model's estimate fills the gaps."""
-    from cotsuav.flight import accel_limits
     from cotsuav.simulation.bounds import min_time_3d
+    from cotsuav.stages.flight import accel_limits
 
     model = paper_model()
     for axis, value in zip("xyz", (2.5, 2.5, 1.0), strict=True):

@@ -273,8 +273,8 @@ def test_unknown_vehicle_is_one_line(tmp_path):
 
 @pytest.fixture
 def files(tmp_path):
-    from cotsuav.control import design_controller
     from cotsuav.identification import paper_model, write_model
+    from cotsuav.stages import design_controller
 
     model = tmp_path / "model.json"
     write_model(paper_model(), model)

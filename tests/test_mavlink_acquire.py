@@ -157,7 +157,7 @@ def test_the_autopilot_campaign_stays_well_inside_the_fence_and_speed_limits(qui
 
 
 def test_acquire_on_a_session_vehicle_flies_the_autopilot_campaign(monkeypatch, tmp_path):
-    import cotsuav.stages as stages
+    import cotsuav.stages.identification as stages
 
     seen = {}
 

@@ -8,10 +8,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cotsuav.control import build_controller, design_controller
+from cotsuav.control import build_controller
 from cotsuav.control.design import DesignSpec
 from cotsuav.identification import paper_model
 from cotsuav.simulation.fly import FlightPlan, fly_batch
+from cotsuav.stages import design_controller
 from cotsuav.vehicles import make_vehicle
 from cotsuav.vehicles.mavlink.peer import AUTOPILOT_PARAMS
 

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from cotsuav.identification import paper_model, write_model
-from cotsuav.mission.stage import mission_stage
+from cotsuav.stages import mission_stage
 
 from .mavlink_peer import peer
 

@@ -9,11 +9,11 @@ import pytest
 from typer.testing import CliRunner
 
 from cotsuav.cli import app
-from cotsuav.control import design_controller
 from cotsuav.identification import paper_model, write_model
 from cotsuav.mission import DEFAULT_PATTERN, Mission, MissionConfig, default_scene
 from cotsuav.mission.sensors import Camera, CameraSpec
 from cotsuav.simulation.wind import DrydenWind
+from cotsuav.stages import design_controller
 from cotsuav.vehicles import BuiltinVehicle
 
 from .test_dataset_cli import _one_line_error

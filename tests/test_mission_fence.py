@@ -16,7 +16,7 @@ from cotsuav.mission.fence import fence_options, mission_extent
 from cotsuav.mission.pattern import DEFAULT_PATTERN
 from cotsuav.mission.runner import MissionConfig
 from cotsuav.mission.scene import default_scene
-from cotsuav.mission.stage import mission_stage
+from cotsuav.stages import mission_stage
 
 REPO = Path(__file__).resolve().parents[1]
 CFG = MissionConfig()

@@ -217,8 +217,9 @@ def test_parallel_runs_equal_serial_runs(short_campaign):
 def test_fast_descending_diagonal_move_keeps_control():
     """A descent at the acceleration limit leaves little vertical force: the lean-angle limit
     must shrink the horizontal request with it, or the vehicle tilts flat and falls."""
-    from cotsuav.control import build_controller, design_controller
+    from cotsuav.control import build_controller
     from cotsuav.identification import paper_model
+    from cotsuav.stages import design_controller
 
     ctrl = design_controller(paper_model(), tune_pd_on=None)
     smc = build_controller(ctrl, "smc", "unladen")

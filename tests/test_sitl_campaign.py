@@ -30,6 +30,22 @@ def _model(path):
     write_model({"schema": "cotsuav.model/2", "axes": axes, "xy_shared": True}, path)
 
 
+@pytest.fixture
+def started():
+    """The campaign processes a test starts; on its failure, interrupted (SIGINT: the
+    campaign stops its simulators by pid) and reaped, so no simulator outlives the test."""
+    procs: list[subprocess.Popen] = []
+    yield procs
+    for proc in procs:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.communicate(timeout=60)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.communicate()
+
+
 def _campaign(model, out, *extra):
     vehicle = f"sitl?binary={ARDUCOPTER}&instance={FIRST_INSTANCE}&speedup=5"
     cmd = [sys.executable, "-m", "cotsuav", "campaign", "--model", str(model), "--cases", "4"]
@@ -56,11 +72,14 @@ def _wait(proc, until, timeout_s: float, what: str):
     pytest.fail(f"no {what} within {timeout_s} s: {proc.communicate()[0][-2000:]}")
 
 
-def test_sitl_campaign_resumes_only_the_missing_cases_and_records_a_killed_simulator(tmp_path):
+def test_sitl_campaign_resumes_only_the_missing_cases_and_records_a_killed_simulator(
+    tmp_path, started
+):
     model, out = tmp_path / "model.json", tmp_path / "camp"
     _model(model)
     # 1. Interrupted once two cases are done: they stay, the simulators in flight are stopped.
     first = _campaign(model, out)
+    started.append(first)
     _wait(first, lambda: len(_parts(out)) >= 2, 240, "two finished cases")
     flying = [json.loads(p.read_text())["pid"] for p in out.glob("running-*.json")]
     first.send_signal(signal.SIGINT)
@@ -74,6 +93,7 @@ def test_sitl_campaign_resumes_only_the_missing_cases_and_records_a_killed_simul
     assert not list(out.glob("running-*.json"))
     # 2. Resumed: only the missing cases fly; the first simulator seen is killed under its case.
     second = _campaign(model, out, "--resume")
+    started.append(second)
     note = _wait(second, lambda: sorted(out.glob("running-*.json")), 120, "a running simulator")
     victim = json.loads(note[0].read_text())
     time.sleep(3.0)  # airborne, or nearly

@@ -12,11 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cotsuav.control import build_controller, design_controller, write_controller
+from cotsuav.control import build_controller, write_controller
 from cotsuav.errors import VehicleError
 from cotsuav.identification import paper_model
 from cotsuav.identification.model_file import write_model
 from cotsuav.simulation.fly import FlightPlan, fly_batch
+from cotsuav.stages import design_controller
 from cotsuav.vehicles import make_vehicle
 from cotsuav.vehicles.launcher import wait_gone
 

@@ -10,10 +10,11 @@ import time
 import numpy as np
 import pytest
 
-from cotsuav.control import build_controller, design_controller
+from cotsuav.control import build_controller
 from cotsuav.errors import ConfigError
 from cotsuav.identification import paper_model
 from cotsuav.simulation.fly import Environment, FlightPlan, fly_batch
+from cotsuav.stages import design_controller
 from cotsuav.vehicles import check_vehicle_name, keeps_session, make_vehicle
 from cotsuav.vehicles.launcher import ArduCopterSITL, wait_gone
 

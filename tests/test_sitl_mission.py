@@ -8,7 +8,7 @@ import json
 import pytest
 
 from cotsuav.identification import paper_model, write_model
-from cotsuav.mission.stage import mission_stage
+from cotsuav.stages import mission_stage
 
 from .sitl_common import needs_arducopter, sitl_name
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cotsuav.control import tuning
+from cotsuav.simulation import tuning
 
 from .sitl_common import needs_arducopter, sitl_name
 

@@ -19,7 +19,6 @@ gives rows with ``status`` "failed" and a one-line ``reason``; the others are "o
 
 from __future__ import annotations
 
-import json
 import threading
 import time
 from pathlib import Path
@@ -30,6 +29,7 @@ import pandas as pd
 from ..control import build_controller
 from ..control.design import AXES
 from ..errors import CotsuavError
+from ..fileio import write_json
 from ..simulation.bounds import min_time_3d
 from ..simulation.fly import Environment, FlightPlan, fly_batch
 from . import cases as C
@@ -209,7 +209,8 @@ def _note_pid(vehicle, running: Path, case: int, stop: threading.Event) -> None:
         pid = getattr(getattr(vehicle, "process", None), "pid", None)
         if pid is not None:
             running.parent.mkdir(parents=True, exist_ok=True)
-            running.write_text(json.dumps({"case": case, "pid": pid}))
+            # Atomically: an interrupted campaign (or a test) may read it at any moment.
+            write_json(running, {"case": case, "pid": pid})
             if stop.is_set():  # the flight ended while this was being written
                 running.unlink(missing_ok=True)
             return

@@ -1,7 +1,7 @@
 """The heuristic baseline: a PD position controller, ``u = -k_p e - k_d e'``.
 
 The paper's linear controller, tuned by iterated experiments rather than from a model
-(:func:`cotsuav.control.tuning.tune_pd`). Same saturation and NaN guard as the SMC.
+(:func:`cotsuav.simulation.tuning.tune_pd`). Same saturation and NaN guard as the SMC.
 """
 
 from __future__ import annotations

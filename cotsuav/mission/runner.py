@@ -20,7 +20,7 @@ import numpy as np
 from ..control import build_controller, smc_gains
 from ..simulation.wind import DrydenWind
 from ..vehicles.base import Vehicle
-from .scene import BRICK_HEIGHT_M, CHALLENGE_TIME_S, Brick, Scene, Slot
+from .scene import BRICK_HEIGHT_M, BRICK_WIDTH_M, BRICKS, CHALLENGE_TIME_S, Brick, Scene, Slot
 from .sensors import Camera, CameraSpec, Gripper
 
 PHASES = (
@@ -373,6 +373,7 @@ class Mission:
                     "segment": j.slot.segment,
                     "index": j.slot.index,
                     "slot_xy_m": [j.slot.x, j.slot.y],
+                    "size_m": [BRICKS[j.slot.colour]["length_m"], BRICK_WIDTH_M],
                     "brick_id": None if j.brick is None else j.brick.id,
                     "outcome": j.outcome,
                     "reason": j.reason,

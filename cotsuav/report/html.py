@@ -55,7 +55,7 @@ def collect(folder: str | os.PathLike[str]) -> dict:
     model_path = _first(folder, "model.json")
     validation_path = _first(folder, "validation.json")
     mission_path = _first(folder, "mission.json")
-    # A campaign folder: summary.json beside campaign.json (cotsuav.campaign.stage).
+    # A campaign folder: summary.json beside campaign.json (cotsuav.stages.campaign).
     campaign_path = next(
         (p for p in sorted(folder.rglob("summary.json")) if (p.parent / "campaign.json").is_file()),
         None,

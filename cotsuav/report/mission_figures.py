@@ -9,17 +9,16 @@ from pathlib import Path
 import numpy as np
 from matplotlib.patches import Polygon
 
-from ..mission.scene import BRICK_WIDTH_M, BRICKS
 from .figures import plt, save
 
 FACE = {"red": "#d62728", "green": "#2ca02c", "blue": "#1f77b4", "orange": "#ff7f0e"}
 
 
-def _rect(cx: float, cy: float, length: float, heading_deg: float) -> np.ndarray:
+def _rect(cx: float, cy: float, size: list[float], heading_deg: float) -> np.ndarray:
     h = math.radians(heading_deg)
     a, n = np.array([math.cos(h), math.sin(h)]), np.array([-math.sin(h), math.cos(h)])
     c = np.array([cx, cy])
-    hl, hw = length / 2, BRICK_WIDTH_M / 2
+    hl, hw = size[0] / 2, size[1] / 2
     return np.array(
         [c - a * hl - n * hw, c + a * hl - n * hw, c + a * hl + n * hw, c - a * hl + n * hw]
     )
@@ -43,10 +42,10 @@ def wall_figure(report: dict, scene, pattern, layers: int, path: str | os.PathLi
             if b["layer"] != layer:
                 continue
             x, y = b["slot_xy_m"]
-            length = BRICKS[b["colour"]]["length_m"]
+            size = b["size_m"]  # length along the wall, width (m)
             ax.add_patch(
                 Polygon(
-                    _rect(x, y, length, scene.wall_heading_deg),
+                    _rect(x, y, size, scene.wall_heading_deg),
                     fill=False,
                     ec=FACE[b["colour"]],
                     lw=1.2,
@@ -60,7 +59,7 @@ def wall_figure(report: dict, scene, pattern, layers: int, path: str | os.PathLi
                         _rect(
                             x + e["x"],
                             y + e["y"],
-                            length,
+                            size,
                             scene.wall_heading_deg + b["placement_yaw_error_deg"],
                         ),
                         fc=FACE[b["colour"]],

@@ -8,17 +8,18 @@ from pathlib import Path
 
 import numpy as np
 
-from ..control import design_controller, read_controller
+from ..control import read_controller
 from ..errors import ConfigError
 from ..fileio import write_json
 from ..identification import read_model
 from ..identification.model_file import require_all_axes
+from ..mission.fence import fence_options
+from ..mission.pattern import read_pattern
+from ..mission.runner import PHASES, Mission, MissionConfig
+from ..mission.scene import read_scene
 from ..simulation.wind import DrydenWind
 from ..vehicles import check_vehicle_name, log_options, make_vehicle
-from .fence import fence_options
-from .pattern import read_pattern
-from .runner import PHASES, Mission, MissionConfig
-from .scene import read_scene
+from .design import design_controller
 
 
 def mission_stage(

@@ -17,10 +17,8 @@ from pathlib import Path
 
 from rich.console import Console
 
-from .flight import design_stage, fly_stage
-from .mission.stage import mission_stage
-from .report.html import write_report
-from .report.tables import (
+from ..report.html import write_report
+from ..report.tables import (
     field_test_comparison,
     flight_table,
     mission_table,
@@ -28,9 +26,12 @@ from .report.tables import (
     paper_comparison,
     validation_table,
 )
-from .simulation.fly import Environment
-from .stages import acquire_stage, identify_stage, validate_stage
-from .vehicles import BATCHED, check_vehicle_name
+from ..simulation.fly import Environment
+from ..vehicles import BATCHED, check_vehicle_name
+from .design import design_stage
+from .flight import fly_stage
+from .identification import acquire_stage, identify_stage, validate_stage
+from .mission import mission_stage
 
 #: The field test of the demo: the issue's acceptance case of the paper's Section 6.
 FIELD_TEST = {

@@ -22,8 +22,8 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 
 import numpy as np
 
-from .design import DEFAULT_U_MAX
-from .pd import PDController
+from ..control.design import DEFAULT_U_MAX
+from ..control.pd import PDController
 
 KP_GRID = tuple(np.geomspace(0.2, 4.0, 16).round(4))
 KD_GRID = (0.0, 0.05, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0)
@@ -49,8 +49,8 @@ def _settle_times(
     vehicle: str, seed: int, grid: np.ndarray, umax: np.ndarray, target: np.ndarray, plan_kw: dict
 ) -> np.ndarray:
     """Settle time (s; inf if never) of every ``(kp, kd)`` row of ``grid`` on one batch."""
-    from ..simulation.fly import FlightPlan, fly_batch
     from ..vehicles import make_vehicle
+    from .fly import FlightPlan, fly_batch
 
     n = len(grid)
     gains = np.repeat(grid[:, :, None], 3, axis=2)  # same gains on all axes
@@ -70,8 +70,8 @@ def _settle_times_session(
 ) -> np.ndarray:
     """Settle times of every candidate flown one after the other in one flight of a
     session vehicle (each from the start point ``reset()`` returns to)."""
-    from ..simulation.fly import FlightPlan, fly_batch
     from ..vehicles import make_vehicle
+    from .fly import FlightPlan, fly_batch
 
     plan = FlightPlan(target=target, **{**plan_kw, "duration_s": SESSION_DURATION_S})
     settle = np.full(len(grid), np.inf)

@@ -1,4 +1,4 @@
-"""The flight stages: design a controller file from a model file; fly it point to point.
+"""The flight stage: fly a controller file point to point on a model file's vehicle.
 
 ``fly_stage`` writes, per controller flown, ``metrics.json`` and ``trajectory.csv``; with
 more than one controller each goes to ``DIR/<kind>/`` and ``DIR/comparison.json`` plus the
@@ -13,50 +13,16 @@ from pathlib import Path
 
 import numpy as np
 
-from .control import build_controller, design_controller, read_controller, write_controller
-from .control.controller_file import check_controller
-from .control.design import AXES
-from .errors import ConfigError
-from .fileio import write_atomic, write_json
-from .identification import read_model
-from .identification.model_file import require_all_axes
-from .simulation.bounds import min_time_3d
-from .simulation.fly import Environment, FlightPlan, fly_batch
-from .vehicles import (
-    check_vehicle_name,
-    is_sitl_name,
-    keeps_session,
-    log_options,
-    make_vehicle,
-)
-
-
-def design_stage(
-    model_path: str | os.PathLike[str],
-    out: str | os.PathLike[str],
-    tune_pd_on: str | None = "builtin",
-    progress=None,
-) -> dict:
-    """Design the SMC profiles (and tune the PD) for a model file; write the controller file.
-
-    ``progress`` is a label -> progress-bar context factory for the PD tuning flights.
-    """
-    model = read_model(model_path)
-    require_all_axes(model, model_path)
-    if tune_pd_on is not None:
-        check_vehicle_name(tune_pd_on)
-        if keeps_session(tune_pd_on) and not is_sitl_name(tune_pd_on):
-            raise ConfigError(
-                f"--tune-pd-on {tune_pd_on}: the PD tuning flies dozens of test "
-                "flights; tune on a simulator (builtin, rotorpy, sitl, px4-sih)"
-            )
-    bar = progress or (lambda label: nullcontext(None))
-    with bar(f"tune PD on {tune_pd_on}") if tune_pd_on else nullcontext(None) as update:
-        ctrl = design_controller(model, tune_pd_on=tune_pd_on, progress=update)
-    ctrl["source_model"] = str(model_path)
-    check_controller(ctrl, str(out))
-    write_controller(ctrl, out)
-    return ctrl
+from ..control import build_controller, read_controller
+from ..control.design import AXES
+from ..errors import ConfigError
+from ..fileio import write_atomic, write_json
+from ..identification import read_model
+from ..identification.model_file import require_all_axes
+from ..simulation.bounds import min_time_3d
+from ..simulation.fly import Environment, FlightPlan, fly_batch
+from ..vehicles import check_vehicle_name, is_sitl_name, keeps_session, log_options, make_vehicle
+from .design import design_controller
 
 
 def accel_limits(model: dict, vehicle: object = None) -> np.ndarray:
@@ -190,7 +156,7 @@ def fly_stage(
         write_atomic(folder / "trajectory.csv", lambda p, tr=traj: tr.to_csv(p, index=False))
         results[kind] = metrics
         trajectories[kind] = traj
-    from .report.flight_figures import comparison_figure
+    from ..report.flight_figures import comparison_figure
 
     name = "comparison.png" if len(controllers) > 1 else "position_error.png"
     comparison_figure(trajectories, plan, out / name)

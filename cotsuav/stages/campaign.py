@@ -21,15 +21,16 @@ from urllib.parse import parse_qsl
 
 import pandas as pd
 
-from ..control import design_controller, read_controller
+from ..campaign.cases import sample_cases
+from ..campaign.distributed import PARTS, run_distributed
+from ..campaign.fly import VEHICLES
+from ..campaign.summary import summarize
+from ..control import read_controller
 from ..errors import ConfigError
 from ..fileio import read_json, write_atomic, write_json
 from ..identification import read_model
 from ..identification.model_file import require_all_axes
-from .cases import sample_cases
-from .distributed import PARTS, run_distributed
-from .fly import VEHICLES
-from .summary import summarize
+from .design import design_controller
 
 
 def campaign_stage(

@@ -9,13 +9,13 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from .dataset import read_dataset, write_dataset
-from .errors import ConfigError
-from .experiments import Campaign, acquire
-from .experiments.runner import Note, Progress, RunStart
-from .fileio import write_json
-from .identification import ModelIdentifier, read_model, write_model
-from .validation import validate
+from ..dataset import read_dataset, write_dataset
+from ..errors import ConfigError
+from ..experiments import Campaign, acquire
+from ..experiments.runner import Note, Progress, RunStart
+from ..fileio import write_json
+from ..identification import ModelIdentifier, read_model, write_model
+from ..validation import validate
 
 
 def acquire_stage(
@@ -34,7 +34,7 @@ def acquire_stage(
     others the paper's campaign (``quick``: the shortened versions); ``on_run`` and ``note``
     see :func:`~cotsuav.experiments.acquire`.
     """
-    from .vehicles import keeps_session, log_options
+    from ..vehicles import keeps_session, log_options
 
     if keeps_session(vehicle):
         campaign = Campaign.for_autopilot(axes, quick=quick)
@@ -57,7 +57,7 @@ def import_stage(
 
     Returns the path written, the number of runs and the notes on what was read / skipped.
     """
-    from .logs import import_log
+    from ..logs import import_log
 
     result = import_log(log, frame=frame, command=command)
     path = write_dataset(result.frame, out)
@@ -82,7 +82,7 @@ def identify_stage(
 
     Runs that break the dataset rules are set aside and named in the model's
     ``skipped_runs`` (``strict``: the first one stops it, with its one-line error)."""
-    from .identification.identify import GAIN_METHODS, METHODS
+    from ..identification.identify import GAIN_METHODS, METHODS
 
     if method not in METHODS:
         raise ConfigError(f"--method must be one of {', '.join(METHODS)}")
@@ -96,7 +96,7 @@ def identify_stage(
     ident.model_["skipped_runs"] = skipped_runs(df)
     write_model(ident.model_, out)
     if plots is not None:
-        from .report import figures
+        from ..report import figures
 
         plots = Path(plots)
         figures.spectral_analysis(ident.frequency_response_, plots / "spectral_analysis.png")
@@ -122,7 +122,7 @@ def validate_stage(
     report["skipped_runs"] = skipped_runs(df)
     write_json(out, report)
     if plots is not None:
-        from .report import figures
+        from ..report import figures
 
         plots = Path(plots)
         for axis in sorted({r["axis"] for r in report["runs"]}):
