@@ -96,6 +96,25 @@ def test_names_and_options_are_checked_without_launching():
             check_vehicle_name(bad)
 
 
+@needs_px4
+def test_px4_sih_waits_for_rest_in_a_band_its_estimate_can_meet():
+    """PX4 SIH's estimate wanders more than the MAVLink default of 0.3 m: px4-sih takes 0.6 m
+    unless told otherwise; nothing is launched until the first use."""
+    from cotsuav.vehicles.sitl import make_sitl_vehicle
+
+    wide = make_sitl_vehicle(px4_name(3))
+    told = make_sitl_vehicle(px4_name(3, settle_tolerance_m=0.25))
+    ardu = make_sitl_vehicle(sitl_name(3)) if os.access(ARDUCOPTER, os.X_OK) else None
+    try:
+        assert wide.opts.settle_tolerance_m == 0.6 and wide.process.pid is None
+        assert told.opts.settle_tolerance_m == 0.25
+        assert ardu is None or ardu.opts.settle_tolerance_m == 0.3
+    finally:
+        for v in (wide, told, ardu):
+            if v is not None:
+                v.close()
+
+
 def test_cli_bad_option_is_one_line_exit_2(tmp_path):
     from cotsuav.identification.model_file import write_model
 

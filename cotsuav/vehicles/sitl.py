@@ -456,6 +456,10 @@ class PX4SIHVehicle(SitlVehicle):
     kind = "px4-sih"
     ACCEL_PARAMS = (("MPC_ACC_HOR",), ("MPC_ACC_HOR",), ("MPC_ACC_UP_MAX", "MPC_ACC_DOWN_MAX"))
     ACCEL_SCALE = 1.0
+    #: Options that differ from the MAVLink defaults unless given: SIH's position estimate
+    #: wanders by 0.1-0.6 m (``benchmarks/px4_hold.py``), so "at rest at the start point"
+    #: within the default 0.3 m could take longer than its 60 s, or never come.
+    DEFAULT_OPTIONS: dict[str, object] = {"settle_tolerance_m": 0.6}
 
     def __init__(
         self,
@@ -469,6 +473,7 @@ class PX4SIHVehicle(SitlVehicle):
     ) -> None:
         if mass_kg is not None and not 0 < mass_kg < 100:
             raise ConfigError(f"px4-sih: mass_kg must be in (0, 100) kg, got {mass_kg}")
+        options = {**self.DEFAULT_OPTIONS, **options}
         super().__init__(
             seed,
             binary,
