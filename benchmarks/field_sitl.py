@@ -8,18 +8,23 @@ landing once +-8 cm is held for 5 s; prints settle time, the
 time-optimal bound under the velocity and the autopilot's acceleration limits, and their ratio.
 
     python benchmarks/field_sitl.py --arducopter PATH [--px4 PATH] [--out DIR]
+        [--tunes default,slow,slower] [--repeats N]
 
 ArduCopter flies three tunes: its defaults and two slower ones (:data:`TUNES`), with the same
-controllers (designed on the default tune). Wall time: about 5 minutes for ArduCopter
+controllers (designed on the default tune); ``--repeats N`` flies each case N times (SITL's
+turbulence is its own, not seeded by cotsuav) and prints the spread. Wall time: about 5 minutes for ArduCopter
 (speedup 5), 5 more for PX4 (real time).
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 from cotsuav.control import write_controller
 from cotsuav.dataset import write_dataset
@@ -53,7 +58,17 @@ def main() -> None:
     ap.add_argument("--arducopter", required=True, help="ArduCopter SITL binary")
     ap.add_argument("--px4", help="PX4 bin/px4 (SIH)")
     ap.add_argument("--out", default=None)
+    ap.add_argument(
+        "--tunes", default=",".join(["default", *TUNES]), help="ArduCopter tunes to fly"
+    )
+    ap.add_argument(
+        "--repeats", type=int, default=1, help="flights per case (SITL turbulence is unseeded)"
+    )
     args = ap.parse_args()
+    wanted = args.tunes.split(",")
+    unknown = set(wanted) - {"default", *TUNES}
+    if unknown or args.repeats < 1:
+        ap.error(f"unknown tunes {sorted(unknown)}" if unknown else "--repeats must be >= 1")
     out = Path(args.out or tempfile.mkdtemp(prefix="cotsuav-field-"))
     out.mkdir(parents=True, exist_ok=True)
 
@@ -96,8 +111,10 @@ def main() -> None:
         own_ctrl = design_controller(read_model(own_model), tune_pd_on=None)
         write_controller(own_ctrl, out / f"{name}-controller.json")
         acquired = time.monotonic() - t0
-        tunes = TUNES if name == "arducopter" else {"default": {}}
-        for tune, params in tunes.items():
+        tunes = {"default": {}, **TUNES} if name == "arducopter" else {"default": {}}
+        for (tune, params), rep in itertools.product(tunes.items(), range(args.repeats)):
+            if tune not in wanted:
+                continue
             tuned = vehicle + "".join(f"&{k}={v}" for k, v in params.items())
             for label, model, ctrl_file, kinds in (
                 ("demo", demo_model, out / "builtin-controller.json", ["smc", "pd"]),
@@ -106,12 +123,12 @@ def main() -> None:
                 res = fly_stage(
                     model,
                     kinds,
-                    out / f"{name}-{tune}-{label}",
+                    out / f"{name}-{tune}-{label}" / f"flight-{rep}",
                     TARGET,
                     controller_file=ctrl_file,
                     vehicle=tuned,
                     env=env,
-                    seed=0,
+                    seed=rep,
                 )
                 for kind, m in res.items():
                     rows.append((f"{name}/{tune}", f"{kind} ({label} model)", m))
@@ -132,7 +149,30 @@ def main() -> None:
             f"{100 * max(err.values()) if err else float('nan'):10.1f}"
         )
 
+    if args.repeats > 1:
+        _summary(rows)
     print(f"report: {write_report(out)}")
+
+
+def _summary(rows: list) -> None:
+    """Per autopilot tune and controller: flights landed, mean and range of settle and ratio."""
+    print("\nover the repeated flights (landed ones):")
+    cases: dict[tuple[str, str], list[dict]] = {}
+    for name, label, m in rows:
+        cases.setdefault((name, label), []).append(m)
+    for (name, label), ms in cases.items():
+        landed = [m for m in ms if m["landed"]]
+        settle = np.array([m["settle_time_s"] for m in landed])
+        ratio = np.array([m["settle_to_bound_ratio"] for m in landed])
+        text = (
+            ""
+            if not landed
+            else (
+                f" settle {settle.mean():.1f} s ({settle.min():.1f}-{settle.max():.1f}),"
+                f" ratio {ratio.mean():.2f} ({ratio.min():.2f}-{ratio.max():.2f})"
+            )
+        )
+        print(f"{name:<11} {label:<32} landed {len(landed)}/{len(ms)}{text}")
 
 
 if __name__ == "__main__":

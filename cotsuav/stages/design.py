@@ -1,4 +1,5 @@
-"""The design stage: a controller file from a model file (README, "Controller file").
+"""The design stage: a controller file from a model file (README, "Controller file" under
+"Control").
 
 The SMC profiles come from the design rule on the model alone (:mod:`cotsuav.control.design`);
 the PD baseline is tuned by experiments on a vehicle (:mod:`cotsuav.simulation.tuning`).
