@@ -12,8 +12,8 @@ time-optimal bound under the velocity and the autopilot's acceleration limits, a
 
 ArduCopter flies three tunes: its defaults and two slower ones (:data:`TUNES`), with the same
 controllers (designed on the default tune); ``--repeats N`` flies each case N times (SITL's
-turbulence is its own, not seeded by cotsuav) and prints the spread. Wall time: about 5 minutes for ArduCopter
-(speedup 5), 5 more for PX4 (real time).
+turbulence is its own, not seeded by cotsuav) and prints the spread. Wall time: about 5
+minutes for ArduCopter (speedup 5), 5 more for PX4 (real time).
 """
 
 from __future__ import annotations

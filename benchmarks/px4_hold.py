@@ -8,6 +8,10 @@ per axis, and the longest stretch during which the estimate stayed inside a 16 c
 axis (the most a +-8 cm landing band could ask of a target placed at its centre).
 
     python benchmarks/px4_hold.py --px4 PATH/bin/px4 [--instance 6] [--seconds 90]
+        [--param NAME=VALUE ...]
+
+``--param`` sets a float PX4 parameter before take-off (e.g. the estimator's
+``EKF2_GPS_P_NOISE``).
 
 About ``seconds + 10`` s of wall time (PX4 SIH runs in real time).
 """
@@ -51,6 +55,24 @@ def _take_off(conn, timeout_s: float = 120.0) -> float:
     raise SystemExit(f"PX4 did not arm within {timeout_s:.0f} s")
 
 
+def _set_param(conn, name: str, value: float, timeout_s: float = 5.0) -> None:
+    """PARAM_SET until PX4 echoes the value (as a float; PX4 takes the type it knows)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        conn.mav.param_set_send(
+            conn.target_system,
+            conn.target_component,
+            name.encode(),
+            value,
+            mavutil.mavlink.MAV_PARAM_TYPE_REAL32,
+        )
+        msg = conn.recv_match(type="PARAM_VALUE", blocking=True, timeout=0.5)
+        if msg is not None and msg.param_id == name and abs(msg.param_value - value) < 1e-6:
+            print(f"{name} = {msg.param_value:g}")
+            return
+    raise SystemExit(f"PX4 did not take {name}={value:g} within {timeout_s:g} s")
+
+
 def longest_inside_box(t: np.ndarray, pos: np.ndarray, box_m: float) -> float:
     """Longest time (s) over which every axis of ``pos`` stays within a ``box_m`` range."""
     best, j = 0.0, 0
@@ -67,11 +89,15 @@ def main() -> None:
     ap.add_argument("--px4", required=True, help="the bin/px4 of a PX4 build folder")
     ap.add_argument("--instance", type=int, default=6)
     ap.add_argument("--seconds", type=float, default=90.0, help="recorded after arming")
+    ap.add_argument("--param", action="append", default=[], help="NAME=VALUE before take-off")
     args = ap.parse_args()
+    params = {k: float(v) for k, v in (p.split("=", 1) for p in args.param)}
     with PX4SIH(binary=args.px4, instance=args.instance) as sim:
         conn = mavutil.mavlink_connection(sim.url, source_system=255)
         conn.wait_heartbeat(timeout=60)
         _command(conn, mavutil.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 32, 20000)  # 50 Hz
+        for name, value in params.items():
+            _set_param(conn, name, value)
         print(f"armed after {_take_off(conn):.0f} s")
         rows = []
         end = time.monotonic() + args.seconds
