@@ -19,7 +19,8 @@ from .sitl_common import BINARIES
 
 @pytest.hookimpl(tryfirst=True)  # before pytest-xdist reads the groups
 def pytest_collection_modifyitems(config, items):
-    """``autopilot(name)``: skip where the binary is absent, else group the test by autopilot."""
+    """``autopilot(name)``: skip where the binary is absent, else group the test by autopilot;
+    the autopilot tests first."""
     for item in items:
         mark = item.get_closest_marker("autopilot")
         if mark is None:
@@ -29,6 +30,15 @@ def pytest_collection_modifyitems(config, items):
         if not os.access(binary, os.X_OK):
             item.add_marker(pytest.mark.skip(reason=f"{name} binary not found at {binary}"))
         item.add_marker(pytest.mark.xdist_group(name))
+    # The autopilot groups are the longest units of work: handed out first (pytest-xdist deals
+    # groups in the order of their first test), they do not end the run alone on one worker.
+    rank = {name: i for i, name in enumerate(BINARIES)}
+    items.sort(key=lambda item: rank.get(_autopilot(item), len(rank)))
+
+
+def _autopilot(item) -> str | None:
+    mark = item.get_closest_marker("autopilot")
+    return None if mark is None else mark.args[0]
 
 
 def tf_dataset(
