@@ -363,4 +363,9 @@ def test_the_bound_takes_the_vehicles_read_back_limits_over_the_models():
     delta, u_max = np.array([10.0, 5.0, 3.0]), np.full(3, 3.0)
     read_back = min_time_3d(delta, gains, taus, u_max, accel_limits(model, Retuned()))
     own = min_time_3d(delta, gains, taus, u_max, accel_limits(model, Silent()))
-    assert read_back > 1.5 * own  # 8.9 s against 4.3 s
+    # x decides both. At 0.5 m/s^2, 10 m from rest to rest peaks at sqrt(10 * 0.5) = 2.2 m/s,
+    # below K u_max = 1.16 * 3 m/s: accelerate half way, brake half way, 2 sqrt(10 / 0.5) s.
+    # At the model's 2.5 m/s^2 the speed limit is reached: 10 / v + v / 2.5 with v = K u_max.
+    v = model["axes"]["x"]["gain"] * 3.0
+    assert read_back == pytest.approx(2 * np.sqrt(10.0 / 0.5), rel=1e-6)
+    assert own == pytest.approx(10.0 / v + v / 2.5, rel=1e-6)

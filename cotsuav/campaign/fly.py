@@ -30,7 +30,7 @@ from ..control import build_controller
 from ..control.design import AXES
 from ..errors import CotsuavError
 from ..fileio import write_json
-from ..simulation.bounds import min_time_3d
+from ..simulation.bounds import move_bound
 from ..simulation.fly import Environment, FlightPlan, fly_batch
 from . import cases as C
 
@@ -221,14 +221,11 @@ def _rows(cases, model, ctrl, kind, metrics, limits, wall) -> pd.DataFrame:
         section = ctrl["smc"]["profiles"][ctrl["smc"].get("default_profile", "unladen")]
     else:
         section = ctrl["pd"]["axes"]
-    u_max = np.array([float(section[a]["u_max"]) for a in AXES])
-    gains = np.array([model["axes"][a]["gain"] for a in AXES])
-    taus = np.array([model["axes"][a]["time_constant_s"] for a in AXES])
     start = np.array([0.0, 0.0, TAKEOFF_HEIGHT_M])
     target = cases[["target_x", "target_y", "target_z"]].to_numpy()
     rows = []
     for i, m in enumerate(metrics):
-        bound = min_time_3d(target[i] - start, gains, taus, u_max, limits[i])
+        bound = move_bound(model, section, target[i] - start, limits[i])
         settle = m["settle_time_s"]
         rows.append(
             {

@@ -25,6 +25,8 @@ import math
 import numpy as np
 from scipy.optimize import brentq
 
+from ..control.design import AXES
+
 
 def _distance(t1: float, v: float, tau: float) -> tuple[float, float]:
     y1 = v * (1.0 - math.exp(-t1 / tau))
@@ -69,3 +71,17 @@ def min_time_3d(
         return float(accel_limits[i])
 
     return max(min_time_1d(delta[i], gains[i], taus[i], u_max[i], limit(i)) for i in range(3))
+
+
+def move_bound(
+    model: dict,
+    ctrl_section: dict,
+    delta: np.ndarray,
+    accel_limits: np.ndarray | None = None,
+) -> float:
+    """:func:`min_time_3d` of a move ``delta`` (m) for a model file's axes (``gain``,
+    ``time_constant_s``) under a controller section's velocity limits (``u_max``, m/s)."""
+    u_max = np.array([float(ctrl_section[a]["u_max"]) for a in AXES])
+    gains = np.array([model["axes"][a]["gain"] for a in AXES])
+    taus = np.array([model["axes"][a]["time_constant_s"] for a in AXES])
+    return min_time_3d(np.asarray(delta, dtype=float), gains, taus, u_max, accel_limits)

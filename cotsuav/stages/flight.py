@@ -19,7 +19,7 @@ from ..errors import ConfigError
 from ..fileio import write_atomic, write_json
 from ..identification import read_model
 from ..identification.model_file import require_all_axes
-from ..simulation.bounds import min_time_3d
+from ..simulation.bounds import move_bound
 from ..simulation.fly import Environment, FlightPlan, fly_batch
 from ..vehicles import check_vehicle_name, is_sitl_name, keeps_session, log_options, make_vehicle
 from .design import design_controller
@@ -56,12 +56,9 @@ def flight_metrics(
 ) -> dict:
     """Add the velocity limit and the time-optimal bound (under the velocity limit and, where
     known, the acceleration limits) to one vehicle's metrics."""
-    u_max = np.array([float(ctrl_section[a]["u_max"]) for a in AXES])
-    gains = np.array([model["axes"][a]["gain"] for a in AXES])
-    taus = np.array([model["axes"][a]["time_constant_s"] for a in AXES])
     start = np.array([0.0, 0.0, plan.takeoff_height_m])
     delta = np.asarray(metrics["target_m"]) - start
-    bound = min_time_3d(delta, gains, taus, u_max, accel_limits_mps2)
+    bound = move_bound(model, ctrl_section, delta, accel_limits_mps2)
     settle = metrics["settle_time_s"]
     limits = (
         None
@@ -70,7 +67,7 @@ def flight_metrics(
     )
     return {
         **metrics,
-        "velocity_limit_mps": dict(zip(AXES, u_max.tolist(), strict=True)),
+        "velocity_limit_mps": {a: float(ctrl_section[a]["u_max"]) for a in AXES},
         "accel_limit_mps2": None if limits is None else dict(zip(AXES, limits, strict=True)),
         "time_optimal_bound_s": bound,
         "settle_to_bound_ratio": None if settle is None or bound == 0 else settle / bound,
