@@ -65,6 +65,56 @@ def test_second_order_damping_and_natural_frequency_within_5_percent(wn, zeta):
     assert ct.dcgain(ct.tf(e["num"], e["den"])) == pytest.approx(0.9, rel=0.02)
 
 
+def test_the_steps_overrule_the_sines_order_when_they_prefer_the_other():
+    # The rule alone: the sines' choice handed in as the first order on an under-damped
+    # vehicle; both orders are fitted on the sines only, so the steps judge both held out.
+    from cotsuav.identification.fit import fit_structure
+    from cotsuav.identification.identify import STEP_ORDER_GAIN, _arrays, _dipole_by_steps
+
+    df = tf_dataset({a: second_order(1.0, 4.5, 0.5) for a in "xyz"}, noise=0.03, delay_s=0.1)
+    g = frequency_response(df)
+    g = g[g["axis"] == "z"]
+    steps = [r for r in iter_runs(df) if r.axis == "z" and r.kind == "step"]
+    first = fit_structure("first_order", *_arrays(g))
+    chosen, errors = _dipole_by_steps(first, _arrays(g), steps, {})
+    assert chosen.structure == "second_order"
+    assert errors["second_order"] < STEP_ORDER_GAIN * errors["first_order"]
+    assert chosen.params["zeta"] == pytest.approx(0.5, rel=0.05)
+    assert chosen.params["wn"] == pytest.approx(4.5, rel=0.05)
+    # On a first-order vehicle the second order gains nothing on the steps: the sines' stays.
+    df = tf_dataset({a: first_order(1.0, 0.4) for a in "xyz"}, noise=0.03)
+    g = frequency_response(df)
+    g = g[g["axis"] == "z"]
+    steps = [r for r in iter_runs(df) if r.axis == "z" and r.kind == "step"]
+    chosen, errors = _dipole_by_steps(
+        fit_structure("first_order", *_arrays(g)), _arrays(g), steps, {}
+    )
+    assert chosen.structure == "first_order"
+    assert errors["second_order"] >= STEP_ORDER_GAIN * errors["first_order"]
+
+
+def test_arducopter_sitl_z_the_steps_choose_the_second_order_and_it_validates():
+    # Recorded by `acquire` on ArduCopter SITL at its defaults (Campaign.for_autopilot quick,
+    # z only). Its sines peak at 1.09 near 2 rad/s with little phase lag below: neither order
+    # fits them closely, and held out they prefer the second order by less than the margin.
+    from pathlib import Path
+
+    from cotsuav.dataset import read_dataset
+    from cotsuav.validation import validate
+
+    path = Path(__file__).parent / "data" / "arducopter_sitl_z_quick.parquet"
+    df = read_dataset(path)
+    model = _model(df, n_bootstrap=0)
+    e = model["axes"]["z"]
+    cv, err = e["held_out_error"], e["step_error"]
+    assert cv["second_order"] > 0.8 * cv["first_order"]  # the sines alone would keep the first
+    assert e["structure"] == "second_order"
+    assert err["second_order"] < 0.9 * err["first_order"]
+    v = validate(model, df)[0]["axes"]["z"]
+    assert v["mean_mapd_pct"] <= 5.0 and v["max_mapd_pct"] <= 10.0
+    assert e["gain"] == pytest.approx(0.99, rel=0.05)  # its steps settle at 0.99
+
+
 def dipole(k: float, tau: float, slow: float, zero: float) -> ct.TransferFunction:
     """``K (1 + zero s) / ((1 + tau s)(1 + slow s))``."""
     return ct.tf([k * zero, k], [tau * slow, tau + slow, 1.0])

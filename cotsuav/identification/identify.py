@@ -9,7 +9,9 @@ method goes beyond it, for real autopilots:
 1. the LTI check is a **gate**: the sine runs that fail it are named and kept out of the fit
    (:func:`.lti.lti_gate`);
 2. the structure (first or second order, each with a dead time) is fitted on the **complex**
-   response and chosen on runs held out of the fit (:mod:`.fit`);
+   response and chosen on runs held out of the fit (:mod:`.fit`); with step runs, which no
+   sine fit sees, the steps overrule the order when they prefer the other by
+   :data:`STEP_ORDER_GAIN` (:func:`_dipole_by_steps`);
 3. the acceleration and jerk limits of the autopilot's command shaping are estimated from the
    step runs (:mod:`.limits`); sine runs whose command asks for more than the limits are then
    gated out too and the linear part refitted: the model is a Hammerstein model, limiter then
@@ -57,6 +59,9 @@ MIN_GATED_FREQS = 3
 #: A sine run is kept out of the linear fit when its shaped reference asks for more than this
 #: share of the estimated acceleration or jerk limit (:func:`_limit_gate`).
 LIMIT_GATE_FRACTION = 0.9
+#: The order the steps overrule the sines' choice with needs this share of its step error.
+STEP_ORDER_GAIN = 0.9
+OTHER_ORDER = {"first_order": "second_order", "second_order": "first_order"}
 
 
 class ModelIdentifier:
@@ -270,17 +275,25 @@ class ModelIdentifier:
 
 
 def _dipole_by_steps(fit: Fit, sines: tuple, steps: list, limits: dict) -> tuple[Fit, dict]:
-    """``fit`` or the slow dipole the step runs in the linear range show, whichever their
-    error prefers (:mod:`.slow_pair`), and both step errors (with the runs set aside)."""
+    """The order the step runs in the linear range prefer (``fit``, the sines' choice, or the
+    other order, also fitted on the sines alone), then it or the slow dipole they show,
+    whichever their error prefers (:mod:`.slow_pair`); and the step errors (with the runs set
+    aside)."""
     shaping = {k: limits.get(k) for k in ("accel_limit_mps2", "jerk_limit_mps3")}
     steps, nonlinear = step_gate(steps)
     if not steps:
         return fit, {"steps_out_of_linear_range": nonlinear}
     data = step_data(steps)
+    errors = {fit.structure: step_error(fit, data, shaping)}
+    # Both orders are fitted on the sines alone, so the steps are held out of both: the one
+    # they prefer is kept, the sines' choice on a tie (:data:`STEP_ORDER_GAIN`).
+    other = fit_structure(OTHER_ORDER[fit.structure], *sines)
+    errors[other.structure] = step_error(other, data, shaping)
+    if errors[other.structure] < STEP_ORDER_GAIN * errors[fit.structure]:
+        fit = other
     # Fitted without the limiter (each simulation of it costs a Python step per sample), and
     # judged with it.
     pair = fit_slow_pair(fit_structure("first_order", *sines), data, sines, None)
-    errors = {fit.structure: step_error(fit, data, shaping)}
     if pair is not None:  # None: no pair the steps pin down
         errors["first_order_dipole"] = step_error(pair, data, shaping)
     if nonlinear:
