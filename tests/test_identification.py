@@ -68,15 +68,15 @@ def test_second_order_damping_and_natural_frequency_within_5_percent(wn, zeta):
 def test_the_steps_overrule_the_sines_order_when_they_prefer_the_other():
     # The rule alone: the sines' choice handed in as the first order on an under-damped
     # vehicle; both orders are fitted on the sines only, so the steps judge both held out.
-    from cotsuav.identification.fit import fit_structure
+    from cotsuav.identification.fit import fit_candidates
     from cotsuav.identification.identify import STEP_ORDER_GAIN, _arrays, _dipole_by_steps
 
     df = tf_dataset({a: second_order(1.0, 4.5, 0.5) for a in "xyz"}, noise=0.03, delay_s=0.1)
     g = frequency_response(df)
     g = g[g["axis"] == "z"]
     steps = [r for r in iter_runs(df) if r.axis == "z" and r.kind == "step"]
-    first = fit_structure("first_order", *_arrays(g))
-    chosen, errors = _dipole_by_steps(first, _arrays(g), steps, {})
+    full = fit_candidates(*_arrays(g), dipole=False)
+    chosen, errors = _dipole_by_steps(full["first_order"], full, _arrays(g), steps, {})
     assert chosen.structure == "second_order"
     assert errors["second_order"] < STEP_ORDER_GAIN * errors["first_order"]
     assert chosen.params["zeta"] == pytest.approx(0.5, rel=0.05)
@@ -86,9 +86,8 @@ def test_the_steps_overrule_the_sines_order_when_they_prefer_the_other():
     g = frequency_response(df)
     g = g[g["axis"] == "z"]
     steps = [r for r in iter_runs(df) if r.axis == "z" and r.kind == "step"]
-    chosen, errors = _dipole_by_steps(
-        fit_structure("first_order", *_arrays(g)), _arrays(g), steps, {}
-    )
+    full = fit_candidates(*_arrays(g), dipole=False)
+    chosen, errors = _dipole_by_steps(full["first_order"], full, _arrays(g), steps, {})
     assert chosen.structure == "first_order"
     assert errors["second_order"] >= STEP_ORDER_GAIN * errors["first_order"]
 

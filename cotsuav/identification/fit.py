@@ -311,14 +311,27 @@ def held_out_error(
     return float(np.mean(np.concatenate(errs))) if errs else float("inf")
 
 
-def choose_structure(
+def fit_candidates(
     omega: np.ndarray, log_h: np.ndarray, weight: np.ndarray, dipole: bool = True
+) -> dict[str, Fit]:
+    """Every candidate structure fitted on all the runs (``dipole=False``: no dipole)."""
+    names = STRUCTURES if dipole else tuple(s for s in STRUCTURES if s != "first_order_dipole")
+    return {s: fit_structure(s, omega, log_h, weight) for s in names}
+
+
+def choose_structure(
+    omega: np.ndarray,
+    log_h: np.ndarray,
+    weight: np.ndarray,
+    dipole: bool = True,
+    full: dict[str, Fit] | None = None,
 ) -> tuple[Fit, dict[str, float]]:
     """The structure the held-out error chooses (module docstring), and every structure's
     held-out error; ``dipole=False`` leaves the dipole out of the choice (the step runs
-    decide it, :mod:`.slow_pair`)."""
-    names = STRUCTURES if dipole else tuple(s for s in STRUCTURES if s != "first_order_dipole")
-    full = {s: fit_structure(s, omega, log_h, weight) for s in names}
+    decide it, :mod:`.slow_pair`). ``full``: the :func:`fit_candidates` of these runs, when
+    the caller has them."""
+    full = full or fit_candidates(omega, log_h, weight, dipole)
+    names = tuple(full)
     cv = {s: held_out_error(s, omega, log_h, weight, full[s]) for s in names}
     degenerate = full["first_order"].params["tau"] <= DEGENERATE_TAU_S
     name = STRUCTURES[0]

@@ -38,7 +38,7 @@ from .fit import (
     Fit,
     choose_structure,
     denominator,
-    fit_structure,
+    fit_candidates,
     log_h_of,
     numerator,
     significant_dipole,
@@ -212,7 +212,8 @@ class ModelIdentifier:
         g = self._good(fr, axes, source)
         steps = [r for r in self._runs(df) if r.axis in axes and r.kind == "step"]
         # With step runs, the dipole is the steps' to decide (:mod:`.slow_pair`).
-        fit, cv = choose_structure(*_arrays(g), dipole=not steps)
+        full = fit_candidates(*_arrays(g), dipole=not steps)
+        fit, cv = choose_structure(*_arrays(g), full=full)
         limits = None
         if self.limits and known_limits is None:
             limits = self._limits(df, axes[0], fit)
@@ -223,11 +224,12 @@ class ModelIdentifier:
         if gated and g[~g["run"].astype(str).isin(gated)]["omega"].nunique() >= MIN_GATED_FREQS:
             self.excluded_runs_.update(gated)
             g = self._good(fr, axes, source)
-            fit, cv = choose_structure(*_arrays(g), dipole=not steps)
+            full = fit_candidates(*_arrays(g), dipole=not steps)
+            fit, cv = choose_structure(*_arrays(g), full=full)
         step_errors = None
         if steps:
             shaping = limits or (known_limits or {}).get(axes[0]) or {}
-            fit, step_errors = _dipole_by_steps(fit, _arrays(g), steps, shaping)
+            fit, step_errors = _dipole_by_steps(fit, full, _arrays(g), steps, shaping)
         entry = axis_entry(fit, cv, g)
         if step_errors is not None:
             entry["step_error"] = step_errors
@@ -274,9 +276,11 @@ class ModelIdentifier:
         return estimate_limits(steps, axis_entry(fit, {}, None), sines, rng=self.seed)
 
 
-def _dipole_by_steps(fit: Fit, sines: tuple, steps: list, limits: dict) -> tuple[Fit, dict]:
+def _dipole_by_steps(
+    fit: Fit, full: dict[str, Fit], sines: tuple, steps: list, limits: dict
+) -> tuple[Fit, dict]:
     """The order the step runs in the linear range prefer (``fit``, the sines' choice, or the
-    other order, also fitted on the sines alone), then it or the slow dipole they show,
+    other order of ``full``, also fitted on the sines alone), then it or the slow dipole they show,
     whichever their error prefers (:mod:`.slow_pair`); and the step errors (with the runs set
     aside)."""
     shaping = {k: limits.get(k) for k in ("accel_limit_mps2", "jerk_limit_mps3")}
@@ -287,13 +291,13 @@ def _dipole_by_steps(fit: Fit, sines: tuple, steps: list, limits: dict) -> tuple
     errors = {fit.structure: step_error(fit, data, shaping)}
     # Both orders are fitted on the sines alone, so the steps are held out of both: the one
     # they prefer is kept, the sines' choice on a tie (:data:`STEP_ORDER_GAIN`).
-    other = fit_structure(OTHER_ORDER[fit.structure], *sines)
+    other = full[OTHER_ORDER[fit.structure]]
     errors[other.structure] = step_error(other, data, shaping)
     if errors[other.structure] < STEP_ORDER_GAIN * errors[fit.structure]:
         fit = other
     # Fitted without the limiter (each simulation of it costs a Python step per sample), and
     # judged with it.
-    pair = fit_slow_pair(fit_structure("first_order", *sines), data, sines, None)
+    pair = fit_slow_pair(full["first_order"], data, sines, None)
     if pair is not None:  # None: no pair the steps pin down
         errors["first_order_dipole"] = step_error(pair, data, shaping)
     if nonlinear:
