@@ -52,7 +52,8 @@ def test_acquire_on_arducopter_sitl_identifies_the_gain_the_steps_show(retuned_c
         period = np.median(np.diff(r.t))
         assert abs(period - 0.02) <= 0.002, (r.run, period)
         assert len(r.t) >= 0.95 * 50 * r.t[-1]
-    e = next(e for e in camp.experiments() if e.kind == "step" and e.amplitude == 1.0)
+    xs = [e for e in camp.experiments() if e.kind == "step" and e.axis == "x"]
+    e = min(xs, key=lambda e: e.amplitude)  # the smallest x step, in the linear range
     step = runs[e.run]
     plateau = (step.t > e.back_at_s - 2.0) & (step.t < e.back_at_s)
     k_step = float(np.mean(step.vel[plateau]) / e.amplitude)

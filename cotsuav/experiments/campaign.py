@@ -15,6 +15,10 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 SAMPLE_RATE_HZ = 50.0
+#: Step heights of :meth:`Campaign.for_autopilot` (m/s), out and back: half the backend's
+#: default speed limits at most, and the smallest large enough to stand above the noise.
+AUTOPILOT_STEPS_XY = (1.5, 2.0, 2.5)
+AUTOPILOT_STEPS_Z = (0.7, 0.85, 1.0)
 
 
 @dataclass(frozen=True)
@@ -110,13 +114,16 @@ class Campaign:
         fewest ``identify`` accepts, and no higher: above that an autopilot's own limits leave
         nothing linear to measure); sine amplitudes 0.5 and 1 m/s on x/y, 0.3 and 0.6 m/s on z
         (two amplitudes, so the LTI gate can see a limiter lower the larger one's gain), so
-        the slowest sine travels at most 2 A / omega = 5 m; steps out and back of 1, 2 and
-        2.5 m/s (z: 0.5, 0.8 and 1 m/s; the reversal asks for twice that, so the acceleration
+        the slowest sine travels at most 2 A / omega = 5 m; steps out and back of 1.5, 2 and
+        2.5 m/s (z: 0.7, 0.85 and 1 m/s; the reversal asks for twice that, so the acceleration
         limit shows, and the largest holds it long enough, about 2 s, to tell it from the jerk
-        limit) held 5 s each way, at most 12.5 m out. Every run is centred on a point 5 m
-        above the take-off point, so nothing goes further than 6.3 m from it horizontally
-        (the default geofence is +-20 m) or outside 2.5-7.5 m of height (fence 0.5-10 m), and
-        no command exceeds 2.5 m/s (limits 5 m/s horizontal, 3 m/s vertical). Flight time:
+        limit) held 5 s each way, at most 12.5 m out. The smallest step is no smaller: an
+        autopilot's velocity estimate wanders by about 0.1 m/s (PX4 SIH), which no model
+        follows, and on a 1 m/s step that alone is 12 % MAPD for the best fit of the run
+        itself. Every run is centred on a point 5 m above the take-off point, so nothing goes
+        further than 6.3 m from it horizontally (the default geofence is +-20 m) or outside
+        2.5-7.5 m of height (fence 0.5-10 m), and no command exceeds 2.5 m/s (limits 5 m/s
+        horizontal, 3 m/s vertical). Flight time:
         about 27 min of runs (``quick``: 12 min), see :meth:`flight_time_s`, plus the return
         to the start point and the rest there before each run.
         """
@@ -132,8 +139,8 @@ class Campaign:
                 omegas=tuple(np.geomspace(0.4, 8.0, 6).round(4)),
                 sine_amplitudes_xy=(0.5, 1.0),
                 sine_amplitudes_z=(0.3, 0.6),
-                step_heights_xy=(1.0, 2.0, 2.5),
-                step_heights_z=(0.5, 0.8, 1.0),
+                step_heights_xy=AUTOPILOT_STEPS_XY,
+                step_heights_z=AUTOPILOT_STEPS_Z,
                 periods=2,
                 min_sine_s=8.0,
                 step_hold_s=5.0,
@@ -143,8 +150,8 @@ class Campaign:
             omegas=tuple(np.geomspace(0.4, 15.0, 10).round(4)),
             sine_amplitudes_xy=(0.5, 1.0),
             sine_amplitudes_z=(0.3, 0.6),
-            step_heights_xy=(1.0, 2.0, 2.5),
-            step_heights_z=(0.5, 0.8, 1.0),
+            step_heights_xy=AUTOPILOT_STEPS_XY,
+            step_heights_z=AUTOPILOT_STEPS_Z,
             periods=4,
             min_sine_s=12.0,
             step_hold_s=5.0,
