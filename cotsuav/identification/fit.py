@@ -26,7 +26,9 @@ degenerate: its time constant at the lower bound
 response peaks at 1.13 near 2.4 rad/s, which no first order can follow, fitted
 ``K = 1.05, tau = 0.001 s, d = 0.22 s`` on four frequencies and validated at 7.6 % MAPD).
 A dipole is a candidate only when its zero and pole differ by more than
-:data:`DIPOLE_MIN_RATIO` (:func:`significant_dipole`).
+:data:`DIPOLE_MIN_RATIO` (:func:`significant_dipole`). With step runs the order chosen here
+can still be overruled by the steps, which no sine fit sees
+(:func:`cotsuav.identification.identify._dipole_by_steps`).
 """
 
 from __future__ import annotations
