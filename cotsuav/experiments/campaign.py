@@ -113,19 +113,19 @@ class Campaign:
         The paper's range 0.4-15 rad/s (10 frequencies; ``quick``: 6 over 0.4-8 rad/s, the
         fewest ``identify`` accepts, and no higher: above that an autopilot's own limits leave
         nothing linear to measure); sine amplitudes 0.5 and 1 m/s on x/y, 0.3 and 0.6 m/s on z
-        (two amplitudes, so the LTI gate can see a limiter lower the larger one's gain), so
-        the slowest sine travels at most 2 A / omega = 5 m; steps out and back of 1.5, 2 and
-        2.5 m/s (z: 0.7, 0.85 and 1 m/s; the reversal asks for twice that, so the acceleration
-        limit shows, and the largest holds it long enough, about 2 s, to tell it from the jerk
-        limit) held 5 s each way, at most 12.5 m out. The smallest step is no smaller: an
-        autopilot's velocity estimate wanders by about 0.1 m/s (PX4 SIH), which no model
-        follows, and on a 1 m/s step that alone is 12 % MAPD for the best fit of the run
-        itself. Every run is centred on a point 5 m above the take-off point, so nothing goes
-        further than 6.3 m from it horizontally (the default geofence is +-20 m) or outside
-        2.5-7.5 m of height (fence 0.5-10 m), and no command exceeds 2.5 m/s (limits 5 m/s
-        horizontal, 3 m/s vertical). Flight time:
-        about 27 min of runs (``quick``: 12 min), see :meth:`flight_time_s`, plus the return
-        to the start point and the rest there before each run.
+        (two amplitudes, so the LTI gate can see a limiter lower the larger one's gain), so the
+        slowest sine travels at most 2 A / omega = 5 m; steps out and back of 1.5, 2 and 2.5 m/s
+        (z: 0.7, 0.85 and 1 m/s; the reversal asks for twice that, so the acceleration limit
+        shows, and the largest holds it long enough, about 2 s, to tell it from the jerk limit)
+        held 5 s each way, at most 12.5 m out. The smallest step is no smaller: an autopilot's
+        velocity estimate wanders by about 0.1 m/s (PX4 SIH), which no model follows, and on a 1
+        m/s step that alone left 12 % MAPD for the best fit of the run itself in one recording
+        (see the README). Every run is centred on a point 5 m above the take-off point, so
+        nothing goes further than 6.3 m from it horizontally (the default geofence is +-20 m) or
+        outside 2.5-7.5 m of height (fence 0.5-10 m), and no command exceeds 2.5 m/s (limits 5
+        m/s horizontal, 3 m/s vertical). Flight time: about 27 min of runs (``quick``: 12 min),
+        see :meth:`flight_time_s`, plus the return to the start point and the rest there before
+        each run.
         """
         common = dict(
             axes=axes,
