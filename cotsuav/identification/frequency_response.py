@@ -121,13 +121,16 @@ def sine_response(run: Run, settle_s: float = DEFAULT_SETTLE_S) -> SineResponse:
     )
 
 
-def frequency_response(df: pd.DataFrame, settle_s: float = DEFAULT_SETTLE_S) -> pd.DataFrame:
+def frequency_response(
+    df: pd.DataFrame, settle_s: float = DEFAULT_SETTLE_S, runs: list[Run] | None = None
+) -> pd.DataFrame:
     """One row per sine run: ``axis, amplitude, omega, gain, gain_db, phase_deg, peak_omega,
     distortion, coherence, periods``; phase unwrapped along frequency per axis and amplitude.
 
     ``coherence`` is the share of the output variance (in the settled window) explained by the
-    sine at the input frequency, 0-1."""
-    rows = [sine_response(r, settle_s).__dict__ for r in iter_runs(df) if r.kind == "sine"]
+    sine at the input frequency, 0-1. ``runs``: ``df`` already split (:func:`iter_runs`)."""
+    runs = list(iter_runs(df)) if runs is None else runs
+    rows = [sine_response(r, settle_s).__dict__ for r in runs if r.kind == "sine"]
     fr = pd.DataFrame(rows)
     if fr.empty:
         return fr

@@ -25,6 +25,7 @@ The paper's numbers are kept beside the default ones in every axis (``paper``).
 
 from __future__ import annotations
 
+import copy
 from dataclasses import replace
 
 import numpy as np
@@ -124,7 +125,7 @@ class ModelIdentifier:
         self.seed = seed
 
     def fit(self, df: pd.DataFrame, source: str = "<data>") -> ModelIdentifier:
-        fr = frequency_response(df, self.settle_s)
+        fr = frequency_response(df, self.settle_s, self._runs(df))
         if fr.empty:
             raise DataError(f"{source}: no sine runs to identify from")
         self.frequency_response_ = fr
@@ -177,10 +178,15 @@ class ModelIdentifier:
             groups = {("x+y" if shared and a in "xy" else a) for a in axes}
             for name in sorted(groups):
                 final = self._limits(df, name, self._to_bootstrap[name][0]) if self.limits else None
+                bs = self._bootstrap(name)  # once per group: x and y share one when pooled
                 for axis in name.split("+"):
                     if final is not None:
                         axes[axis].update(final)
-                    self._bootstrap(axes[axis], name)
+                    if bs is not None:
+                        entry = axes[axis]
+                        entry["ci95"] = {**entry.get("ci95", {}), **copy.deepcopy(bs["ci95"])}
+                        entry["bode_band_95"] = copy.deepcopy(bs["band"])
+                        entry["bootstrap_draws"] = bs["draws"]
         self.model_ = {
             "schema": "cotsuav.model/2",
             "method": self.method,
@@ -248,13 +254,11 @@ class ModelIdentifier:
             )
         return g
 
-    def _bootstrap(self, entry: dict, name: str) -> None:
-        """Add the 95 % intervals to a final entry (only those: it is the costly part)."""
+    def _bootstrap(self, name: str) -> dict | None:
+        """The 95 % intervals of a final group's fit (only those: it is the costly part)."""
         if self.n_bootstrap <= 0 or name not in self._to_bootstrap:
-            return
-        bs = bootstrap(*self._to_bootstrap[name], draws=self.n_bootstrap, seed=self.seed)
-        entry["ci95"] = {**entry.get("ci95", {}), **bs["ci95"]}
-        entry["bode_band_95"], entry["bootstrap_draws"] = bs["band"], bs["draws"]
+            return None
+        return bootstrap(*self._to_bootstrap[name], draws=self.n_bootstrap, seed=self.seed)
 
     def _runs(self, df: pd.DataFrame) -> list:
         """The runs of ``df``, split once per table."""
