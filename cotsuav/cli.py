@@ -205,12 +205,17 @@ def validate_cmd(
     strict: bool = typer.Option(
         False, help="Refuse the file at its first bad run (default: set bad runs aside)."
     ),
+    floor: bool = typer.Option(
+        False,
+        help="Also fit the model's chain to each run alone: how low its MAPD can go "
+        "(about 3 s a run).",
+    ),
 ) -> None:
     """Simulate the whole model (limits and dead time too) on every step run; score it."""
     from .report.tables import validation_table
     from .stages import validate_stage
 
-    report = validate_stage(model, data, out, plots, strict)
+    report = validate_stage(model, data, out, plots, strict, floor)
     warn_skipped(data, report["skipped_runs"])
     console.print(validation_table(report))
     console.print(f"wrote {out}")

@@ -66,16 +66,23 @@ def model_table(model: dict) -> Table:
 
 def validation_table(report: dict) -> Table:
     t = Table(title="Step validation")
-    for col in ("axis", "runs", "mean MAPD (%)", "max MAPD (%)", "mean fit (%)"):
+    floor = all("mean_floor_mapd_pct" in a for a in report["axes"].values())
+    cols = ["axis", "runs", "mean MAPD (%)", "max MAPD (%)", "mean fit (%)"]
+    for col in cols + (["floor mean / max (%)"] if floor else []):
         t.add_column(col)
     for axis, a in report["axes"].items():
-        t.add_row(
+        cells = [
             axis,
             str(a["runs"]),
             _f(a["mean_mapd_pct"], ".1f"),
             _f(a["max_mapd_pct"], ".1f"),
             _f(a["mean_nrmse_fit_pct"], ".1f"),
-        )
+        ]
+        if floor:
+            cells.append(
+                f"{_f(a['mean_floor_mapd_pct'], '.1f')} / {_f(a['max_floor_mapd_pct'], '.1f')}"
+            )
+        t.add_row(*cells)
     o = report["overall"]
     t.add_row(
         "all",
@@ -83,6 +90,7 @@ def validation_table(report: dict) -> Table:
         _f(o["mean_mapd_pct"], ".1f"),
         _f(o["max_mapd_pct"], ".1f"),
         _f(o["mean_nrmse_fit_pct"], ".1f"),
+        *([""] if floor else []),
     )
     return t
 

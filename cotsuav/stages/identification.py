@@ -112,12 +112,14 @@ def validate_stage(
     out: str | os.PathLike[str],
     plots: str | os.PathLike[str] | None = None,
     strict: bool = False,
+    floor: bool = False,
 ) -> dict:
     """Validate a model file on the step runs of a dataset file; write the report JSON
-    (bad runs set aside and named in ``skipped_runs`` unless ``strict``)."""
+    (bad runs set aside and named in ``skipped_runs`` unless ``strict``; ``floor``: each
+    run's MAPD floor too, :mod:`cotsuav.validation.floor`)."""
     model = read_model(model_path)
     df = read_dataset(data, strict=strict)
-    report, sims = validate(model, df, source=str(data))
+    report, sims = validate(model, df, source=str(data), floor=floor)
     report["model"] = str(model_path)
     report["skipped_runs"] = skipped_runs(df)
     write_json(out, report)

@@ -1,5 +1,6 @@
 """Model validation on step runs: MAPD (the paper's measure) and NRMSE fit."""
 
+from .floor import run_floor
 from .mapd import NEAR_ZERO_FRACTION, mapd, nrmse_fit
 from .validate import axis_entry, simulate, validate, validate_runs
 
@@ -8,6 +9,7 @@ __all__ = [
     "axis_entry",
     "mapd",
     "nrmse_fit",
+    "run_floor",
     "simulate",
     "validate",
     "validate_runs",

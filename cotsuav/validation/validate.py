@@ -26,6 +26,7 @@ import pandas as pd
 from ..dataset import START_WINDOW_S, Run, iter_runs, step_levels  # noqa: F401 (documented here)
 from ..errors import DataError, ModelError
 from ..identification.hammerstein import axis_limits, simulate_runs
+from .floor import run_floor
 from .mapd import NEAR_ZERO_FRACTION, mapd, nrmse_fit
 
 Model = Mapping[str, dict | ct.TransferFunction]
@@ -87,6 +88,7 @@ def validate(
     source: str = "<data>",
     near_zero: float = NEAR_ZERO_FRACTION,
     limits: bool = True,
+    floor: bool = False,
 ) -> tuple[dict, dict[str, np.ndarray]]:
     """Score every step run against its axis model.
 
@@ -103,6 +105,10 @@ def validate(
         Near-zero cut of the MAPD, as a fraction of the step height (module docstring).
     limits : bool
         False leaves the models' acceleration and jerk limits out (the linear models).
+    floor : bool
+        Also fit each run's own chain (:mod:`~cotsuav.validation.floor`): per run
+        ``floor_mapd_pct`` and ``floor_fit``, per axis ``mean_floor_mapd_pct`` and
+        ``max_floor_mapd_pct`` (about 3 s a run).
 
     Returns
     -------
@@ -125,8 +131,12 @@ def validate(
         raise DataError(f"{source}: no step runs to validate on")
     rows, sims = [], {}
     for axis, runs in by_axis.items():
-        for r in validate_runs(entries[axis], runs, near_zero, limits):
+        scored = validate_runs(entries[axis], runs, near_zero, limits)
+        for run, r in zip(runs, scored, strict=True):
             sims[r["run"]] = r.pop("sim")
+            if floor:
+                entry = entries[axis] if limits else _linear(entries[axis])
+                r.update(run_floor(entry, run, near_zero))
             rows.append(r)
     table = pd.DataFrame(rows)
     axes = {}
@@ -141,6 +151,9 @@ def validate(
             "jerk_limit_mps3": jerk,
             "delay_s": float(entries[str(a)].get("delay_s") or 0.0),
         }
+        if floor:
+            axes[str(a)]["mean_floor_mapd_pct"] = float(g["floor_mapd_pct"].mean())
+            axes[str(a)]["max_floor_mapd_pct"] = float(g["floor_mapd_pct"].max())
     report = {
         "schema": "cotsuav.validation/1",
         "source": source,
@@ -155,3 +168,8 @@ def validate(
         },
     }
     return report, sims
+
+
+def _linear(entry: dict) -> dict:
+    """The entry without its limits (what ``limits=False`` simulates)."""
+    return {k: v for k, v in entry.items() if k not in ("accel_limit_mps2", "jerk_limit_mps3")}

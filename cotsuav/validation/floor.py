@@ -1,0 +1,153 @@
+"""How low a step run's MAPD can go: the model's own chain fitted to that run alone.
+
+A model scored on a step run it was not fitted on leaves an error that has two parts: the
+model's (its structure or its parameters are wrong for this run) and the run's own (noise,
+turbulence, an estimator's wander, a vehicle that did not repeat what it did on the other
+runs). The **floor** separates them: every parameter of the axis's chain (gain, the linear
+part of its structure, dead time, acceleration and jerk limits where it has them) is fitted by
+least squares to the one run, on the relative responses :func:`~.validate.validate_runs`
+compares, from the model's values. The floor is the lower of that fit's MAPD and the model's
+own (the model is itself a candidate fit, and least squares does not minimise the MAPD).
+
+What the number says: a MAPD close to its floor leaves nothing for a better model of this
+structure to take (the rest is the data's); a MAPD well above it says the model is off for
+this run. A floor above a target means no model of that structure meets the target on that
+run.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from ..dataset import Run, step_levels
+from ..identification.fit import (
+    MAX_DELAY_S,
+    STRUCTURES,
+    bounds,
+    denominator,
+    numerator,
+    pack,
+    unpack,
+)
+from ..identification.hammerstein import simulate_runs
+from .mapd import NEAR_ZERO_FRACTION, mapd
+
+#: Ranges (m/s^2, m/s^3) the limits are fitted in.
+ACCEL_RANGE = (0.05, 50.0)
+JERK_RANGE = (0.1, 1000.0)
+#: Relative tolerance of the fit: the step's error is noise below it.
+FIT_TOL = 1e-6
+
+
+def structure_params(entry: dict) -> tuple[str, dict[str, float]] | None:
+    """The structure and its fit parameters (:mod:`~cotsuav.identification.fit` names) of an
+    identified axis entry; None for an entry of another structure (a hand-made model)."""
+    structure = entry.get("structure")
+    if structure not in STRUCTURES:
+        return None
+    p = {"gain": float(entry["gain"]), "delay": float(entry.get("delay_s") or 0.0)}
+    if structure == "first_order":
+        p["tau"] = float(entry["time_constant_s"])
+    elif structure == "second_order":
+        p["wn"] = float(entry["natural_frequency_rad_s"])
+        p["zeta"] = float(entry["damping"])
+    else:
+        p["tau"] = float(entry["fast_time_constant_s"])
+        p["slow"] = float(entry["dipole_pole_s"])
+        p["zero"] = float(entry["dipole_zero_s"])
+    return structure, p
+
+
+class _Chain:
+    """The packed parameter vector of an entry's chain and the entry it stands for."""
+
+    def __init__(self, entry: dict):
+        self.entry = entry
+        self.known = structure_params(entry)
+        if self.known is not None:
+            structure, p = self.known
+            x, (lo, hi) = pack(structure, p), bounds(structure)
+        else:  # a hand-made linear part: its gain and dead time only
+            x = np.array([np.log(float(entry["gain"])), float(entry.get("delay_s") or 0.0)])
+            lo, hi = [-np.inf, 0.0], [np.inf, MAX_DELAY_S]
+        self.limits = [k for k in ("accel_limit_mps2", "jerk_limit_mps3") if entry.get(k)]
+        ranges = {"accel_limit_mps2": ACCEL_RANGE, "jerk_limit_mps3": JERK_RANGE}
+        for key in self.limits:
+            x = np.append(x, np.log(float(entry[key])))
+            lo, hi = [*lo, np.log(ranges[key][0])], [*hi, np.log(ranges[key][1])]
+        self.lo, self.hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+        self.x0 = np.clip(x, self.lo + 1e-9, self.hi - 1e-9)
+
+    def of(self, x: np.ndarray) -> dict:
+        """The entry of parameter vector ``x``."""
+        out = dict(self.entry)
+        n = len(x) - len(self.limits)
+        if self.known is not None:
+            structure = self.known[0]
+            p = unpack(structure, x[:n])
+            out.update(
+                num=numerator(structure, p),
+                den=denominator(structure, p),
+                gain=float(p["gain"]),
+                delay_s=float(p["delay"]),
+            )
+        else:
+            scale = float(np.exp(x[0])) / float(self.entry["gain"])
+            out.update(
+                num=[scale * float(c) for c in self.entry["num"]],
+                gain=float(np.exp(x[0])),
+                delay_s=float(x[1]),
+            )
+        for key, v in zip(self.limits, x[n:], strict=True):
+            out[key] = float(np.exp(v))
+        return out
+
+
+def _relative(entry: dict, run: Run) -> tuple[np.ndarray, np.ndarray]:
+    """Measured and simulated responses relative to their start levels, from the onset."""
+    onset, exp_start, sim_start = step_levels(run, float(entry["gain"]))
+    sim = simulate_runs(entry, [(run.t, run.cmd, sim_start)])[0]
+    return (run.vel - exp_start)[onset:], (sim - sim_start)[onset:]
+
+
+def _run_mapd(entry: dict, run: Run, near_zero: float) -> float:
+    exp_rel, sim_rel = _relative(entry, run)
+    return mapd(exp_rel, sim_rel, scale=run.amplitude, near_zero=near_zero)
+
+
+def run_floor(entry: dict, run: Run, near_zero: float = NEAR_ZERO_FRACTION) -> dict:
+    """The floor of one step run under an axis entry's chain (module docstring).
+
+    Returns
+    -------
+    dict
+        ``floor_mapd_pct`` (%), and ``floor_fit``: the gain, dead time (s) and limits (m/s^2,
+        m/s^3) of the run's own fit (what the run says it is).
+    """
+    chain = _Chain(entry)
+    # Searched as u = x - x0 + 1: least_squares' relative steps are then about 1e-3 of each
+    # parameter's unit from the start on, also for one that starts at 0 (a log gain of 1, no
+    # dead time), where a relative step is nothing.
+    shift = chain.x0 - 1.0
+
+    def residual(u: np.ndarray) -> np.ndarray:
+        exp_rel, sim_rel = _relative(chain.of(u + shift), run)
+        return (sim_rel - exp_rel) / run.amplitude
+
+    res = least_squares(
+        residual,
+        np.ones_like(chain.x0),
+        bounds=(chain.lo - shift, chain.hi - shift),
+        diff_step=1e-3,
+        ftol=FIT_TOL,
+        xtol=FIT_TOL,
+    )
+    own = chain.of(res.x + shift)
+    fitted = _run_mapd(own, run, near_zero)
+    floor = min(fitted, _run_mapd(entry, run, near_zero))
+    keys = ("gain", "delay_s", "accel_limit_mps2", "jerk_limit_mps3")
+    return {
+        "floor_mapd_pct": float(floor),
+        "floor_fit": {k: float(own[k]) for k in keys if own.get(k) is not None},
+    }
