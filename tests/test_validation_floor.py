@@ -103,3 +103,19 @@ def test_validate_floor_on_the_command_line(tmp_path):
     result = CliRunner().invoke(app, ["validate", str(model), str(data), "--out", str(plain)])
     assert result.exit_code == 0, result.output
     assert "floor_mapd_pct" not in json.loads(plain.read_text())["runs"][0]
+
+
+def test_on_arducopter_sitl_z_the_floor_is_below_the_model_and_above_the_noise():
+    # Recorded by `acquire` on ArduCopter SITL at its defaults (z only, calm air): the steps
+    # overshoot and settle slowly, which the identified second order follows only in part.
+    from pathlib import Path
+
+    from cotsuav.dataset import read_dataset
+    from cotsuav.identification import ModelIdentifier
+
+    df = read_dataset(Path(__file__).parent / "data" / "arducopter_sitl_z_quick.parquet")
+    model = ModelIdentifier(n_bootstrap=0).fit(df).model_
+    z = validate(model, df, floor=True)[0]["axes"]["z"]
+    assert z["mean_floor_mapd_pct"] < z["mean_mapd_pct"] - 0.5
+    # The velocity's own wander (0.02-0.04 m/s on 0.5-1 m/s steps) stays: no chain reaches 0.
+    assert 1.5 < z["mean_floor_mapd_pct"] < 5.0
