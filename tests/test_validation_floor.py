@@ -98,11 +98,20 @@ def test_validate_floor_on_the_command_line(tmp_path):
     report = json.loads(out.read_text())
     z = report["axes"]["z"]
     assert z["mean_floor_mapd_pct"] < z["mean_mapd_pct"]
+    # The HTML report shows the floor beside the MAPD.
+    result = CliRunner().invoke(app, ["report", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    html = (tmp_path / "report.html").read_text()
+    assert "floor mean / max (%)" in html
+    assert f"{z['mean_floor_mapd_pct']:.1f} / {z['max_floor_mapd_pct']:.1f}" in html
     # Without --floor the report has no floor fields.
     plain = tmp_path / "plain.json"
     result = CliRunner().invoke(app, ["validate", str(model), str(data), "--out", str(plain)])
     assert result.exit_code == 0, result.output
     assert "floor_mapd_pct" not in json.loads(plain.read_text())["runs"][0]
+    plain.replace(out)
+    assert CliRunner().invoke(app, ["report", str(tmp_path)]).exit_code == 0
+    assert "floor mean" not in (tmp_path / "report.html").read_text()
 
 
 def test_on_arducopter_sitl_z_the_floor_is_below_the_model_and_above_the_noise():
