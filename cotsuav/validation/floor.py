@@ -21,16 +21,9 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ..dataset import Run, step_levels
-from ..identification.fit import (
-    MAX_DELAY_S,
-    STRUCTURES,
-    bounds,
-    denominator,
-    numerator,
-    pack,
-    unpack,
-)
+from ..identification.fit import MAX_DELAY_S, STRUCTURES, Fit, bounds, pack, unpack
 from ..identification.hammerstein import simulate_runs
+from ..identification.slow_pair import entry_of
 from .mapd import NEAR_ZERO_FRACTION, mapd
 
 #: Ranges (m/s^2, m/s^3) the limits are fitted in.
@@ -85,13 +78,7 @@ class _Chain:
         n = len(x) - len(self.limits)
         if self.known is not None:
             structure = self.known[0]
-            p = unpack(structure, x[:n])
-            out.update(
-                num=numerator(structure, p),
-                den=denominator(structure, p),
-                gain=float(p["gain"]),
-                delay_s=float(p["delay"]),
-            )
+            out.update(entry_of(Fit(structure, unpack(structure, x[:n]), 0.0), None))
         else:
             scale = float(np.exp(x[0])) / float(self.entry["gain"])
             out.update(
