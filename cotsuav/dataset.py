@@ -54,8 +54,9 @@ SAMPLE_PERIOD_RANGE_S = (1e-4, 1.0)
 MAX_PLAUSIBLE_SPEED_MPS = 50.0
 #: A sine run must span at least this many periods of its frequency.
 MIN_SINE_PERIODS = 2.0
-#: A step run is settled when the std of ``vel`` over its last quarter after the onset
-#: is below this fraction of the step height.
+#: A step run is settled when the std of ``vel`` over the last quarter of its last command
+#: level (out and back: or of the level before the reversal) is below this fraction of the
+#: step height.
 STEP_SETTLED_FRACTION = 0.1
 MIN_STEP_SAMPLES = 20
 
@@ -267,12 +268,21 @@ def _check_step(r: Run, where: str) -> None:
     after = len(r.t) - onset
     if onset < 0 or after < MIN_STEP_SAMPLES:
         raise DataError(f"{where}: too short to contain a settled step")
-    # The last command level: from the last sample half the amplitude away from it.
-    away = np.flatnonzero(np.abs(r.cmd - r.cmd[-1]) >= 0.5 * r.amplitude)
-    last = max(onset, int(away[-1]) + 1 if away.size else onset)
-    tail = r.vel[last + (3 * (len(r.t) - last)) // 4 :]
-    if len(r.t) - last < MIN_STEP_SAMPLES or np.std(tail) > STEP_SETTLED_FRACTION * r.amplitude:
-        raise DataError(f"{where}: step has not settled by the end of the run (too short)")
+    # Settled on its last command level (a level starts where the command jumps by half the
+    # height or more), or, for an out-and-back step, on the level before its reversal: at a
+    # slowly tuned autopilot's acceleration limit the reversal (twice the height) may still be
+    # ramping when the run ends, and it is the limiter's best record. A pulse back to its
+    # start must settle there (a vehicle still swinging after the release is not a pulse).
+    jumps = onset + 1 + np.flatnonzero(np.abs(np.diff(r.cmd[onset:])) >= 0.5 * r.amplitude)
+    bounds = [onset, *jumps.tolist(), len(r.t)]
+    levels = list(zip(bounds[:-1], bounds[1:], strict=True))
+    start = step_start(r.cmd, r.amplitude)
+    reversed_ = len(levels) >= 2 and (r.cmd[-1] - start) * (r.cmd[levels[-2][0]] - start) < 0
+    for first, end in levels[-2:] if reversed_ else levels[-1:]:
+        tail = r.vel[first + (3 * (end - first)) // 4 : end]
+        if end - first >= MIN_STEP_SAMPLES and np.std(tail) <= STEP_SETTLED_FRACTION * r.amplitude:
+            return
+    raise DataError(f"{where}: step has not settled by the end of the run (too short)")
 
 
 def step_start(cmd: np.ndarray, amplitude: float) -> float:

@@ -78,6 +78,13 @@ def test_pulse_and_non_zero_start_steps_pass_the_dataset_checks_and_bad_steps_do
     df = validate_dataset(runs_to_frame(good), "good.csv")
     assert df["run"].nunique() == 2 and df.attrs["skipped_runs"] == []
     assert step_onset(from_one, 2.0) == 50 and step_start(from_one, 2.0) == 1.0
+    # Out and back, its reversal still ramping at the end (a slowly tuned autopilot): the out
+    # level settled, so the run is a step; a pulse released too late to settle is not.
+    ramp_back = np.where(k >= 300, -2.0, np.where(k >= 50, 2.0, 0.0))
+    slow = _lagged(ramp_back)  # settled out, then a reversal at 0.5 m/s^2 (0.01 a sample)
+    slow[300:] = np.maximum(-2.0, slow[299] - 0.01 * np.arange(1, n - 299))
+    assert np.std(slow[-75:]) > 0.1 * 2.0  # the last level alone would not count as settled
+    validate_dataset(runs_to_frame([_step_run("ramp-back", ramp_back, slow, 2.0)]), "ok.csv")
     late = np.where((k >= 50) & (k < n - 10), 2.0, 0.0)  # released too late to settle
     for run, needle in [
         (_step_run("late", late, _lagged(late), 2.0), "not settled"),
