@@ -114,6 +114,46 @@ def test_arducopter_sitl_z_the_steps_choose_the_second_order_and_it_validates():
     assert e["gain"] == pytest.approx(0.99, rel=0.05)  # its steps settle at 0.99
 
 
+def test_a_second_order_with_a_zero_is_chosen_by_the_steps_and_recovered():
+    # A position loop around a velocity loop: a peak with little lag, which the second order
+    # follows only with the wrong damping.
+    k, wn, zeta, c = 1.0, 3.5, 0.35, 0.25
+    zero = ct.tf([k * c * wn**2, k * wn**2], [1.0, 2 * zeta * wn, wn**2])
+    lag = first_order(1.0, 0.5)
+    df = tf_dataset({"x": lag, "y": lag, "z": zero}, noise=0.03, delay_s=0.05)
+    e = _model(df, n_bootstrap=0)["axes"]["z"]
+    err = e["step_error"]
+    assert e["structure"] == "second_order_zero"
+    assert err["second_order_zero"] < 0.1 * err["second_order"]
+    assert e["gain"] == pytest.approx(k, rel=0.02)
+    assert e["natural_frequency_rad_s"] == pytest.approx(wn, rel=0.05)
+    assert e["damping"] == pytest.approx(zeta, rel=0.05)
+    assert e["zero_time_constant_s"] == pytest.approx(c, rel=0.1)
+    assert e["delay_s"] == pytest.approx(0.05, abs=0.02)
+    assert e["relative_order"] == 1 and e["num"] == pytest.approx([k * c, k], rel=0.1)
+
+
+def test_arducopter_sitl_slow_tune_z_takes_the_zero_and_validates():
+    # Recorded by `acquire` on ArduCopter SITL with WPNAV_ACCEL_Z=50 (and WPNAV_ACCEL=100,
+    # PSC_JERK_XY=2, 3 m/s wind, turbulence 0.5, 4 kg), z only. The 0.5 m/s^2 limit gates the
+    # sines above 1.33 rad/s; below, the response peaks at 1.12 with 9 deg of lag: the second
+    # order followed it with zeta 0.17 and its steps rang (7.1 / 8.7 % MAPD).
+    from pathlib import Path
+
+    from cotsuav.dataset import read_dataset
+    from cotsuav.validation import validate
+
+    df = read_dataset(Path(__file__).parent / "data" / "arducopter_sitl_z_slow_tune.parquet")
+    model = _model(df, n_bootstrap=0)
+    e = model["axes"]["z"]
+    assert e["structure"] == "second_order_zero"
+    assert e["step_error"]["second_order_zero"] < 0.9 * e["step_error"]["second_order"]
+    v = validate(model, df, floor=True)[0]["axes"]["z"]
+    assert v["mean_mapd_pct"] <= 5.0 and v["max_mapd_pct"] <= 10.0
+    assert v["mean_floor_mapd_pct"] <= v["mean_mapd_pct"]  # the floor takes this structure too
+    assert e["accel_limit_mps2"] == pytest.approx(0.5, rel=0.2)  # WPNAV_ACCEL_Z / 100
+
+
 def dipole(k: float, tau: float, slow: float, zero: float) -> ct.TransferFunction:
     """``K (1 + zero s) / ((1 + tau s)(1 + slow s))``."""
     return ct.tf([k * zero, k], [tau * slow, tau + slow, 1.0])

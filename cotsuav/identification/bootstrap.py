@@ -75,9 +75,11 @@ def named(fit: Fit) -> dict[str, float]:
         "time_constant_s": equivalent_time_constant(fit.structure, p),
         "delay_s": p["delay"],
     }
-    if fit.structure == "second_order":
+    if fit.structure in ("second_order", "second_order_zero"):
         out["natural_frequency_rad_s"] = p["wn"]
         out["damping"] = p["zeta"]
+    if fit.structure == "second_order_zero":
+        out["zero_time_constant_s"] = p["zero"]
     if fit.structure == "first_order_dipole":
         out["fast_time_constant_s"] = p["tau"]
         out["dipole_pole_s"] = p["slow"]

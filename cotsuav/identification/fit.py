@@ -10,6 +10,12 @@ Each structure is a linear model with a dead time ``d`` (s) on the command:
   its zero). A velocity loop with an integrator behind a fast inner loop responds so: a step
   rises with ``tau`` to ``K a / b`` of its end value, then creeps the rest of the way with
   ``b`` (PX4 SIH: about 0.75 in half a second, then seconds more). Its relative order is 1.
+* ``second_order_zero``: ``K (1 + c s) wn^2 e^{-d s} / (s^2 + 2 zeta wn s + wn^2)``, parameters
+  ``(K, wn, zeta, c, d)``: a second order with a zero, what a position loop around a velocity
+  loop gives (ArduCopter's z: a broad peak, 1.09-1.12 near 1.3 rad/s, with little phase lag,
+  which a second order follows only under-damped). Its relative order is 1. It is a candidate
+  of the step runs only (:data:`STEP_CANDIDATES`): fitted on the sines, chosen when the steps
+  prefer it (:func:`cotsuav.identification.identify._dipole_by_steps`).
 
 The fit minimises the **log-complex error** over the sine runs,
 ``sum_r |ln H_r - ln G(j w_r)|^2``: the real part is the log-magnitude ratio, the imaginary part
@@ -39,6 +45,16 @@ import numpy as np
 from scipy.optimize import least_squares
 
 STRUCTURES = ("first_order", "second_order", "first_order_dipole")
+#: Structures the step runs may choose (fitted on the sines; not in the held-out choice, where
+#: their freedom fits a narrow gated band too well: ArduCopter's calm z validated at 7.2 %
+#: with it against 4.6 % with the second order).
+STEP_CANDIDATES = ("second_order_zero",)
+ALL_STRUCTURES = STRUCTURES + STEP_CANDIDATES
+#: Range of the zero's time constant ``c`` (s).
+ZERO_RANGE_S = (1e-3, 10.0)
+#: The second order with a zero is under-damped (its peak): with real poles it would be a
+#: first order with a pole-zero pair, the dipole's (and, small, the paper's unmodelled) case.
+ZERO_MAX_ZETA = 0.95
 #: The richer structure must cut the held-out error by at least 20 % to be chosen.
 ORDER_GAIN = 0.8
 CV_FOLDS = 5
@@ -63,6 +79,7 @@ PACKED = {
     "first_order": ("gain", "tau", "delay"),
     "second_order": ("gain", "wn", "zeta", "delay"),
     "first_order_dipole": ("gain", "tau", "slow", "ratio", "delay"),
+    "second_order_zero": ("gain", "wn", "zeta", "zero", "delay"),
 }
 
 
@@ -91,6 +108,8 @@ def response(structure: str, p: dict[str, float], omega: np.ndarray) -> np.ndarr
     else:
         wn, z = p["wn"], p["zeta"]
         g = p["gain"] * wn**2 / (s**2 + 2 * z * wn * s + wn**2)
+        if structure == "second_order_zero":
+            g = g * (1.0 + p["zero"] * s)
     return g * np.exp(-s * p["delay"])
 
 
@@ -111,6 +130,9 @@ def log_response(structure: str, p: dict[str, float], omega: np.ndarray) -> np.n
         re, im = wn**2 - w**2, 2 * z * wn * w
         mag = np.log(p["gain"]) + 2 * np.log(wn) - 0.5 * np.log(re**2 + im**2)
         ph = -np.arctan2(im, re)  # in (-pi, 0]: continuous for w >= 0
+        if structure == "second_order_zero":
+            mag = mag + 0.5 * np.log1p((w * p["zero"]) ** 2)
+            ph = ph + np.arctan(w * p["zero"])
     return mag + 1j * (ph - w * p["delay"])
 
 
@@ -126,6 +148,14 @@ def unpack(structure: str, x: np.ndarray) -> dict[str, float]:
             "tau": np.exp(x[1]),
             "slow": b,
             "zero": b * np.exp(x[3]),
+            "delay": x[4],
+        }
+    if structure == "second_order_zero":
+        return {
+            "gain": np.exp(x[0]),
+            "wn": np.exp(x[1]),
+            "zeta": np.exp(x[2]),
+            "zero": np.exp(x[3]),
             "delay": x[4],
         }
     return {"gain": np.exp(x[0]), "wn": np.exp(x[1]), "zeta": np.exp(x[2]), "delay": x[3]}
@@ -145,6 +175,10 @@ def pack(structure: str, p: dict[str, float]) -> np.ndarray:
                 p["delay"],
             ]
         )
+    if structure == "second_order_zero":
+        return np.array(
+            [np.log(p["gain"]), np.log(p["wn"]), np.log(p["zeta"]), np.log(p["zero"]), p["delay"]]
+        )
     return np.array([np.log(p["gain"]), np.log(p["wn"]), np.log(p["zeta"]), p["delay"]])
 
 
@@ -159,6 +193,12 @@ def bounds(structure: str) -> tuple[list[float], list[float]]:
             [np.inf, np.log(100.0), np.log(100.0), hi_r, MAX_DELAY_S],
         )
     lo_z, hi_z = np.log(ZETA_RANGE[0]), np.log(ZETA_RANGE[1])
+    if structure == "second_order_zero":  # complex poles only: with real ones it is a dipole
+        lo_c, hi_c = np.log(ZERO_RANGE_S[0]), np.log(ZERO_RANGE_S[1])
+        return (
+            [-np.inf, np.log(1e-2), lo_z, lo_c, 0.0],
+            [np.inf, np.log(1e3), np.log(ZERO_MAX_ZETA), hi_c, MAX_DELAY_S],
+        )
     return [-np.inf, np.log(1e-2), lo_z, 0.0], [np.inf, np.log(1e3), hi_z, MAX_DELAY_S]
 
 
@@ -196,6 +236,9 @@ def _jacobian(structure: str, omega: np.ndarray, weight: np.ndarray):
                 -2 * z * wn * s / den,
                 -s,
             ]
+            if structure == "second_order_zero":
+                c = np.exp(x[3])
+                d.insert(3, s * c / (1.0 + s * c))
         g = -np.stack(d, axis=1) * weight[:, None]
         return np.vstack([g.real, g.imag])
 
@@ -216,6 +259,12 @@ def _starts(structure: str, omega: np.ndarray, log_h: np.ndarray) -> list[dict[s
             {"gain": k0, "tau": tau0, "slow": b / w[0], "zero": r * b / w[0], "delay": 0.1}
             for b in (0.5, 2.0)
             for r in (0.5, 0.8)
+        ]
+    if structure == "second_order_zero":  # a peak with little lag: the zero near the peak
+        return [
+            {"gain": k0, "wn": 2 * z / tau0, "zeta": z, "zero": c * tau0, "delay": 0.0}
+            for z in (0.3, 0.7)
+            for c in (0.2, 1.0)
         ]
     return [
         {"gain": k0, "wn": 2 * z / tau0, "zeta": z, "delay": d}
@@ -358,6 +407,8 @@ def equivalent_time_constant(structure: str, p: dict[str, float]) -> float:
         return p["tau"]
     if structure == "first_order_dipole":
         return max(p["tau"] + p["slow"] - p["zero"], 1e-3)
+    if structure == "second_order_zero":
+        return max(2 * p["zeta"] / p["wn"] - p["zero"], 1e-3)
     return 2 * p["zeta"] / p["wn"]
 
 
@@ -376,7 +427,7 @@ def time_constants(structure: str, p: dict[str, float]) -> list[float]:
 
 def numerator(structure: str, p: dict[str, float]) -> list[float]:
     """Numerator coefficients (python-control order) that go with :func:`denominator`."""
-    if structure == "first_order_dipole":
+    if structure in ("first_order_dipole", "second_order_zero"):
         return [p["gain"] * p["zero"], p["gain"]]
     return [p["gain"]]
 

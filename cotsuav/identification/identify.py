@@ -10,8 +10,9 @@ method goes beyond it, for real autopilots:
    (:func:`.lti.lti_gate`);
 2. the structure (first or second order, each with a dead time) is fitted on the **complex**
    response and chosen on runs held out of the fit (:mod:`.fit`); with step runs, which no
-   sine fit sees, the steps overrule the order when they prefer the other by
-   :data:`STEP_ORDER_GAIN` (:func:`_dipole_by_steps`);
+   sine fit sees, the steps overrule the order when they prefer the other, or the second
+   order with a zero (also fitted on the sines alone), by :data:`STEP_ORDER_GAIN`
+   (:func:`_dipole_by_steps`);
 3. the acceleration and jerk limits of the autopilot's command shaping are estimated from the
    step runs (:mod:`.limits`); sine runs whose command asks for more than the limits are then
    gated out too and the linear part refitted: the model is a Hammerstein model, limiter then
@@ -36,10 +37,12 @@ from ..errors import DataError
 from .bootstrap import DEFAULT_DRAWS, bootstrap, named
 from .fit import (
     ORDER_GAIN,
+    ZERO_MAX_ZETA,
     Fit,
     choose_structure,
     denominator,
     fit_candidates,
+    fit_structure,
     log_h_of,
     numerator,
     significant_dipole,
@@ -50,7 +53,7 @@ from .limits import estimate_limits
 from .lti import LTIThresholds, lti_check, lti_gate
 from .paper import fit_axis_paper
 from .sharing import compare_xy
-from .slow_pair import fit_slow_pair, step_data, step_error, step_gate
+from .slow_pair import AT_BOUND, fit_slow_pair, step_data, step_error, step_gate
 
 MIN_FREQUENCIES = 6
 METHODS = ("default", "paper")
@@ -297,8 +300,22 @@ def _dipole_by_steps(
     # they prefer is kept, the sines' choice on a tie (:data:`STEP_ORDER_GAIN`).
     other = full[OTHER_ORDER[fit.structure]]
     errors[other.structure] = step_error(other, data, shaping)
-    if errors[other.structure] < STEP_ORDER_GAIN * errors[fit.structure]:
-        fit = other
+    chosen = other if errors[other.structure] < STEP_ORDER_GAIN * errors[fit.structure] else fit
+    # The second order with a zero, on the sines alone too: the steps must prefer it over both,
+    # and its damping be off its bound (at it the data want real poles: a pair, left to the
+    # dipole below or, small, to the first order's gain as the paper's unmodelled dynamics).
+    zero = min(
+        (
+            fit_structure("second_order_zero", *sines, start=start)
+            for start in _zero_starts(full["second_order"])
+        ),
+        key=lambda f: f.mse,
+    )
+    errors[zero.structure] = step_error(zero, data, shaping)
+    peaked = zero.params["zeta"] < AT_BOUND * ZERO_MAX_ZETA
+    if peaked and errors[zero.structure] < STEP_ORDER_GAIN * errors[chosen.structure]:
+        chosen = zero
+    fit = chosen
     # Fitted without the limiter (each simulation of it costs a Python step per sample), and
     # judged with it.
     pair = fit_slow_pair(full["first_order"], data, sines, None)
@@ -310,6 +327,14 @@ def _dipole_by_steps(
         return fit, errors
     better = errors["first_order_dipole"] < ORDER_GAIN * errors[fit.structure]
     return (pair if better else fit), errors
+
+
+def _zero_starts(second: Fit) -> list[dict[str, float]]:
+    """Starts of the second order with a zero: the second order's fit (its damping within
+    the zero's bound) with a zero of 0.2 and 1 times its time constant ``2 zeta / wn``."""
+    p = second.params
+    zeta = min(p["zeta"], 0.9 * ZERO_MAX_ZETA)
+    return [{**p, "zeta": zeta, "zero": r * 2 * zeta / p["wn"]} for r in (0.2, 1.0)]
 
 
 def _limit_keys(entry: dict) -> dict:
@@ -354,7 +379,7 @@ def axis_entry(fit: Fit, cv: dict[str, float], g: pd.DataFrame | None) -> dict:
     names = named(fit)
     entry = {
         "structure": fit.structure,
-        "relative_order": 2 if fit.structure == "second_order" else 1,
+        "relative_order": 2 if fit.structure == "second_order" else 1,  # a zero: 1
         "gain": names["gain"],
         "time_constant_s": names["time_constant_s"],
         "time_constants_s": time_constants(fit.structure, p),
@@ -365,9 +390,11 @@ def axis_entry(fit: Fit, cv: dict[str, float], g: pd.DataFrame | None) -> dict:
         "fit_rms_error_log": float(np.sqrt(fit.mse)),
         "held_out_error": {k: float(v) for k, v in cv.items()},
     }
-    if fit.structure == "second_order":
+    if fit.structure in ("second_order", "second_order_zero"):
         entry["natural_frequency_rad_s"] = names["natural_frequency_rad_s"]
         entry["damping"] = names["damping"]
+    if fit.structure == "second_order_zero":
+        entry["zero_time_constant_s"] = names["zero_time_constant_s"]
     if fit.structure == "first_order_dipole":
         entry["fast_time_constant_s"] = names["fast_time_constant_s"]
         entry["dipole_pole_s"] = names["dipole_pole_s"]

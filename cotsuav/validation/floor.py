@@ -21,7 +21,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ..dataset import Run, step_levels
-from ..identification.fit import MAX_DELAY_S, STRUCTURES, Fit, bounds, pack, unpack
+from ..identification.fit import ALL_STRUCTURES, MAX_DELAY_S, Fit, bounds, pack, unpack
 from ..identification.hammerstein import simulate_runs
 from ..identification.slow_pair import entry_of
 from .mapd import NEAR_ZERO_FRACTION, mapd
@@ -37,14 +37,16 @@ def structure_params(entry: dict) -> tuple[str, dict[str, float]] | None:
     """The structure and its fit parameters (:mod:`~cotsuav.identification.fit` names) of an
     identified axis entry; None for an entry of another structure (a hand-made model)."""
     structure = entry.get("structure")
-    if structure not in STRUCTURES:
+    if structure not in ALL_STRUCTURES:
         return None
     p = {"gain": float(entry["gain"]), "delay": float(entry.get("delay_s") or 0.0)}
     if structure == "first_order":
         p["tau"] = float(entry["time_constant_s"])
-    elif structure == "second_order":
+    elif structure in ("second_order", "second_order_zero"):
         p["wn"] = float(entry["natural_frequency_rad_s"])
         p["zeta"] = float(entry["damping"])
+        if structure == "second_order_zero":
+            p["zero"] = float(entry["zero_time_constant_s"])
     else:
         p["tau"] = float(entry["fast_time_constant_s"])
         p["slow"] = float(entry["dipole_pole_s"])
