@@ -58,6 +58,7 @@ def read_messages(name: str, types: tuple[str, ...]) -> DataFlashLog:
             )
     wanted = (*types, "MSG", "VER", "ARM", "EV")
     out: dict[str, list] = {k: [] for k in wanted}
+    log = None
     try:
         with silenced():
             log = DFReader.DFReader_binary(name, zero_time_base=False)
@@ -68,6 +69,12 @@ def read_messages(name: str, types: tuple[str, ...]) -> DataFlashLog:
         raise LogError(
             f"{name}: not a readable DataFlash log ({type(exc).__name__}: {exc})"
         ) from None
+    finally:
+        if log is not None:  # DFReader keeps the file and its memory map open until closed
+            try:
+                log.close()
+            except (OSError, ValueError, BufferError):
+                pass
     size = int(log.data_len)
     cut = max(0, size - end) if end < size and size - end < 512 else 0
     result = DataFlashLog(out, size, max(0, size - covered - cut), cut)
