@@ -84,4 +84,5 @@ def test_identified_hammerstein_model_validates_on_a_retuned_autopilot(retuned_c
         assert e["accel_limit_mps2"] == pytest.approx(limit, rel=0.2), axis
         lo, hi = e["accel_limit_ci95"]
         assert lo <= e["accel_limit_mps2"] <= hi
-        assert 0.05 < e["delay_s"] < 0.4 or e["structure"] == "second_order", axis
+        # A second order (with a zero or not) carries the lag in its poles, not in a delay.
+        assert 0.05 < e["delay_s"] < 0.4 or e["structure"].startswith("second_order"), axis
