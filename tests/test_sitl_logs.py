@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import re
 import time
+from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -39,19 +41,33 @@ def command(t: float) -> float:
     return 0.0
 
 
-def fly(name: str, folder) -> tuple[object, float]:
-    """Fly the schedule on vehicle ``name``, keep its logs in ``folder``; the log file and the
-    wall time of the whole flight."""
+class Flight(NamedTuple):
+    """A flown schedule: its onboard log, the wall time of the whole flight (s), and how long
+    the pulse was commanded for (s, vehicle time, from its first sent setpoint to the first
+    sent after it): on a loaded machine a control step can take longer than its period, so the
+    pulse as sent can be shorter than the schedule's 3 s, and the log must show it as sent."""
+
+    path: Path
+    wall_s: float
+    pulse_s: float
+
+
+def fly(name: str, folder: Path) -> Flight:
+    """Fly the schedule on vehicle ``name``, keep its logs in ``folder``."""
     started = time.monotonic()
+    sent: list[tuple[float, float]] = []
     with make_vehicle(name, keep_logs=str(folder)) as v:
         state = v.reset()
         t0 = state.t
         while (tk := state.t - t0) <= END_S:
-            v.command(np.array([command(tk), 0.0, 0.0]))
+            sent.append((tk, command(tk)))
+            v.command(np.array([sent[-1][1], 0.0, 0.0]))
             state = v.step()
     logs = sorted(folder.iterdir())
     assert len(logs) == 1, logs
-    return logs[0], time.monotonic() - started
+    t, cmd = np.array(sent).T
+    on = np.flatnonzero(cmd == PULSE)
+    return Flight(logs[0], time.monotonic() - started, float(t[on[-1] + 1] - t[on[0]]))
 
 
 @pytest.fixture(scope="module")
@@ -75,9 +91,15 @@ def _flight_runs(path) -> dict:
 
 
 def _check_runs(
-    runs: dict, amp_tol: float, staircase: bool, notes: list[str], vel_tol: float = 0.15
+    runs: dict,
+    flight: Flight,
+    amp_tol: float,
+    staircase: bool,
+    notes: list[str],
+    vel_tol: float = 0.15,
 ) -> None:
-    """The schedule's runs, with the heights, start and frequency flown; the pulse's measured
+    """The schedule's runs, with the heights, start and frequency flown and the pulse as long
+    as it was sent (a 5 Hz staircase: within one logging period); the pulse's measured
     velocity within ``vel_tol`` of it over its last second (East: ENU x)."""
     want = {f"x-pulse-{PULSE:g}", f"x-step-{STEP0:g}", f"x-step-{STEP1:g}-to-0"}
     assert set(runs) >= want, (sorted(runs), notes)
@@ -86,7 +108,9 @@ def _check_runs(
     assert pulse.amplitude == pytest.approx(PULSE)
     on = np.flatnonzero(pulse.cmd == PULSE)  # the setpoint as sent: no shaping
     assert pulse.t[on[0]] == pytest.approx(1.0, abs=0.15)  # 1 s of rest before the jump
-    assert pulse.t[on[-1]] - pulse.t[on[0]] == pytest.approx(3.0, abs=0.25)
+    assert flight.pulse_s == pytest.approx(3.0, abs=0.5)  # the flight ran the schedule
+    held = pulse.t[on[-1]] - pulse.t[on[0]]
+    assert held == pytest.approx(flight.pulse_s, abs=0.25 if staircase else 0.12)
     assert pulse.cmd[0] == 0.0 and pulse.cmd[-1] == 0.0
     assert np.all(pulse.cmd[on[0] : on[-1] + 1] == PULSE)
     assert runs[f"x-step-{STEP0:g}"].amplitude == pytest.approx(STEP0)
@@ -120,14 +144,14 @@ def _truncated_note(path, tmp_path, suffix: str) -> float:
 
 @needs_arducopter
 def test_arducopter_log_guip_runs_pulse_and_sine(ardupilot_log):
-    path, wall = ardupilot_log
+    path, wall, _ = ardupilot_log
     result = import_log(path)
     print(f"ArduCopter flight {wall:.0f} s wall, {path.stat().st_size / 1e6:.1f} MB log")
     assert any("command GUIP vX/vY/vZ" in n for n in result.notes)
     assert any(n.startswith("ArduPilot firmware: ArduCopter V4.") for n in result.notes)
     # every run of the schedule passes the dataset checks, but the step from a moving start
     # (its height is checked against the command's peak until the checks take its change)
-    _check_runs(_found(iter_runs(result.frame)), 0.01, False, result.notes)
+    _check_runs(_found(iter_runs(result.frame)), ardupilot_log, 0.01, False, result.notes)
     _step_from_moving(_flight_runs(path))
 
 
@@ -135,7 +159,7 @@ def test_arducopter_log_guip_runs_pulse_and_sine(ardupilot_log):
 def test_arducopter_log_flight_part_is_armed_and_airborne(ardupilot_log):
     from pymavlink import DFReader
 
-    path, _ = ardupilot_log
+    path = ardupilot_log.path
     (series,) = [s for s in read_series(path) if "SIDD" not in s.source]
     log = DFReader.DFReader_binary(str(path), zero_time_base=False)
     events = {}
@@ -150,7 +174,7 @@ def test_arducopter_log_flight_part_is_armed_and_airborne(ardupilot_log):
 
 @needs_arducopter
 def test_arducopter_log_cut_and_corrupt(ardupilot_log, tmp_path, capfd):
-    path, _ = ardupilot_log
+    path = ardupilot_log.path
     (series,) = [s for s in read_series(path) if "SIDD" not in s.source]
     t_cut = _truncated_note(path, tmp_path, ".BIN")
     assert series.t[0] < t_cut < series.t[-1] - 5.0
@@ -171,7 +195,7 @@ def test_arducopter_log_cut_and_corrupt(ardupilot_log, tmp_path, capfd):
 
 @needs_px4
 def test_px4_log_trajectory_setpoint_runs_pulse_and_sine(px4_log, tmp_path):
-    path, wall = px4_log
+    path, wall, _ = px4_log
     result = import_log(path)
     print(f"PX4 flight {wall:.0f} s wall, {path.stat().st_size / 1e6:.1f} MB log")
     assert any("command from trajectory_setpoint" in n for n in result.notes)
@@ -184,7 +208,7 @@ def test_px4_log_trajectory_setpoint_runs_pulse_and_sine(px4_log, tmp_path):
     runs = _flight_runs(path)
     # (SIH on a busy machine reached 0.70-0.85 m/s of the 1 m/s pulse: the velocity is
     # checked for its axis and sign, East, not for PX4's tracking)
-    _check_runs(runs, 0.03, True, result.notes, vel_tol=0.5)
+    _check_runs(runs, px4_log, 0.03, True, result.notes, vel_tol=0.5)
     _step_from_moving(runs)
     (series,) = read_series(path)
     assert 0.0 < series.t[series.flying][0] and not series.flying[-1]  # landed at the end
