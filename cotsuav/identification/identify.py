@@ -390,15 +390,8 @@ def axis_entry(fit: Fit, cv: dict[str, float], g: pd.DataFrame | None) -> dict:
         "fit_rms_error_log": float(np.sqrt(fit.mse)),
         "held_out_error": {k: float(v) for k, v in cv.items()},
     }
-    if fit.structure in ("second_order", "second_order_zero"):
-        entry["natural_frequency_rad_s"] = names["natural_frequency_rad_s"]
-        entry["damping"] = names["damping"]
-    if fit.structure == "second_order_zero":
-        entry["zero_time_constant_s"] = names["zero_time_constant_s"]
-    if fit.structure == "first_order_dipole":
-        entry["fast_time_constant_s"] = names["fast_time_constant_s"]
-        entry["dipole_pole_s"] = names["dipole_pole_s"]
-        entry["dipole_zero_s"] = names["dipole_zero_s"]
+    # The structure's own fields (wn and zeta, the zero, the dipole's pair) as `named` has them.
+    entry.update({k: v for k, v in names.items() if k not in entry})
     if g is not None:
         entry["n_sine_runs"] = int(len(g))
         entry["frequencies"] = [
