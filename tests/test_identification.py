@@ -379,3 +379,29 @@ def test_model_file_round_trip_gives_the_linear_part_and_the_limits_beside_it(tm
     assert axes["x"].delay_s == pytest.approx(e["delay_s"])
     assert axes["x"].accel_limit_mps2 == pytest.approx(2.0, rel=0.2)
     assert e["gain"] == pytest.approx(1.16, rel=0.05)
+
+
+@pytest.mark.parametrize(
+    "structure, params",
+    [
+        ("first_order", {"gain": 0.9, "tau": 0.4, "delay": 0.1}),
+        ("second_order", {"gain": 1.1, "wn": 4.0, "zeta": 0.5, "delay": 0.05}),
+        ("second_order_zero", {"gain": 1.0, "wn": 4.5, "zeta": 0.4, "zero": 0.1, "delay": 0.2}),
+        ("first_order_dipole", {"gain": 1.0, "tau": 0.4, "slow": 6.5, "zero": 4.5, "delay": 0.0}),
+    ],
+)
+def test_model_file_fields_give_back_the_fit(structure, params):
+    from cotsuav.identification.entry import fit_params, linear_entry, named
+    from cotsuav.identification.fit import Fit, response
+
+    fit = Fit(structure, params, 0.0)
+    entry = {"structure": structure, **named(fit)}
+    back = fit_params(entry)
+    assert back is not None and back[0] == structure
+    assert back[1] == pytest.approx(params, rel=1e-12)
+    # the simulation's transfer function is the fit's response
+    lin = linear_entry(fit)
+    w = np.array([0.3, 1.0, 3.0])
+    g = ct.tf(lin["num"], lin["den"])(1j * w) * np.exp(-1j * w * lin["delay_s"])
+    assert g == pytest.approx(response(structure, params, w), rel=1e-9)
+    assert fit_params({"gain": 1.0, "num": [1.0], "den": [1.0, 1.0]}) is None  # hand-made

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .fit import Fit, equivalent_time_constant, fit_structure, log_response
+from .entry import named
+from .fit import Fit, fit_structure, log_response
 
 DEFAULT_DRAWS = 100
 BAND_POINTS = 40
@@ -65,23 +66,3 @@ def bootstrap(
         for k, v in band.items()
     }
     return {"ci95": ci, "band": band, "draws": len(curves)}
-
-
-def named(fit: Fit) -> dict[str, float]:
-    """The parameters of a fit under their model-file names."""
-    p = fit.params
-    out = {
-        "gain": p["gain"],
-        "time_constant_s": equivalent_time_constant(fit.structure, p),
-        "delay_s": p["delay"],
-    }
-    if fit.structure in ("second_order", "second_order_zero"):
-        out["natural_frequency_rad_s"] = p["wn"]
-        out["damping"] = p["zeta"]
-    if fit.structure == "second_order_zero":
-        out["zero_time_constant_s"] = p["zero"]
-    if fit.structure == "first_order_dipole":
-        out["fast_time_constant_s"] = p["tau"]
-        out["dipole_pole_s"] = p["slow"]
-        out["dipole_zero_s"] = p["zero"]
-    return out

@@ -34,7 +34,8 @@ import pandas as pd
 
 from ..dataset import iter_runs
 from ..errors import DataError
-from .bootstrap import DEFAULT_DRAWS, bootstrap, named
+from .bootstrap import DEFAULT_DRAWS, bootstrap
+from .entry import named
 from .fit import (
     ORDER_GAIN,
     ZERO_MAX_ZETA,

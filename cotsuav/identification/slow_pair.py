@@ -25,7 +25,8 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ..dataset import Run, step_levels
-from .fit import Fit, bounds, denominator, numerator, pack, sine_residual, unpack
+from .entry import linear_entry
+from .fit import Fit, bounds, pack, sine_residual, unpack
 from .hammerstein import hold, simulate_runs, uniform_grid
 
 #: Step runs are compared on this period at most (s): the pair is slow.
@@ -116,18 +117,6 @@ def step_gate(runs: list[Run]) -> tuple[list[Run], dict[str, str]]:
     return [r for r in runs if r.run in levels and r.run not in out], out
 
 
-def entry_of(fit: Fit, limits: dict | None) -> dict:
-    """The simulation entry of a fit (``num``, ``den``, ``gain``, delay) with its limits."""
-    p = fit.params
-    entry = {
-        "num": numerator(fit.structure, p),
-        "den": denominator(fit.structure, p),
-        "gain": p["gain"],
-        "delay_s": p["delay"],
-    }
-    return {**entry, **(limits or {})}
-
-
 def _residuals(entry: dict, data: list[StepData]) -> np.ndarray:
     gain = float(entry["gain"])
     sims = simulate_runs(entry, [(d.t, d.cmd, gain * d.start_cmd) for d in data])
@@ -141,7 +130,7 @@ def _residuals(entry: dict, data: list[StepData]) -> np.ndarray:
 def step_error(fit: Fit, data: list[StepData], limits: dict | None) -> float:
     """Mean squared velocity error of the fit on the step runs from their onsets, per unit of
     step height squared (each run weighed alike)."""
-    r = _residuals(entry_of(fit, limits), data)
+    r = _residuals(linear_entry(fit, limits), data)
     return float(np.sum(r**2) / len(data))
 
 
@@ -177,7 +166,7 @@ def fit_slow_pair(
     best = None
     for b0, r0 in STARTS:
         res = least_squares(
-            lambda x: _residuals(entry_of(_with_pair(base, *np.exp(x)), limits), data),
+            lambda x: _residuals(linear_entry(_with_pair(base, *np.exp(x)), limits), data),
             np.clip(np.log([b0, r0]), lo + 1e-9, hi - 1e-9),
             bounds=(lo, hi),
             diff_step=1e-3,
@@ -191,7 +180,7 @@ def fit_slow_pair(
 
     def joint(x: np.ndarray) -> np.ndarray:
         fit = Fit("first_order_dipole", unpack("first_order_dipole", x), 0.0)
-        return np.concatenate([sine_f(x), _residuals(entry_of(fit, limits), data)])
+        return np.concatenate([sine_f(x), _residuals(linear_entry(fit, limits), data)])
 
     x0 = np.clip(pack("first_order_dipole", paired.params), lo_all + 1e-9, hi_all - 1e-9)
     res = least_squares(

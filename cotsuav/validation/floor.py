@@ -21,9 +21,9 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ..dataset import Run, step_levels
-from ..identification.fit import ALL_STRUCTURES, MAX_DELAY_S, Fit, bounds, pack, unpack
+from ..identification.entry import FIELDS, fit_params, linear_entry, named
+from ..identification.fit import MAX_DELAY_S, Fit, bounds, pack, unpack
 from ..identification.hammerstein import simulate_runs
-from ..identification.slow_pair import entry_of
 from .mapd import NEAR_ZERO_FRACTION, mapd
 
 #: Ranges (m/s^2, m/s^3) the limits are fitted in.
@@ -33,33 +33,12 @@ JERK_RANGE = (0.1, 1000.0)
 FIT_TOL = 1e-6
 
 
-def structure_params(entry: dict) -> tuple[str, dict[str, float]] | None:
-    """The structure and its fit parameters (:mod:`~cotsuav.identification.fit` names) of an
-    identified axis entry; None for an entry of another structure (a hand-made model)."""
-    structure = entry.get("structure")
-    if structure not in ALL_STRUCTURES:
-        return None
-    p = {"gain": float(entry["gain"]), "delay": float(entry.get("delay_s") or 0.0)}
-    if structure == "first_order":
-        p["tau"] = float(entry["time_constant_s"])
-    elif structure in ("second_order", "second_order_zero"):
-        p["wn"] = float(entry["natural_frequency_rad_s"])
-        p["zeta"] = float(entry["damping"])
-        if structure == "second_order_zero":
-            p["zero"] = float(entry["zero_time_constant_s"])
-    else:
-        p["tau"] = float(entry["fast_time_constant_s"])
-        p["slow"] = float(entry["dipole_pole_s"])
-        p["zero"] = float(entry["dipole_zero_s"])
-    return structure, p
-
-
 class _Chain:
     """The packed parameter vector of an entry's chain and the entry it stands for."""
 
     def __init__(self, entry: dict):
         self.entry = entry
-        self.known = structure_params(entry)
+        self.known = fit_params(entry)
         if self.known is not None:
             structure, p = self.known
             x, (lo, hi) = pack(structure, p), bounds(structure)
@@ -80,7 +59,8 @@ class _Chain:
         n = len(x) - len(self.limits)
         if self.known is not None:
             structure = self.known[0]
-            out.update(entry_of(Fit(structure, unpack(structure, x[:n]), 0.0), None))
+            fit = Fit(structure, unpack(structure, x[:n]), 0.0)
+            out.update(linear_entry(fit), **named(fit))
         else:
             scale = float(np.exp(x[0])) / float(self.entry["gain"])
             out.update(
@@ -111,8 +91,9 @@ def run_floor(entry: dict, run: Run, near_zero: float = NEAR_ZERO_FRACTION) -> d
     Returns
     -------
     dict
-        ``floor_mapd_pct`` (%), and ``floor_fit``: the gain, dead time (s) and limits (m/s^2,
-        m/s^3) of the run's own fit (what the run says it is).
+        ``floor_mapd_pct`` (%), and ``floor_fit``: the gain, dead time (s), the structure's
+        own fields (:data:`~cotsuav.identification.entry.FIELDS`) and limits (m/s^2, m/s^3) of
+        the run's own fit (what the run says it is).
     """
     chain = _Chain(entry)
     # Searched as u = x - x0 + 1: least_squares' relative steps are then about 1e-3 of each
@@ -135,7 +116,8 @@ def run_floor(entry: dict, run: Run, near_zero: float = NEAR_ZERO_FRACTION) -> d
     own = chain.of(res.x + shift)
     fitted = _run_mapd(own, run, near_zero)
     floor = min(fitted, _run_mapd(entry, run, near_zero))
-    keys = ("gain", "delay_s", "accel_limit_mps2", "jerk_limit_mps3")
+    keys = ("gain", "delay_s", *FIELDS.get(entry.get("structure"), {}).values())
+    keys += ("accel_limit_mps2", "jerk_limit_mps3")
     return {
         "floor_mapd_pct": float(floor),
         "floor_fit": {k: float(own[k]) for k in keys if own.get(k) is not None},
