@@ -72,7 +72,8 @@ def axis_limits(entry: dict) -> tuple[float | None, float | None]:
 def uniform_grid(t: np.ndarray) -> tuple[np.ndarray, float, bool]:
     """A uniform grid over ``t`` (s), its period (s), and whether ``t`` already is one."""
     dts = np.diff(t)
-    if np.allclose(dts, dts[0], rtol=UNIFORM_RTOL, atol=1e-9):
+    # np.allclose's test, written out: it is called per run per simulation, and is 5x slower
+    if np.max(np.abs(dts - dts[0])) <= 1e-9 + UNIFORM_RTOL * abs(dts[0]):
         return t, float((t[-1] - t[0]) / (len(t) - 1)), True
     dt = float(np.median(dts))
     n = int(np.floor((t[-1] - t[0]) / dt + 1e-9)) + 1

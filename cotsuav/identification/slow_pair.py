@@ -43,6 +43,9 @@ LEVEL_WINDOW_S = 1.0
 STEP_GAIN_DROP = 0.2
 #: Relative tolerance of the step fits: a step's error is noise below this.
 FIT_TOL = 1e-5
+#: Within this (log) of both upper bounds (slowest pole, zero on its pole) the steps' pair
+#: is no pair.
+NO_PAIR_LOG = 1e-3
 #: Starts of the pair: (b in s, a / b), clipped to the bounds.
 STARTS = ((3.0, 0.75), (8.0, 0.75), (3.0, 0.5))
 
@@ -176,6 +179,10 @@ def fit_slow_pair(
         if best is None or res.cost < best.cost:
             best = res
     paired = _with_pair(base, *np.exp(best.x))
+    if np.all(best.x >= hi - NO_PAIR_LOG):
+        # The steps want no pair at all (its zero on its pole, at the slowest bound): the
+        # sines, whose band is above it, cannot make one; the joint fit (the cost) is skipped.
+        return None
     sine_f = sine_residual("first_order_dipole", *sines)
 
     def joint(x: np.ndarray) -> np.ndarray:
