@@ -299,6 +299,12 @@ def step_onset(cmd: np.ndarray, amplitude: float) -> int:
     return int(hit[0]) if hit.size else -1
 
 
+def step_changes(cmd: np.ndarray, amplitude: float, onset: int) -> np.ndarray:
+    """Indices after ``onset`` where a step run's command jumps by half its height or more
+    from one sample to the next: a reversal, a release (empty for a plain step)."""
+    return onset + np.flatnonzero(np.abs(np.diff(cmd[onset:])) >= 0.5 * amplitude) + 1
+
+
 #: Seconds before a step over which the measured start level is averaged (s).
 START_WINDOW_S = 0.5
 

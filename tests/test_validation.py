@@ -129,3 +129,39 @@ def test_non_uniform_time_base_is_resampled():
     # The step lands on the next point of the 20 ms grid: up to one period late at the
     # initial slope of 3.1 m/s^2, 0.06 m/s; 1 mm/s once the response has settled.
     assert err.max() < 0.07 and err[t > 6.0].max() < 1e-3
+
+
+def test_a_reversal_scores_what_a_step_of_its_height_would():
+    from cotsuav.validation.validate import validate_runs
+
+    # True lag 0.4 s; the model's 0.5 s. Out and back: +1 m/s for 5 s, then -1 m/s for 5 s.
+    t = np.arange(0, 11.0, 0.02)
+    out_back = np.where(t >= 6.0, -1.0, np.where(t >= 1.0, 1.0, 0.0))
+    plain = np.where(t >= 1.0, 2.0, 0.0)  # a plain step of the reversal's height
+    true = first_order(1.0, 0.4)
+    runs = [
+        Run(name, "step", "x", amp, float("nan"), t, cmd, simulate(true, t, cmd))
+        for name, cmd, amp in (("x-step-1", out_back, 1.0), ("x-step-2", plain, 2.0))
+    ]
+    entry = {"num": [1.0], "den": [0.5, 1.0], "gain": 1.0, "delay_s": 0.0}  # tau 0.5 s
+    both, step = validate_runs(entry, runs)
+    # the plain step's own score, over the 5 s the reversal is held
+    short = Run(
+        "x-step-2",
+        "step",
+        "x",
+        2.0,
+        float("nan"),
+        t[t < 6.0],
+        plain[t < 6.0],
+        simulate(true, t, plain)[t < 6.0],
+    )
+    (step5,) = validate_runs(entry, [short])
+    assert step5["mapd_pct"] > 2.0  # the lag is wrong: the score sees it
+    # out and back: the mean of two steps of that shape (1 and 2 m/s: the ratio is scale-free)
+    assert both["mapd_pct"] == pytest.approx(step5["mapd_pct"], rel=0.02)
+    # taken from the run's start the reversal's response passes through zero: far more
+    assert both["mapd_from_run_start_pct"] > 1.5 * both["mapd_pct"]
+    assert step["mapd_pct"] == pytest.approx(step["mapd_from_run_start_pct"])  # one step
+    n_out = np.sum((t >= 1.0) & (t < 6.0) & (np.abs(runs[0].vel) >= 0.1))
+    assert both["samples"] > n_out  # the reversal's samples are counted

@@ -24,7 +24,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..dataset import Run, step_levels
+from ..dataset import Run, step_changes, step_levels
 from .entry import linear_entry
 from .fit import Fit, bounds, pack, sine_residual, unpack
 from .hammerstein import hold, simulate_runs, uniform_grid
@@ -72,7 +72,7 @@ def step_data(runs: list[Run]) -> list[StepData]:
         vel = r.vel if uniform else np.interp(grid, r.t, r.vel)
         k = max(1, int(STEP_FIT_DT_S / dt + 1e-9))
         onset, exp_start, start_cmd = step_levels(replace(r, t=grid, cmd=cmd, vel=vel), 1.0)
-        changes = onset + np.flatnonzero(np.abs(np.diff(cmd[onset:])) >= 0.5 * r.amplitude) + 1
+        changes = step_changes(cmd, r.amplitude, onset)
         edges = np.concatenate([[onset], changes, [len(grid) - 1]])
         hold_s = float(np.max(np.diff(grid[edges])))
         out.append(

@@ -24,7 +24,7 @@ from ..dataset import Run, step_levels
 from ..identification.entry import FIELDS, fit_params, linear_entry, named
 from ..identification.fit import MAX_DELAY_S, Fit, bounds, pack, unpack
 from ..identification.hammerstein import simulate_runs
-from .mapd import NEAR_ZERO_FRACTION, mapd
+from .mapd import NEAR_ZERO_FRACTION, step_mapd
 
 #: Ranges (m/s^2, m/s^3) the limits are fitted in.
 ACCEL_RANGE = (0.05, 50.0)
@@ -81,8 +81,9 @@ def _relative(entry: dict, run: Run) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _run_mapd(entry: dict, run: Run, near_zero: float) -> float:
-    exp_rel, sim_rel = _relative(entry, run)
-    return mapd(exp_rel, sim_rel, scale=run.amplitude, near_zero=near_zero)
+    levels = step_levels(run, float(entry["gain"]))
+    sim = simulate_runs(entry, [(run.t, run.cmd, levels[2])])[0]
+    return step_mapd(run, sim, levels, near_zero)[0]
 
 
 def run_floor(entry: dict, run: Run, near_zero: float = NEAR_ZERO_FRACTION) -> dict:

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..dataset import START_WINDOW_S, Run, step_changes
+
 NEAR_ZERO_FRACTION = 0.1
 
 
@@ -43,6 +45,49 @@ def mapd(
     if not keep.any():
         return float("nan")
     return float(100.0 * np.mean(np.abs((g_exp[keep] - g_sim[keep]) / g_exp[keep])))
+
+
+def step_mapd(
+    run: Run,
+    sim: np.ndarray,
+    levels: tuple[int, float, float],
+    near_zero: float = NEAR_ZERO_FRACTION,
+) -> tuple[float, int]:
+    """The paper's MAPD (%) of a step run, every step in it taken from its own start level, and
+    the number of samples it is taken over.
+
+    A run holds one step (from rest or from a moving start) or several in a row: out and back
+    (a reversal of twice the height) or a pulse (its release). The command's jumps cut it into
+    its steps (:func:`~cotsuav.dataset.step_changes`). The paper's steps start from rest and
+    its ``g`` is the velocity; a step from a moving start is taken relative to its start level,
+    and so is every later step of a run: its measured response is the velocity minus its mean
+    over the ``START_WINDOW_S`` before that step, the simulated one the simulation minus its
+    own mean there. (Taken from the run's start instead, a reversal's response passes through
+    zero halfway, where the ratio explodes whatever the model.) The first step's levels are
+    ``levels``' (onset index, measured and model start levels,
+    :func:`~cotsuav.dataset.step_levels`). In each step the samples whose measured change is
+    below ``near_zero`` times that step's height are left out; the mean is over the samples
+    kept in all of them.
+    """
+    onset, exp_start, sim_start = levels
+    edges = [onset, *step_changes(run.cmd, run.amplitude, onset).tolist(), len(run.t)]
+    index = np.arange(len(run.t))
+    g_exp, g_sim = [], []
+    for i, (a, b) in enumerate(zip(edges[:-1], edges[1:], strict=False)):
+        if i == 0:
+            e0, s0, height = exp_start, sim_start, run.amplitude
+        else:
+            before = (run.t >= run.t[a] - START_WINDOW_S) & (index < a) & (index >= edges[i - 1])
+            if not before.any():
+                before = index == a - 1
+            e0, s0 = float(np.mean(run.vel[before])), float(np.mean(sim[before]))
+            height = abs(float(run.cmd[a] - run.cmd[a - 1]))
+        exp_rel, sim_rel = run.vel[a:b] - e0, sim[a:b] - s0
+        keep = (np.abs(exp_rel) >= near_zero * height) & (exp_rel != 0)
+        g_exp.append(exp_rel[keep])
+        g_sim.append(sim_rel[keep])
+    kept_exp = np.concatenate(g_exp)
+    return mapd(kept_exp, np.concatenate(g_sim), scale=1.0, near_zero=0.0), len(kept_exp)
 
 
 def nrmse_fit(g_exp: np.ndarray, g_sim: np.ndarray) -> float:

@@ -4,15 +4,19 @@ Each axis is simulated whole (:func:`~cotsuav.identification.hammerstein.simulat
 gain, the acceleration and jerk limits where the model has them, LTI part, dead time) on
 every step run's logged command, the runs of one axis in one batch.
 
-**Rule for the MAPD.** A step may start from a non-zero velocity and may come back (a pulse,
-or out and back), so both responses are taken relative to the run's start level: the measured
-``g_exp`` minus its mean over the :data:`START_WINDOW_S` before the step, the simulated
-``g_sim`` (started in steady state at the run's first command, ``K u_0``) minus ``K u_0``.
-The paper's MAPD is taken on those over the samples from the step on whose measured change is
-at least ``near_zero`` times the step height (the run's ``amplitude``, the size of the
-command's change): the ratio is meaningless where the response is near its start level, at
-the start of the step and where a pulse has come back. The NRMSE fit compares the same two
-relative responses over the whole run.
+**Rule for the MAPD** (:func:`~.mapd.step_mapd`). A step may start from a non-zero velocity,
+and a run may hold more than one step (a pulse and its release, out and back), so every step
+is taken relative to its own start level, as the paper's steps from rest are: the first from
+the run's (the measured ``g_exp`` minus its mean over the :data:`START_WINDOW_S` before the
+step, the simulated ``g_sim``, started in steady state at the run's first command ``K u_0``,
+minus ``K u_0``), a later one from each response's mean over the ``START_WINDOW_S`` before
+it. The paper's MAPD is taken over the samples of every step whose measured change is at
+least ``near_zero`` times that step's height (the size of the command's jump): the ratio is
+meaningless where the response is near its start level. Until 2026-12-17 the whole run was
+taken from the run's start level, so a reversal's response passed through zero halfway,
+where the ratio explodes whatever the model; that score is still in the report
+(``mapd_from_run_start_pct``). The NRMSE fit compares the responses relative to the run's
+start level over the whole run.
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ from ..dataset import START_WINDOW_S, Run, iter_runs, step_levels  # noqa: F401 
 from ..errors import DataError, ModelError
 from ..identification.hammerstein import axis_limits, simulate_runs
 from .floor import run_floor
-from .mapd import NEAR_ZERO_FRACTION, mapd, nrmse_fit
+from .mapd import NEAR_ZERO_FRACTION, mapd, nrmse_fit, step_mapd
 
 Model = Mapping[str, dict | ct.TransferFunction]
 
@@ -64,18 +68,20 @@ def validate_runs(
     rows = []
     for run, (onset, exp_start, sim_start), sim in zip(runs, levels, sims, strict=True):
         exp_rel, sim_rel = run.vel - exp_start, sim - sim_start
-        kept = np.abs(exp_rel[onset:]) >= near_zero * run.amplitude
+        score, kept = step_mapd(run, sim, (onset, exp_start, sim_start), near_zero)
         rows.append(
             {
                 "run": run.run,
                 "axis": run.axis,
                 "amplitude": run.amplitude,
                 "start_level_mps": exp_start,
-                "mapd_pct": mapd(
+                "mapd_pct": score,
+                # the rule before 2026-12-17: the whole run from the run's start level
+                "mapd_from_run_start_pct": mapd(
                     exp_rel[onset:], sim_rel[onset:], scale=run.amplitude, near_zero=near_zero
                 ),
                 "nrmse_fit_pct": nrmse_fit(exp_rel, sim_rel),
-                "samples": int(np.sum(kept & (exp_rel[onset:] != 0))),
+                "samples": kept,
                 "sim": sim_rel + exp_start,
             }
         )
@@ -145,6 +151,7 @@ def validate(
         axes[str(a)] = {
             "mean_mapd_pct": float(g["mapd_pct"].mean()),
             "max_mapd_pct": float(g["mapd_pct"].max()),
+            "mean_mapd_from_run_start_pct": float(g["mapd_from_run_start_pct"].mean()),
             "mean_nrmse_fit_pct": float(g["nrmse_fit_pct"].mean()),
             "runs": int(len(g)),
             "accel_limit_mps2": accel,
