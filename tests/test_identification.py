@@ -154,6 +154,26 @@ def test_arducopter_sitl_slow_tune_z_takes_the_zero_and_validates():
     assert e["accel_limit_mps2"] == pytest.approx(0.5, rel=0.2)  # WPNAV_ACCEL_Z / 100
 
 
+def test_arducopter_sitl_z_in_turbulence_validates_per_step():
+    # Recorded by `acquire` on ArduCopter SITL with WPNAV_ACCEL=150, _Z=70, PSC_JERK_XY=3,
+    # 5 km/h wind from the West, SIM_WIND_TURB=1.4, 4.5 kg, z only (quick). Its velocity moves
+    # by 0.03-0.07 m/s around any model: scored from the run's start level, the reversals'
+    # samples near zero (their response passed through it) put it at 6.2 % mean.
+    from pathlib import Path
+
+    from cotsuav.dataset import read_dataset
+    from cotsuav.validation import validate
+
+    df = read_dataset(Path(__file__).parent / "data" / "arducopter_sitl_z_turbulence.parquet")
+    model = _model(df, n_bootstrap=0)
+    e = model["axes"]["z"]
+    v = validate(model, df, floor=True)[0]["axes"]["z"]
+    assert v["mean_mapd_pct"] <= 5.0 and v["max_mapd_pct"] <= 10.0
+    assert v["mean_mapd_from_run_start_pct"] > v["mean_mapd_pct"] + 1.0
+    assert v["mean_floor_mapd_pct"] <= v["mean_mapd_pct"]
+    assert e["accel_limit_mps2"] == pytest.approx(0.7, rel=0.2)  # WPNAV_ACCEL_Z / 100
+
+
 def dipole(k: float, tau: float, slow: float, zero: float) -> ct.TransferFunction:
     """``K (1 + zero s) / ((1 + tau s)(1 + slow s))``."""
     return ct.tf([k * zero, k], [tau * slow, tau + slow, 1.0])
