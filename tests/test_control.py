@@ -250,6 +250,24 @@ def test_higher_order_model_falls_back_to_its_dominant_pole_with_a_warning():
     assert smc["profiles"]["unladen"]["x"] == design_smc(paper_model())["profiles"]["unladen"]["x"]
 
 
+def test_a_second_order_with_a_zero_is_designed_on_its_equivalent_first_order_with_a_warning():
+    model = paper_model()
+    k = model["axes"]["z"]["gain"]
+    model["axes"]["z"] |= {
+        "structure": "second_order_zero",
+        "natural_frequency_rad_s": 3.4,
+        "damping": 0.31,
+        "zero_time_constant_s": 0.092,
+        "time_constant_s": 2 * 0.31 / 3.4 - 0.092,
+    }
+    with pytest.warns(UserWarning, match=r"axis z: second order with a zero .*tau=0.0904"):
+        smc = design_smc(model)
+    z = smc["profiles"]["unladen"]["z"]
+    flat = paper_model()
+    flat["axes"]["z"] |= {"gain": k, "time_constant_s": 2 * 0.31 / 3.4 - 0.092}
+    assert z == design_smc(flat)["profiles"]["unladen"]["z"]
+
+
 def test_braking_is_limited_to_what_the_autopilot_reports():
     c = build_controller(design_controller(paper_model(), tune_pd_on=None), "smc")
     assert c.a_brake[0].tolist() == pytest.approx([1.6, 1.6, 0.8])  # 0.8 x the defaults

@@ -105,6 +105,16 @@ def dominant_first_order(entry: dict, axis: str = "?") -> tuple[float, float]:
             f"its dominant pole K={gain:.3g}, tau={tau:.3g} s",
             stacklevel=2,
         )
+    elif entry.get("structure") == "second_order_zero":
+        # Its zero's lead takes from the pair's lag: the first moment can be far shorter than
+        # the rise (ArduCopter z, slow tune: 0.087 s against a 0.4 s rise). Flown once on that
+        # SITL, the SMC on it landed (README); say what it was designed on.
+        warnings.warn(
+            f"axis {axis}: second order with a zero (wn={entry['natural_frequency_rad_s']:.3g} "
+            f"rad/s, zeta={entry['damping']:.3g}); the SMC uses its equivalent first order "
+            f"K={gain:.3g}, tau={tau:.3g} s (same mean delay)",
+            stacklevel=2,
+        )
     return gain, tau
 
 
