@@ -168,7 +168,7 @@ def fence_options(
         the mission (:func:`check_fence`).
     """
     from ..vehicles.mavlink.options import MavlinkOptions, parse_vehicle_name
-    from ..vehicles.sitl import is_sitl_name, parse_sitl_name
+    from ..vehicles.sitl_names import is_sitl_name, parse_sitl_name
 
     if vehicle.startswith("mavlink:"):
         kind, named = "mavlink", parse_vehicle_name(vehicle)[1]

@@ -26,6 +26,7 @@ from ..errors import ConfigError
 from .base import State, Vehicle
 from .builtin import DEFAULT_PARAMS, BuiltinParams, BuiltinVehicle
 from .model import ModelVehicle
+from .sitl_names import is_sitl_name, parse_sitl_name
 
 #: Backends that can step many vehicles in one batch.
 BATCHED = {"builtin", "model", "rotorpy-batch"}
@@ -42,8 +43,6 @@ def check_vehicle_name(name: str) -> None:
         parse_vehicle_name(name)
         return
     if is_sitl_name(name):
-        from .sitl import parse_sitl_name
-
         parse_sitl_name(name)
         return
     if name not in VEHICLES:
@@ -56,11 +55,6 @@ def keeps_session(name: str) -> bool:
     """Whether backend ``name`` flies a whole campaign in one session (a real aircraft: one
     take-off, every run started from ``reset()``), instead of one vehicle per run."""
     return name.startswith("mavlink:") or is_sitl_name(name)
-
-
-def is_sitl_name(name: str) -> bool:
-    """Whether ``name`` is a vehicle that launches its autopilot (``sitl``, ``px4-sih``)."""
-    return name.partition("?")[0] in ("sitl", "px4-sih")
 
 
 def log_options(name: str, folder: str | os.PathLike[str]) -> dict[str, str]:
