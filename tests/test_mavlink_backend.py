@@ -289,3 +289,22 @@ def test_no_autopilot_listening_is_a_one_line_error():
     s.close()
     with pytest.raises(VehicleError, match="cannot connect"):
         make_vehicle(f"mavlink:tcp:127.0.0.1:{port}", connect_timeout_s=0.5)
+
+
+def test_clock_offset_is_the_lower_envelope_and_restarts_when_the_autopilot_falls_behind():
+    from cotsuav.vehicles.mavlink.clock import CREEP_S, RESET_S, ClockOffset
+
+    rng = np.random.default_rng(4)
+    clock = ClockOffset()
+    boot = np.arange(200) * 0.02  # autopilot stamps (s)
+    delay = 0.003 + rng.exponential(0.01, boot.size)  # the link's delay, never negative
+    restarts = [clock.update(100.0 + b + d, b) for b, d in zip(boot, delay, strict=True)]
+    assert not any(restarts)
+    # within the least delay seen, plus the creep since it was seen
+    assert 100.0 + delay.min() <= clock.value <= 100.0 + delay.min() + boot.size * CREEP_S
+    # the autopilot's clock falls behind by more than RESET_S (a paused simulator)
+    assert clock.update(100.0 + 5.0 + 2 * RESET_S, 4.0) and clock.value == pytest.approx(
+        100.0 + 1.0 + 2 * RESET_S
+    )
+    clock.reset()
+    assert clock.value is None and not clock.update(7.0, 1.0) and clock.value == 6.0

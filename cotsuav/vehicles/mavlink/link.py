@@ -10,8 +10,7 @@ through one lock. It
   every velocity setpoint sent (with its time on the autopilot's clock) in bounded buffers
   of ``record_s`` seconds, so experiments are logged at the telemetry rate;
 * estimates the offset between the autopilot's clock and the local clock from the
-  telemetry (lower envelope of ``receive time - time_boot``), and sends the setpoint stream
-  at fixed slots of that clock;
+  telemetry (:mod:`.clock`), and sends the setpoint stream at fixed slots of that clock;
 * applies the safety rules at every slot, whatever the main thread is doing: a velocity
   command not renewed for ``command_timeout_s`` decays to zero; telemetry older than
   ``telemetry_timeout_s`` or a position outside the fence box sends zero velocity at once
@@ -29,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...errors import VehicleError
+from .clock import ClockOffset
 from .frames import (
     FRAME_LOCAL_NED,
     TYPE_MASK_POSITION_YAW,
@@ -51,10 +51,6 @@ AUTOPILOT_PX4 = mav.MAV_AUTOPILOT_PX4
 #: COMMAND_ACK results.
 RESULT_ACCEPTED = mav.MAV_RESULT_ACCEPTED
 RESULT_IN_PROGRESS = mav.MAV_RESULT_IN_PROGRESS
-#: Upward creep (s per sample) of the clock-offset estimate, so it follows clock drift.
-_OFFSET_CREEP_S = 1e-4
-#: How far (s) the clock offset may rise above its estimate before the estimate restarts.
-_OFFSET_RESET_S = 0.25
 #: Default span (s) of the telemetry and setpoint recording buffers.
 RECORD_S = 1200.0
 
@@ -157,7 +153,7 @@ class Link:
         self.rejected = 0
         self._acks: dict[int, tuple[int, float]] = {}
         self._params: dict[str, tuple[float, float]] = {}  # name -> (value, received)
-        self._offset: float | None = None
+        self._clock = ClockOffset()
         # what we stream
         self._mode: str | None = None  # None, "position" or "velocity"
         self._position_ned = np.zeros(3)
@@ -175,6 +171,11 @@ class Link:
         self.error: BaseException | None = None
         self._thread = threading.Thread(target=self._run, name="cotsuav-mavlink", daemon=True)
         self._thread.start()
+
+    @property
+    def _offset(self) -> float | None:
+        """The clock offset estimate (s, :mod:`.clock`): local time minus autopilot time."""
+        return self._clock.value
 
     # -- main-thread API ------------------------------------------------------------
     def wait_for(self, predicate, timeout: float) -> bool:
@@ -455,21 +456,14 @@ class Link:
         if self.telemetry is not None and tel.time_boot_ms <= self.telemetry.time_boot_ms:
             if self.telemetry.time_boot_ms - tel.time_boot_ms < 1000:
                 return  # a late duplicate or reordered sample
-            self._offset = None  # the autopilot rebooted: its clock restarted
+            self._clock.reset()  # the autopilot rebooted: its clock restarted
             if self._slot_ap is not None:
                 self._slot_ap = tel.time_boot_ms / 1e3
-        cand = now - tel.time_boot_ms / 1e3
-        if self._offset is not None and cand - self._offset > _OFFSET_RESET_S:
-            # The autopilot's clock fell behind ours (a real-time simulator slowed down, or
-            # paused): restart the estimate and the setpoint schedule from this sample, or
-            # the next slot would lie that far in the future and the stream would stall.
-            self._offset = None
-            if self._slot_ap is not None:
-                self._slot_ap = tel.time_boot_ms / 1e3
-        if self._offset is None or cand < self._offset:
-            self._offset = cand
-        else:
-            self._offset += _OFFSET_CREEP_S
+        if self._clock.update(now, tel.time_boot_ms / 1e3) and self._slot_ap is not None:
+            # The autopilot's clock fell behind ours: restart the setpoint schedule from this
+            # sample too, or the next slot would lie that far in the future and the stream
+            # would stall.
+            self._slot_ap = tel.time_boot_ms / 1e3
         self.telemetry = tel
         self.telemetry_count += 1
         self.samples.append(tel)
