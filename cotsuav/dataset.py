@@ -299,10 +299,28 @@ def step_onset(cmd: np.ndarray, amplitude: float) -> int:
     return int(hit[0]) if hit.size else -1
 
 
-def step_changes(cmd: np.ndarray, amplitude: float, onset: int) -> np.ndarray:
-    """Indices after ``onset`` where a step run's command jumps by half its height or more
-    from one sample to the next: a reversal, a release (empty for a plain step)."""
-    return onset + np.flatnonzero(np.abs(np.diff(cmd[onset:])) >= 0.5 * amplitude) + 1
+#: A command sample that moves by this fraction of the step height from the one before is part
+#: of a jump (a jump may be spread over a few samples by resampling).
+MOVING_FRACTION = 0.05
+
+
+def step_changes(cmd: np.ndarray, amplitude: float, onset: int) -> list[tuple[int, float]]:
+    """The later steps of a step run: ``(index, height)`` of every jump of its command after
+    the step at ``onset`` (a reversal, a release), by half the step height or more.
+
+    A jump is a stretch of consecutive samples that each move by :data:`MOVING_FRACTION` of
+    the height or more; its index is its first sample, its height the command's change over
+    it. A command that moves more slowly (a shaped ramp) has no jumps after its onset.
+    """
+    moving = np.flatnonzero(np.abs(np.diff(cmd)) >= MOVING_FRACTION * amplitude) + 1
+    out: list[tuple[int, float]] = []
+    for jump in np.split(moving, np.flatnonzero(np.diff(moving) > 1) + 1):
+        if jump.size == 0 or jump[0] <= onset:  # before the step, or the step's own jump
+            continue
+        height = abs(float(cmd[jump[-1]] - cmd[jump[0] - 1]))
+        if height >= 0.5 * amplitude:
+            out.append((int(jump[0]), height))
+    return out
 
 
 #: Seconds before a step over which the measured start level is averaged (s).

@@ -148,9 +148,13 @@ def test_arducopter_sitl_slow_tune_z_takes_the_zero_and_validates():
     e = model["axes"]["z"]
     assert e["structure"] == "second_order_zero"
     assert e["step_error"]["second_order_zero"] < 0.9 * e["step_error"]["second_order"]
-    v = validate(model, df, floor=True)[0]["axes"]["z"]
+    report = validate(model, df, floor=True)[0]
+    v = report["axes"]["z"]
     assert v["mean_mapd_pct"] <= 5.0 and v["max_mapd_pct"] <= 10.0
-    assert v["mean_floor_mapd_pct"] <= v["mean_mapd_pct"]  # the floor takes this structure too
+    for run in report["runs"]:  # the floor refits this structure's own fields, run by run
+        own = run["floor_fit"]
+        assert {"damping", "natural_frequency_rad_s", "zero_time_constant_s"} <= set(own)
+        assert 0.05 < own["damping"] < 0.95 and 2.0 < own["natural_frequency_rad_s"] < 8.0
     assert e["accel_limit_mps2"] == pytest.approx(0.5, rel=0.2)  # WPNAV_ACCEL_Z / 100
 
 
@@ -170,7 +174,8 @@ def test_arducopter_sitl_z_in_turbulence_validates_per_step():
     v = validate(model, df, floor=True)[0]["axes"]["z"]
     assert v["mean_mapd_pct"] <= 5.0 and v["max_mapd_pct"] <= 10.0
     assert v["mean_mapd_from_run_start_pct"] > v["mean_mapd_pct"] + 1.0
-    assert v["mean_floor_mapd_pct"] <= v["mean_mapd_pct"]
+    # the turbulence alone: the model's own chain fitted to each run still leaves > 3 %
+    assert v["mean_floor_mapd_pct"] > 3.0
     assert e["accel_limit_mps2"] == pytest.approx(0.7, rel=0.2)  # WPNAV_ACCEL_Z / 100
 
 
@@ -416,6 +421,13 @@ def test_model_file_fields_give_back_the_fit(structure, params):
 
     fit = Fit(structure, params, 0.0)
     entry = {"structure": structure, **named(fit)}
+    own = {
+        "first_order": set(),
+        "second_order": {"natural_frequency_rad_s", "damping"},
+        "second_order_zero": {"natural_frequency_rad_s", "damping", "zero_time_constant_s"},
+        "first_order_dipole": {"fast_time_constant_s", "dipole_pole_s", "dipole_zero_s"},
+    }[structure]
+    assert set(entry) == {"structure", "gain", "time_constant_s", "delay_s"} | own
     back = fit_params(entry)
     assert back is not None and back[0] == structure
     assert back[1] == pytest.approx(params, rel=1e-12)

@@ -132,36 +132,61 @@ def test_non_uniform_time_base_is_resampled():
 
 
 def test_a_reversal_scores_what_a_step_of_its_height_would():
+    from cotsuav.dataset import step_changes
     from cotsuav.validation.validate import validate_runs
 
-    # True lag 0.4 s; the model's 0.5 s. Out and back: +1 m/s for 5 s, then -1 m/s for 5 s.
+    # True: lag 0.4 s, dead time 0.2 s; the model's lag 0.5 s. Out and back: +1 m/s for 5 s,
+    # then -1 m/s for 5 s; the same with the reversal spread over 3 samples (a resampled jump).
     t = np.arange(0, 11.0, 0.02)
     out_back = np.where(t >= 6.0, -1.0, np.where(t >= 1.0, 1.0, 0.0))
-    plain = np.where(t >= 1.0, 2.0, 0.0)  # a plain step of the reversal's height
-    true = first_order(1.0, 0.4)
-    runs = [
-        Run(name, "step", "x", amp, float("nan"), t, cmd, simulate(true, t, cmd))
-        for name, cmd, amp in (("x-step-1", out_back, 1.0), ("x-step-2", plain, 2.0))
-    ]
-    entry = {"num": [1.0], "den": [0.5, 1.0], "gain": 1.0, "delay_s": 0.0}  # tau 0.5 s
-    both, step = validate_runs(entry, runs)
-    # the plain step's own score, over the 5 s the reversal is held
-    short = Run(
-        "x-step-2",
-        "step",
-        "x",
-        2.0,
-        float("nan"),
-        t[t < 6.0],
-        plain[t < 6.0],
-        simulate(true, t, plain)[t < 6.0],
-    )
-    (step5,) = validate_runs(entry, [short])
-    assert step5["mapd_pct"] > 2.0  # the lag is wrong: the score sees it
-    # out and back: the mean of two steps of that shape (1 and 2 m/s: the ratio is scale-free)
-    assert both["mapd_pct"] == pytest.approx(step5["mapd_pct"], rel=0.02)
+    ramped = out_back.copy()
+    at = int(np.flatnonzero(t >= 6.0)[0])
+    ramped[at : at + 3] = [0.5, 0.0, -0.5]
+    true = {"num": [1.0], "den": [0.4, 1.0], "gain": 1.0, "delay_s": 0.2}
+    entry = {"num": [1.0], "den": [0.5, 1.0], "gain": 1.0, "delay_s": 0.2}
+
+    def run(name, cmd, amp, until=np.inf):
+        keep = t < until
+        return Run(
+            name, "step", "x", amp, float("nan"), t[keep], cmd[keep], simulate(true, t, cmd)[keep]
+        )
+
+    assert step_changes(ramped, 1.0, 50) == [(at, 2.0)]  # one jump of 2 m/s, where it starts
+    both, spread = validate_runs(entry, [run("a", out_back, 1.0), run("b", ramped, 1.0)])
+    # a plain step of the reversal's height, over the 5 s the reversal is held
+    (step,) = validate_runs(entry, [run("c", np.where(t >= 1.0, 2.0, 0.0), 2.0, until=6.0)])
+    assert step["mapd_pct"] > 2.0  # the lag is wrong: the score sees it
+    # out and back: two steps of that shape (1 and 2 m/s: the ratio is scale-free)
+    assert both["mapd_pct"] == pytest.approx(step["mapd_pct"], rel=0.02)
+    assert spread["mapd_pct"] == pytest.approx(both["mapd_pct"], rel=0.05)
     # taken from the run's start the reversal's response passes through zero: far more
     assert both["mapd_from_run_start_pct"] > 1.5 * both["mapd_pct"]
     assert step["mapd_pct"] == pytest.approx(step["mapd_from_run_start_pct"])  # one step
-    n_out = np.sum((t >= 1.0) & (t < 6.0) & (np.abs(runs[0].vel) >= 0.1))
-    assert both["samples"] > n_out  # the reversal's samples are counted
+    # the near-zero cut is 0.1 of each step's own height: 2 m/s for the reversal
+    vel = both_vel = simulate(true, t, out_back)
+    back = (t >= 6.0) & (np.abs(both_vel - vel[at - 1]) >= 0.2)
+    out = (t >= 1.0) & (t < 6.0) & (np.abs(vel) >= 0.1)
+    assert both["samples"] == int(back.sum() + out.sum())
+
+
+def test_a_later_step_starts_where_the_response_is_not_where_it_was():
+    from cotsuav.validation.mapd import _levels_at
+    from cotsuav.validation.validate import validate_runs
+
+    # A 0.6 s pulse on a 0.4 s lag: at the release the response is still rising. Its level
+    # there is read where it is, not as the mean of the 0.5 s before (which lags), and the
+    # measurement's noise is averaged out.
+    t = np.arange(0, 6.0, 0.02)
+    sim = 1.0 - np.exp(-np.clip(t - 1.0, 0.0, None) / 0.4)
+    vel = 1.02 * sim + np.random.default_rng(0).normal(0.0, 0.02, t.size)
+    a = int(np.flatnonzero(t >= 1.6)[0])
+    window = (t >= 1.1) & (t < 1.6)
+    assert abs(np.mean(vel[window]) - 1.02 * sim[a - 1]) > 0.1  # the mean is far from it
+    e0, s0 = _levels_at(t, vel, sim, 50, a)
+    assert s0 == sim[a - 1] and e0 == pytest.approx(1.02 * sim[a - 1], abs=0.015)
+    cmd = np.where((t >= 1.0) & (t < 1.6), 1.0, 0.0)
+    with pytest.raises(ValueError, match="not positive"):
+        validate_runs(
+            {"num": [1.0], "den": [0.4, 1.0], "gain": 1.0},
+            [Run("x-pulse-1", "step", "x", -1.0, float("nan"), t, cmd, vel)],
+        )

@@ -72,8 +72,8 @@ def step_data(runs: list[Run]) -> list[StepData]:
         vel = r.vel if uniform else np.interp(grid, r.t, r.vel)
         k = max(1, int(STEP_FIT_DT_S / dt + 1e-9))
         onset, exp_start, start_cmd = step_levels(replace(r, t=grid, cmd=cmd, vel=vel), 1.0)
-        changes = step_changes(cmd, r.amplitude, onset)
-        edges = np.concatenate([[onset], changes, [len(grid) - 1]])
+        changes = [i for i, _ in step_changes(cmd, r.amplitude, onset)]
+        edges = np.array([onset, *changes, len(grid) - 1])
         hold_s = float(np.max(np.diff(grid[edges])))
         out.append(
             StepData(
@@ -178,11 +178,11 @@ def fit_slow_pair(
         )
         if best is None or res.cost < best.cost:
             best = res
-    paired = _with_pair(base, *np.exp(best.x))
     if np.all(best.x >= hi - NO_PAIR_LOG):
         # The steps want no pair at all (its zero on its pole, at the slowest bound): the
         # sines, whose band is above it, cannot make one; the joint fit (the cost) is skipped.
         return None
+    paired = _with_pair(base, *np.exp(best.x))
     sine_f = sine_residual("first_order_dipole", *sines)
 
     def joint(x: np.ndarray) -> np.ndarray:

@@ -60,34 +60,51 @@ def step_mapd(
     (a reversal of twice the height) or a pulse (its release). The command's jumps cut it into
     its steps (:func:`~cotsuav.dataset.step_changes`). The paper's steps start from rest and
     its ``g`` is the velocity; a step from a moving start is taken relative to its start level,
-    and so is every later step of a run: its measured response is the velocity minus its mean
-    over the ``START_WINDOW_S`` before that step, the simulated one the simulation minus its
-    own mean there. (Taken from the run's start instead, a reversal's response passes through
-    zero halfway, where the ratio explodes whatever the model.) The first step's levels are
-    ``levels``' (onset index, measured and model start levels,
-    :func:`~cotsuav.dataset.step_levels`). In each step the samples whose measured change is
-    below ``near_zero`` times that step's height are left out; the mean is over the samples
-    kept in all of them.
+    and so is every later step of a run: its measured response is the velocity minus its level
+    where that step starts, the simulated one the simulation minus its own (the simulation's
+    value there, and the measurement's as that plus its mean deviation from the simulation
+    over the ``START_WINDOW_S`` before: :func:`_levels_at`). Taken
+    from the run's start instead, a reversal's response passes through zero halfway, where
+    the ratio explodes whatever the model. The first step's levels are ``levels``' (onset
+    index, measured and model start levels, :func:`~cotsuav.dataset.step_levels`). In each
+    step the samples whose measured change is below ``near_zero`` times that step's height are
+    left out; the mean is over the samples kept in all of them.
     """
     onset, exp_start, sim_start = levels
-    edges = [onset, *step_changes(run.cmd, run.amplitude, onset).tolist(), len(run.t)]
-    index = np.arange(len(run.t))
+    if not run.amplitude > 0:
+        raise ValueError(f"run {run.run!r}: step height {run.amplitude!r} is not positive")
+    later = step_changes(run.cmd, run.amplitude, onset)
+    starts = [(onset, run.amplitude), *later]
+    ends = [i for i, _ in later] + [len(run.t)]
     g_exp, g_sim = [], []
-    for i, (a, b) in enumerate(zip(edges[:-1], edges[1:], strict=False)):
-        if i == 0:
-            e0, s0, height = exp_start, sim_start, run.amplitude
+    for k, ((a, height), b) in enumerate(zip(starts, ends, strict=True)):
+        if k == 0:
+            e0, s0 = exp_start, sim_start
         else:
-            before = (run.t >= run.t[a] - START_WINDOW_S) & (index < a) & (index >= edges[i - 1])
-            if not before.any():
-                before = index == a - 1
-            e0, s0 = float(np.mean(run.vel[before])), float(np.mean(sim[before]))
-            height = abs(float(run.cmd[a] - run.cmd[a - 1]))
+            e0, s0 = _levels_at(run.t, run.vel, sim, starts[k - 1][0], a)
+        if not (np.isfinite(e0) and np.isfinite(s0)):
+            raise ValueError(
+                f"run {run.run!r}: no finite level before its step at t={run.t[a]:g} s"
+            )
         exp_rel, sim_rel = run.vel[a:b] - e0, sim[a:b] - s0
         keep = (np.abs(exp_rel) >= near_zero * height) & (exp_rel != 0)
         g_exp.append(exp_rel[keep])
         g_sim.append(sim_rel[keep])
     kept_exp = np.concatenate(g_exp)
     return mapd(kept_exp, np.concatenate(g_sim), scale=1.0, near_zero=0.0), len(kept_exp)
+
+
+def _levels_at(
+    t: np.ndarray, vel: np.ndarray, sim: np.ndarray, prev: int, a: int
+) -> tuple[float, float]:
+    """The measured and simulated levels at sample ``a``, where a step starts: the simulation's
+    last value before it, and the measurement's as that plus its mean deviation from the
+    simulation over the ``START_WINDOW_S`` before (within the step before, from ``prev`` on).
+    A response still moving there is read where it is (the simulation, noise-free, carries the
+    trend), and the measurement's noise is averaged; settled, it is the measurement's mean."""
+    w = slice(min(max(prev, int(np.searchsorted(t, t[a] - START_WINDOW_S))), a - 1), a)
+    s0 = float(sim[a - 1])
+    return s0 + float(np.mean(vel[w] - sim[w])), s0
 
 
 def nrmse_fit(g_exp: np.ndarray, g_sim: np.ndarray) -> float:

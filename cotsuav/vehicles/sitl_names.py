@@ -1,8 +1,9 @@
 """Names of the vehicles that launch their autopilot: ``sitl`` (ArduCopter SITL) and
 ``px4-sih`` (PX4 SIH), with their options after a ``?`` (``sitl?speedup=5&WPNAV_ACCEL=150``):
 the launcher's own (:data:`LAUNCHER_OPTIONS`), autopilot parameters (named in capitals), and
-every field of :class:`~cotsuav.vehicles.mavlink.options.MavlinkOptions`. Parsed and checked
-here without importing the MAVLink backend (what the simulators do: :mod:`.sitl`).
+every field of :class:`~cotsuav.vehicles.mavlink.options.MavlinkOptions`. Telling a name
+(:func:`is_sitl_name`) imports nothing; checking its options imports the MAVLink options (and
+with them pymavlink) when called. What the simulators do is :mod:`.sitl`.
 """
 
 from __future__ import annotations
