@@ -4,19 +4,20 @@ Each axis is simulated whole (:func:`~cotsuav.identification.hammerstein.simulat
 gain, the acceleration and jerk limits where the model has them, LTI part, dead time) on
 every step run's logged command, the runs of one axis in one batch.
 
-**Rule for the MAPD** (:func:`~.mapd.step_mapd`). A step may start from a non-zero velocity,
-and a run may hold more than one step (a pulse and its release, out and back), so every step
-is taken relative to its own start level, as the paper's steps from rest are: the first from
-the run's (the measured ``g_exp`` minus its mean over the :data:`START_WINDOW_S` before the
-step, the simulated ``g_sim``, started in steady state at the run's first command ``K u_0``,
-minus ``K u_0``), a later one from each response's mean over the ``START_WINDOW_S`` before
-it. The paper's MAPD is taken over the samples of every step whose measured change is at
-least ``near_zero`` times that step's height (the size of the command's jump): the ratio is
-meaningless where the response is near its start level. Until 2026-12-17 the whole run was
-taken from the run's start level, so a reversal's response passed through zero halfway,
-where the ratio explodes whatever the model; that score is still in the report
-(``mapd_from_run_start_pct``). The NRMSE fit compares the responses relative to the run's
-start level over the whole run.
+**Rule for the MAPD** (:func:`~.mapd.step_mapd`). A step may start from a non-zero velocity, and
+a run may hold more than one step (a pulse and its release, out and back), so every step is
+taken relative to its own start level, as the paper's steps from rest are: the first from the
+run's (the measured ``g_exp`` minus its mean over the :data:`START_WINDOW_S` before the step,
+the simulated ``g_sim``, started in steady state at the run's first command ``K u_0``, minus
+``K u_0``), a later one from each response's level where it starts (the simulation's value there,
+the measurement's as that plus its mean deviation from the simulation over the
+``START_WINDOW_S`` before: a response still moving is read where it is). The paper's MAPD is
+taken over the samples of every step whose measured change is at least ``near_zero`` times that
+step's height (the size of the command's jump): the ratio is meaningless where the response is
+near its start level. Until 2026-12-17 the whole run was taken from the run's start level, so a
+reversal's response passed through zero halfway, where the ratio explodes whatever the model;
+that score is still in the report (``mapd_from_run_start_pct``). The NRMSE fit compares the
+responses relative to the run's start level over the whole run.
 """
 
 from __future__ import annotations
