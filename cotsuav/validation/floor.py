@@ -5,9 +5,10 @@ model's (its structure or its parameters are wrong for this run) and the run's o
 turbulence, an estimator's wander, a vehicle that did not repeat what it did on the other
 runs). The **floor** separates them: every parameter of the axis's chain (gain, the linear
 part of its structure, dead time, acceleration and jerk limits where it has them) is fitted by
-least squares to the one run, on the relative responses :func:`~.validate.validate_runs`
-compares, from the model's values. The floor is the lower of that fit's MAPD and the model's
-own (the model is itself a candidate fit, and least squares does not minimise the MAPD).
+least squares to the one run, on the responses the MAPD compares (every step from its own
+start level, :func:`~.mapd.step_responses`), from the model's values. The floor is the lower
+of that fit's MAPD and the model's own (the model is itself a candidate fit, and least squares
+does not minimise the MAPD).
 
 What the number says: a MAPD close to its floor leaves nothing for a better model of this
 structure to take (the rest is the data's); a MAPD well above it says the model is off for
@@ -24,7 +25,7 @@ from ..dataset import Run, step_levels
 from ..identification.entry import FIELDS, fit_params, linear_entry, named
 from ..identification.fit import MAX_DELAY_S, Fit, bounds, pack, unpack
 from ..identification.hammerstein import simulate_runs
-from .mapd import NEAR_ZERO_FRACTION, step_mapd
+from .mapd import NEAR_ZERO_FRACTION, step_mapd, step_responses
 
 #: Ranges (m/s^2, m/s^3) the limits are fitted in.
 ACCEL_RANGE = (0.05, 50.0)
@@ -73,17 +74,14 @@ class _Chain:
         return out
 
 
-def _relative(entry: dict, run: Run) -> tuple[np.ndarray, np.ndarray]:
-    """Measured and simulated responses relative to their start levels, from the onset."""
-    onset, exp_start, sim_start = step_levels(run, float(entry["gain"]))
-    sim = simulate_runs(entry, [(run.t, run.cmd, sim_start)])[0]
-    return (run.vel - exp_start)[onset:], (sim - sim_start)[onset:]
+def _simulated(entry: dict, run: Run) -> tuple[np.ndarray, tuple[int, float, float]]:
+    """The entry's response to the run's command, and the run's step levels under it."""
+    levels = step_levels(run, float(entry["gain"]))
+    return simulate_runs(entry, [(run.t, run.cmd, levels[2])])[0], levels
 
 
 def _run_mapd(entry: dict, run: Run, near_zero: float) -> float:
-    levels = step_levels(run, float(entry["gain"]))
-    sim = simulate_runs(entry, [(run.t, run.cmd, levels[2])])[0]
-    return step_mapd(run, sim, levels, near_zero)[0]
+    return step_mapd(run, *_simulated(entry, run), near_zero)[0]
 
 
 def run_floor(entry: dict, run: Run, near_zero: float = NEAR_ZERO_FRACTION) -> dict:
@@ -103,8 +101,9 @@ def run_floor(entry: dict, run: Run, near_zero: float = NEAR_ZERO_FRACTION) -> d
     shift = chain.x0 - 1.0
 
     def residual(u: np.ndarray) -> np.ndarray:
-        exp_rel, sim_rel = _relative(chain.of(u + shift), run)
-        return (sim_rel - exp_rel) / run.amplitude
+        # every step from its own start level, as the MAPD takes it, per unit of the run's step
+        steps = step_responses(run, *_simulated(chain.of(u + shift), run))
+        return np.concatenate([(s - e) / run.amplitude for e, s, _ in steps])
 
     res = least_squares(
         residual,

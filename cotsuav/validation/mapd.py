@@ -70,28 +70,38 @@ def step_mapd(
     step the samples whose measured change is below ``near_zero`` times that step's height are
     left out; the mean is over the samples kept in all of them.
     """
+    g_exp, g_sim = [], []
+    for exp_rel, sim_rel, height in step_responses(run, sim, levels):
+        keep = (np.abs(exp_rel) >= near_zero * height) & (exp_rel != 0)
+        g_exp.append(exp_rel[keep])
+        g_sim.append(sim_rel[keep])
+    kept_exp = np.concatenate(g_exp)
+    return mapd(kept_exp, np.concatenate(g_sim), scale=1.0, near_zero=0.0), len(kept_exp)
+
+
+def step_responses(
+    run: Run, sim: np.ndarray, levels: tuple[int, float, float]
+) -> list[tuple[np.ndarray, np.ndarray, float]]:
+    """Every step of a step run as ``(measured, simulated, height)``: the responses (m/s)
+    from the step's start to the next one's, each relative to its own level where the step
+    starts, and the step's height (m/s) (:func:`step_mapd`)."""
     onset, exp_start, sim_start = levels
     if not run.amplitude > 0:
         raise ValueError(f"run {run.run!r}: step height {run.amplitude!r} is not positive")
     later = step_changes(run.cmd, run.amplitude, onset)
     starts = [(onset, run.amplitude), *later]
     ends = [i for i, _ in later] + [len(run.t)]
-    g_exp, g_sim = [], []
+    out = []
     for k, ((a, height), b) in enumerate(zip(starts, ends, strict=True)):
         if k == 0:
             e0, s0 = exp_start, sim_start
         else:
             e0, s0 = _levels_at(run.t, run.vel, sim, starts[k - 1][0], a)
         if not (np.isfinite(e0) and np.isfinite(s0)):
-            raise ValueError(
-                f"run {run.run!r}: no finite level before its step at t={run.t[a]:g} s"
-            )
-        exp_rel, sim_rel = run.vel[a:b] - e0, sim[a:b] - s0
-        keep = (np.abs(exp_rel) >= near_zero * height) & (exp_rel != 0)
-        g_exp.append(exp_rel[keep])
-        g_sim.append(sim_rel[keep])
-    kept_exp = np.concatenate(g_exp)
-    return mapd(kept_exp, np.concatenate(g_sim), scale=1.0, near_zero=0.0), len(kept_exp)
+            at = f"t={run.t[a]:g} s"
+            raise ValueError(f"run {run.run!r}: no finite level before its step at {at}")
+        out.append((run.vel[a:b] - e0, sim[a:b] - s0, height))
+    return out
 
 
 def _levels_at(
