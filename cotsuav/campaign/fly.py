@@ -27,6 +27,7 @@ import numpy as np
 import pandas as pd
 
 from ..control import build_controller
+from ..control.controller_file import section
 from ..control.design import AXES
 from ..errors import CotsuavError
 from ..fileio import write_json
@@ -217,15 +218,12 @@ def _note_pid(vehicle, running: Path, case: int, stop: threading.Event) -> None:
 
 
 def _rows(cases, model, ctrl, kind, metrics, limits, wall) -> pd.DataFrame:
-    if kind == "smc":
-        section = ctrl["smc"]["profiles"][ctrl["smc"].get("default_profile", "unladen")]
-    else:
-        section = ctrl["pd"]["axes"]
+    gains = section(ctrl, kind)
     start = np.array([0.0, 0.0, TAKEOFF_HEIGHT_M])
     target = cases[["target_x", "target_y", "target_z"]].to_numpy()
     rows = []
     for i, m in enumerate(metrics):
-        bound = move_bound(model, section, target[i] - start, limits[i])
+        bound = move_bound(model, gains, target[i] - start, limits[i])
         settle = m["settle_time_s"]
         rows.append(
             {

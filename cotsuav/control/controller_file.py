@@ -122,13 +122,21 @@ def _per_axis(section: dict, key: str, fill_none: float = math.inf) -> np.ndarra
     )
 
 
-def smc_gains(ctrl: dict, profile: str | None = None) -> SMCGains:
-    """The :class:`SMCGains` of one profile (default: the file's default profile)."""
+def section(ctrl: dict, kind: str, profile: str | None = None) -> dict:
+    """The per-axis gains a controller ``kind`` flies with: the SMC's ``profile`` (default: the
+    file's default profile) or the PD's axes."""
+    if kind != "smc":
+        return ctrl["pd"]["axes"]
     smc = ctrl["smc"]
     name = profile or smc.get("default_profile", "unladen")
     if name not in smc["profiles"]:
         raise ConfigError(f"unknown profile {name!r} (have: {', '.join(smc['profiles'])})")
-    p = smc["profiles"][name]
+    return smc["profiles"][name]
+
+
+def smc_gains(ctrl: dict, profile: str | None = None) -> SMCGains:
+    """The :class:`SMCGains` of one profile (default: the file's default profile)."""
+    p = section(ctrl, "smc", profile)
     return SMCGains(
         lam=_per_axis(p, "lambda"),
         k_s=_per_axis(p, "k_s"),

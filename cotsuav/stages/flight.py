@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..control import build_controller, read_controller
+from ..control.controller_file import section
 from ..control.design import AXES
 from ..errors import ConfigError
 from ..fileio import write_atomic, write_json
@@ -135,12 +136,7 @@ def fly_stage(
         with make_vehicle(vehicle, n=1, seed=seed, **logs) as veh, bar(f"fly {kind}") as update:
             res = fly_batch(veh, controller, plan, env, progress=update)
             limits = accel_limits(model, veh)
-        section = (
-            ctrl["smc"]["profiles"][profile or ctrl["smc"].get("default_profile", "unladen")]
-            if kind == "smc"
-            else ctrl["pd"]["axes"]
-        )
-        metrics = flight_metrics(res.metrics[0], model, section, plan, limits)
+        metrics = flight_metrics(res.metrics[0], model, section(ctrl, kind, profile), plan, limits)
         metrics |= {
             "controller": kind,
             "profile": profile if kind == "smc" else None,
