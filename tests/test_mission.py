@@ -12,9 +12,9 @@ from cotsuav.cli import app
 from cotsuav.identification import paper_model, write_model
 from cotsuav.mission import DEFAULT_PATTERN, Mission, MissionConfig, default_scene
 from cotsuav.mission.sensors import Camera, CameraSpec
-from cotsuav.simulation.wind import DrydenWind
 from cotsuav.stages import design_controller
 from cotsuav.vehicles import BuiltinVehicle
+from cotsuav.wind import DrydenWind
 
 from .test_dataset_cli import _one_line_error
 

@@ -13,10 +13,10 @@ from cotsuav.errors import ConfigError
 from cotsuav.experiments import Campaign
 from cotsuav.experiments.runner import acquire, fly_one
 from cotsuav.identification import ModelIdentifier
-from cotsuav.simulation.wind import DrydenWind
 from cotsuav.vehicles import make_vehicle
 from cotsuav.vehicles.rotorpy_params import DEFAULT_ROTORPY_PARAMS, GRAVITY
 from cotsuav.vehicles.rotorpy_vehicle import RotorPyVehicle
+from cotsuav.wind import DrydenWind
 
 # One pytest-xdist worker for the module: its campaign fixture costs 10-30 s, once.
 pytestmark = pytest.mark.xdist_group("rotorpy_vehicle")

@@ -3,7 +3,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cotsuav.simulation.wind import DrydenWind, dryden_parameters
+from cotsuav.wind import DrydenWind, dryden_parameters
 
 
 def test_mean_wind_direction_is_where_it_blows_from():

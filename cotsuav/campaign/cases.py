@@ -4,7 +4,7 @@ Each case draws, independently and uniformly (seeded, :func:`sample_cases`):
 
 * mean wind 0-8 m/s (:data:`WIND_MPS`) from any direction (deg, the direction it blows from),
   with Dryden gusts of intensity 0-2 (the gusts' ``W20`` over the mean wind;
-  :mod:`cotsuav.simulation.wind`);
+  :mod:`cotsuav.wind`);
 * a payload of 0-2 kg the stabilizer is not told about, attached at 0-10 s (an autopilot
   simulator carries it from take-off: ``payload_at_s`` is 0 for ``sitl``);
 * a model error of +-30 % on ``K`` and on ``tau`` per axis: the SMC computes with the wrong

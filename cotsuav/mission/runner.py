@@ -18,8 +18,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..control import build_controller, smc_gains
-from ..simulation.wind import DrydenWind
 from ..vehicles.base import Vehicle
+from ..wind import DrydenWind
 from .scene import BRICK_HEIGHT_M, BRICK_WIDTH_M, BRICKS, CHALLENGE_TIME_S, Brick, Scene, Slot
 from .sensors import Camera, CameraSpec, Gripper
 

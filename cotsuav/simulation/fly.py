@@ -20,7 +20,7 @@ import pandas as pd
 
 from ..errors import ConfigError
 from ..vehicles.base import Vehicle
-from .wind import DrydenWind
+from ..wind import DrydenWind
 
 TAKEOFF, MOVE, LANDED = 0, 1, 2
 TAKEOFF_SPEED_MPS = 1.0

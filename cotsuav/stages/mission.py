@@ -17,8 +17,8 @@ from ..mission.fence import fence_options
 from ..mission.pattern import read_pattern
 from ..mission.runner import PHASES, Mission, MissionConfig
 from ..mission.scene import read_scene
-from ..simulation.wind import DrydenWind
 from ..vehicles import check_vehicle_name, log_options, make_vehicle
+from ..wind import DrydenWind
 from .design import design_controller
 
 

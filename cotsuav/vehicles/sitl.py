@@ -41,6 +41,7 @@ import warnings
 import numpy as np
 
 from ..errors import ConfigError, VehicleError
+from ..wind import dryden_parameters
 from .base import State, Vehicle
 from .launcher import PX4SIH, ArduCopterSITL, SitlProcess
 from .mavlink.options import MavlinkOptions
@@ -54,8 +55,6 @@ START_TIMEOUT_S = 20.0
 def turbulence_mps(wind_speed_mps: float, gust_intensity: float, height_m: float) -> float:
     """The horizontal Dryden turbulence sigma (m/s) of cotsuav's gust model at ``height_m``
     (``W20 = gust_intensity * wind_speed_mps``): what ``SIM_WIND_TURB`` is given."""
-    from ..simulation.wind import dryden_parameters
-
     if wind_speed_mps <= 0 or gust_intensity <= 0:
         return 0.0
     return float(dryden_parameters(height_m, gust_intensity * wind_speed_mps)["u"][0])
