@@ -88,3 +88,14 @@ def test_noise_is_seeded():
 def test_unknown_vehicle_is_a_config_error():
     with pytest.raises(ConfigError, match="unknown vehicle"):
         make_vehicle("nope")
+
+
+def test_model_vehicle_takes_transfer_functions_not_a_file(tmp_path):
+    with pytest.raises(ConfigError, match="mapping axis -> transfer function"):
+        make_vehicle("model", models=str(tmp_path / "model.json"))
+    v = make_vehicle("model", models={a: first_order(1.0, 0.1) for a in "xyz"})
+    v.reset()
+    v.command(np.array([[1.0, 0.0, 0.0]]))
+    for _ in range(50):  # 1 s, ten time constants
+        s = v.step()
+    assert abs(s.velocity[0, 0] - 1.0) < 0.01

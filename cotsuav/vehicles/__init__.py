@@ -4,7 +4,7 @@
 
 * ``builtin`` -- the reduced-order COTS multirotor (fast, vectorised over ``n``);
 * ``model`` -- per-axis transfer functions simulated exactly (option ``models``: a dict of
-  ``control.TransferFunction`` or a model-file path), vectorised too;
+  ``control.TransferFunction``), vectorised too;
 * ``rotorpy`` -- a heavy-lift quadrotor on RotorPy's 6-DOF physics behind an opaque stabilizer
   (option ``params``: a :class:`~cotsuav.vehicles.rotorpy_params.RotorPyParams`); one vehicle
   per instance, so ``n`` must be 1. Needs the ``rotorpy`` extra; imported only when asked for;
@@ -72,12 +72,13 @@ def make_vehicle(name: str, n: int = 1, seed: int | None = None, **options: obje
         return BuiltinVehicle(n=n, params=params, seed=seed)  # type: ignore[arg-type]
     if name == "model":
         models = options.pop("models", None)
-        if models is None:
-            raise ConfigError("model vehicle: needs models (transfer functions or a model file)")
+        # Transfer functions only: a model file is the identification stage's to read
+        # (cotsuav.identification.load_model), and the vehicles sit below it.
         if not isinstance(models, dict):
-            from ..identification.model_file import load_model
-
-            models = load_model(models)  # type: ignore[arg-type]
+            raise ConfigError(
+                "model vehicle: needs models, a mapping axis -> transfer function "
+                "(a model file: cotsuav.identification.load_model(path))"
+            )
         return ModelVehicle(models, n=n, seed=seed, **options)  # type: ignore[arg-type]
     if name == "rotorpy":
         from .rotorpy_params import DEFAULT_ROTORPY_PARAMS
