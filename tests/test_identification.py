@@ -11,6 +11,7 @@ from cotsuav.dataset import iter_runs
 from cotsuav.experiments import Campaign
 from cotsuav.identification import ModelIdentifier, frequency_response, lti_check, lti_gate
 from cotsuav.identification.parameters import cutoff_frequency
+from cotsuav.validation import validate
 from cotsuav.validation.validate import validate_runs
 from cotsuav.vehicles import BuiltinParams
 
@@ -182,6 +183,33 @@ def test_arducopter_sitl_z_in_turbulence_validates_per_step():
 def dipole(k: float, tau: float, slow: float, zero: float) -> ct.TransferFunction:
     """``K (1 + zero s) / ((1 + tau s)(1 + slow s))``."""
     return ct.tf([k * zero, k], [tau * slow, tau + slow, 1.0])
+
+
+def velocity_pid_on_drag(kp: float, ki: float, kd: float, drag: float) -> ct.TransferFunction:
+    """A velocity loop as PX4 closes it: ``a = kp e + ki int e - kd dv/dt`` (m/s^2) on a
+    vehicle with linear drag ``drag`` (1/s), behind a 0.08 s attitude lag."""
+    loop = ct.tf([kp, ki], [1.0 + kd, kp + drag, ki])
+    return loop * ct.tf([1.0], [0.08, 1.0])
+
+
+def test_px4s_velocity_loop_is_a_dipole_on_both_axes_from_the_autopilot_campaign():
+    # PX4's defaults (MPC_XY_VEL_P/I/D_ACC 1.8, 0.4, 0.2; MPC_Z_VEL_P/I_ACC 4, 2) on SIH's drag
+    # (SIH_KDV 1 N s/m on 1 kg): x is a pair of 0.69 (zero 4.5 s, pole 6.5 s), z one of 0.88
+    # (zero 2 s, pole 2.3 s), both of unit gain: the integrator's.
+    x = velocity_pid_on_drag(1.8, 0.4, 0.2, 1.0)
+    z = velocity_pid_on_drag(4.0, 2.0, 0.0, 1.0)
+    camp = Campaign.for_autopilot(axes=("x", "z"), quick=True)
+    df = tf_dataset({"x": x, "y": x, "z": z}, camp, noise=0.01, delay_s=0.1)
+    model = _model(df, n_bootstrap=0)
+    report = validate(model, df)[0]["axes"]
+    for axis, zero, slow in (("x", 4.5, 6.54), ("z", 2.0, 2.28)):
+        e = model["axes"][axis]
+        assert e["structure"] == "first_order_dipole", axis
+        assert e["dipole_zero_s"] / e["dipole_pole_s"] == pytest.approx(zero / slow, rel=0.06)
+        assert e["gain"] == pytest.approx(1.0, rel=0.06), axis
+        err = e["step_error"]
+        assert err["first_order_dipole"] < 0.5 * err["first_order"], (axis, err)
+        assert report[axis]["mean_mapd_pct"] < 2.5, (axis, report[axis])
 
 
 def test_a_slow_dipole_is_chosen_on_held_out_runs_and_recovered():

@@ -145,15 +145,15 @@ def test_the_autopilot_campaign_stays_well_inside_the_fence_and_speed_limits(qui
             assert path.min() >= o.min_height_m + 2.0 - 1e-9  # (rounding of the sum)
             assert path.max() <= o.fence_height_m - 2.5 + 1e-9
         else:
-            assert np.abs(path).max() <= 0.35 * o.fence_xy_m, e.run
+            assert np.abs(path).max() <= 0.65 * o.fence_xy_m, e.run
         if e.kind == "step":  # out and back: it ends near where it started
             assert abs(path[-1] - path[0]) <= 0.05 * e.travel_m()
     minutes = camp.flight_time_s() / 60
     runs_and_rests = minutes + len(exps) * 10 / 60  # ~10 s to return and rest before a run
     if quick:
-        assert 6 <= minutes <= 12 and runs_and_rests <= 20
+        assert 6 <= minutes <= 16 and runs_and_rests <= 25
     else:
-        assert 20 <= minutes <= 30 and runs_and_rests <= 45
+        assert 20 <= minutes <= 32 and runs_and_rests <= 45
 
 
 def test_acquire_on_a_session_vehicle_flies_the_autopilot_campaign(monkeypatch, tmp_path):

@@ -96,6 +96,8 @@ class Campaign:
     min_sine_s: float = 12.0
     step_at_s: float = 1.0
     step_hold_s: float = 10.0
+    #: Hold of the z steps (s); None: ``step_hold_s``.
+    step_hold_z_s: float | None = None
     sample_rate_hz: float = SAMPLE_RATE_HZ
     #: Steps go out and back: ``+h`` for ``step_hold_s``, then ``-h`` for as long.
     step_out_and_back: bool = False
@@ -117,22 +119,30 @@ class Campaign:
         slowest sine travels at most 2 A / omega = 5 m; steps out and back of 1.5, 2 and 2.5 m/s
         (z: 0.7, 0.85 and 1 m/s; the reversal asks for twice that, so the acceleration limit
         shows, and the largest holds it long enough, about 2 s, to tell it from the jerk limit)
-        held 5 s each way, at most 12.5 m out. The smallest step is no smaller: an autopilot's
-        velocity estimate wanders by about 0.1 m/s (PX4 SIH), which no model follows, and on a 1
-        m/s step that alone left 12 % MAPD for the best fit of the run itself in one recording
-        (see the README). Every run is centred on a point 5 m above the take-off point, so
-        nothing goes further than 6.3 m from it horizontally (the default geofence is +-20 m) or
-        outside 2.5-7.5 m of height (fence 0.5-10 m), and no command exceeds 2.5 m/s (limits 5
-        m/s horizontal, 3 m/s vertical). Flight time: about 27 min of runs (``quick``: 12 min),
-        see :meth:`flight_time_s`, plus the return to the start point and the rest there before
-        each run.
+        held 10 s each way on x/y (at most 25 m out) and 5 s on z (at most 5 m). The x/y holds
+        are that long because a velocity loop with an integrator creeps for seconds after its
+        fast rise: PX4's (P 1.8, I 0.4 m/s^2 per m/s) on SIH's linear drag (1 /s) is a
+        pole-zero pair near 6.5 and 4.5 s, and with 5 s holds the steps saw too little of it to
+        pin it down (a recording with 10 s holds validated within 5 % mean MAPD, the earlier
+        ones with 5 s at 6.6-13.5 %; see the README); z's pair is faster (about 2.3 and 2 s),
+        and 10 s out and back would leave the height range below. For the same pair every sine
+        rests ``settle_s`` = 10 s before its analysed periods. The smallest step is no smaller:
+        an autopilot's velocity estimate wanders by about 0.1 m/s (PX4 SIH), which no model
+        follows, and on a 1 m/s step that alone left 12 % MAPD for the best fit of the run
+        itself in one recording. Every run is centred on a point 5 m above the take-off point,
+        so nothing goes further than 12.5 m from it horizontally (the default geofence is +-20
+        m) or outside 2.5-7.5 m of height (fence 0.5-10 m), and no command exceeds 2.5 m/s
+        (limits 5 m/s horizontal, 3 m/s vertical). Flight time: see :meth:`flight_time_s`, plus
+        the return to the start point and the rest there before each run.
         """
         common = dict(
             axes=axes,
             step_at_s=1.0,
             step_out_and_back=True,
             start_height_m=5.0,
-            settle_s=5.0,
+            settle_s=10.0,
+            step_hold_s=10.0,
+            step_hold_z_s=5.0,
         )
         if quick:
             return cls(
@@ -143,7 +153,6 @@ class Campaign:
                 step_heights_z=AUTOPILOT_STEPS_Z,
                 periods=2,
                 min_sine_s=8.0,
-                step_hold_s=5.0,
                 **common,
             )
         return cls(
@@ -154,7 +163,6 @@ class Campaign:
             step_heights_z=AUTOPILOT_STEPS_Z,
             periods=4,
             min_sine_s=12.0,
-            step_hold_s=5.0,
             **common,
         )
 
@@ -191,10 +199,13 @@ class Campaign:
                             Experiment(f"{axis}-sine-w{i:02d}-a{a:g}", "sine", axis, a, w, length)
                         )
                     )
-        back = self.step_at_s + self.step_hold_s
-        end = back + (self.step_hold_s if self.step_out_and_back else 0.0)
         for axis in self.axes:
             heights = self.step_heights_z if axis == "z" else self.step_heights_xy
+            hold = self.step_hold_s
+            if axis == "z" and self.step_hold_z_s is not None:
+                hold = self.step_hold_z_s
+            back = self.step_at_s + hold
+            end = back + (hold if self.step_out_and_back else 0.0)
             for h in heights:
                 e = Experiment(
                     f"{axis}-step-{h:g}",

@@ -67,11 +67,13 @@ ZETA_RANGE = (0.05, 5.0)
 #: over seconds to a lower level) is left to the first order.
 DIPOLE_RATIO = (0.05, 1.0)
 #: A dipole is chosen only when its zero and pole differ by more than this factor: a smaller
-#: pair moves a step by less than a fifth of its height, slowly, which the first order's
-#: gain absorbs and the design's margin covers (the built-in vehicle's PI pair, a ratio of
-#: 1.13 and a lead, is the paper's "unmodelled dynamics"; PX4 SIH's velocity integrator is
-#: 0.75-0.8).
-DIPOLE_MIN_RATIO = 1.2
+#: pair moves a step by less than a tenth of its height, slowly, which the first order's gain
+#: absorbs and the design's margin covers (the built-in vehicle's PI pair, a ratio of 1.13 and
+#: a lead, is the paper's "unmodelled dynamics"). PX4's z velocity loop (P 4, I 2 on SIH's
+#: drag of 1/s) is a lag pair of 0.88 (zero 2 s, pole 2.3 s): at 1.2 it was left to the first
+#: order, which missed its steps' creep (a model of that loop: 3.5 % MAPD against 1.7 % with
+#: the pair; its x pair is 0.69).
+DIPOLE_MIN_RATIO = 1.1
 
 
 #: The packed parameters of each structure, in order (what ``fixed`` names).
