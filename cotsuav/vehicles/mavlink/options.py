@@ -64,11 +64,9 @@ class MavlinkOptions:
     takeoff_timeout_s, land_timeout_s, reset_timeout_s : float
         Longest take-off, landing (until disarmed) and return to a start point (s).
     settle_s : float
-        Time at rest before each run (s), on a zero-velocity command (the run's own mode) once
-        the vehicle has arrived at the start point.
+        Time at rest at the start point before each run (s).
     settle_tolerance_m : float
-        Distance to the start point counted as arrived there (m); resting, the vehicle may
-        drift three times that from it.
+        Distance to the start point counted as there (m).
     signing_key_file : str or None
         File with the MAVLink 2 signing key: 64 hex digits, or a passphrase (SHA-256 of it).
     signing_key_env : str
