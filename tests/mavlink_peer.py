@@ -52,31 +52,31 @@ def truth(sim: SimulatedAutopilot) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
 @contextmanager
 def telemetry_holes(sim: SimulatedAutopilot, count: int, hole_s: float = 0.2, after_s: float = 0.5):
     """Pause the peer's telemetry for ``hole_s`` (s), ``after_s`` into each of the first
-    ``count`` runs (a run starts at the first non-zero velocity setpoint after position
-    setpoints, i.e. after a ``reset()``); yields a list that counts the holes made."""
+    ``count`` runs (a run starts at the first non-zero velocity setpoint after a ``reset()``:
+    after position setpoints, or after the rest's zero-velocity ones when the vehicle was at
+    the start point already); yields a list that counts the holes made."""
     made: list[int] = []
     stop = threading.Event()
 
     def watch() -> None:
-        seen, after_position = 0, False
+        seen, after_position, zeros = 0, False, 0
         while not stop.is_set() and len(made) < count:
             rows = sim.setpoints()
-            for r in rows[seen:]:
-                if r.fields["type_mask"] & 0b111000:  # a position setpoint: a reset
-                    after_position = True
-                elif after_position and np.abs(r.fields["velocity_ned"]).max() > 0.02:
-                    after_position = False
-                    stop.wait(after_s)
-                    sim.telemetry_paused = True
-                    stop.wait(hole_s)
-                    sim.telemetry_paused = False
-                    made.append(r.time_boot_ms)
-                    break
-            else:
-                seen = len(rows)
+            if seen >= len(rows):
                 stop.wait(0.02)
                 continue
-            seen = len(sim.setpoints())
+            r, seen = rows[seen], seen + 1  # every setpoint in order, none skipped
+            velocity = np.asarray(r.fields["velocity_ned"])
+            zeros = zeros + 1 if not velocity.any() else 0  # exact zeros: a rest, not a sine
+            if r.fields["type_mask"] & 0b111000 or zeros >= 2:  # a reset
+                after_position = True
+            elif after_position and np.abs(velocity).max() > 0.02:
+                after_position = False
+                stop.wait(after_s)
+                sim.telemetry_paused = True
+                stop.wait(hole_s)
+                sim.telemetry_paused = False
+                made.append(r.time_boot_ms)
 
     thread = threading.Thread(target=watch, daemon=True)
     thread.start()

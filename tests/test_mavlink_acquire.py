@@ -13,7 +13,7 @@ from cotsuav.experiments import Campaign, Experiment, acquire, fly_timed
 from cotsuav.vehicles import make_vehicle
 from cotsuav.vehicles.mavlink.options import MavlinkOptions
 
-from .mavlink_peer import FAST, peer, telemetry_holes, velocity_setpoints
+from .mavlink_peer import FAST, peer, telemetry_holes, truth, velocity_setpoints
 
 TELEMETRY_HZ = 50.0
 
@@ -114,7 +114,7 @@ def test_a_run_still_bad_after_two_retries_is_left_out_and_named():
             df = acquire(SMALL, vehicle=f"mavlink:{sim.url}", **FAST)
     assert len(holes) == 3
     texts = [str(w.message) for w in caught]
-    assert sum("flying it again" in t for t in texts) == 2
+    assert sum("flying it again" in t for t in texts) == 2, texts
     assert any("'y-sine-w00-a0.5' left out after 3 attempts" in t for t in texts), texts
     assert any("1 of 2 runs left out: y-sine-w00-a0.5" in t for t in texts), texts
     df = validate_dataset(df, "mavlink")  # the file identify reads passes the checks
@@ -203,7 +203,7 @@ def test_a_run_whose_start_point_is_not_reached_in_time_is_flown_again(monkeypat
     from cotsuav.errors import NotSettled
     from cotsuav.vehicles.mavlink.vehicle import MavlinkVehicle
 
-    real, calls = MavlinkVehicle._settle_at, []
+    real, calls = MavlinkVehicle._rest_at, []
 
     def wandering(self, target_ned):
         calls.append(1)
@@ -211,10 +211,74 @@ def test_a_run_whose_start_point_is_not_reached_in_time_is_flown_again(monkeypat
             raise NotSettled(f"mavlink:{self.url}: not at rest at the start point within 60 s")
         return real(self, target_ned)
 
-    monkeypatch.setattr(MavlinkVehicle, "_settle_at", wandering)
+    monkeypatch.setattr(MavlinkVehicle, "_rest_at", wandering)
     notes: list[str] = []
     with peer() as sim:
         df = acquire(SMALL, vehicle=f"mavlink:{sim.url}", note=notes.append, **FAST)
     assert len(notes) == 1 and "not at rest at the start point" in notes[0], notes
     assert "retry 1 of 2" in notes[0]
     assert _ids(validate_dataset(df, "mavlink")) == [e.run for e in SMALL.experiments()]
+
+
+def _last_setpoint_before_run(sim) -> str:
+    """The kind ("position" or "velocity") of the last setpoint the peer took."""
+    return "velocity" if not sim.setpoints()[-1].fields["type_mask"] & 0b111000 else "position"
+
+
+def test_a_run_starts_at_rest_on_zero_velocity_though_the_position_hold_swings():
+    # PX4 SIH's position hold can swing through its point at up to 0.9 m/s; the peer's swings
+    # at about 0.34 m/s and 0.33 m about its point (0.6 m/s of swing on its position gain of
+    # 1.5 /s), never within 0.15 m and below 0.2 m/s at once, so no rest on position setpoints
+    # would do. With rest "auto" the first reset gives the hold hold_rest_s, warns once, and
+    # every rest from then on is on a zero-velocity command, where the vehicle stops.
+    from cotsuav.vehicles.mavlink.frames import enu_to_ned, ned_to_enu
+
+    with peer(hold_swing_mps=0.6) as sim:
+        with make_vehicle(f"mavlink:{sim.url}", hold_rest_s=2.0, **FAST) as v:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                v.reset(np.array([0.0, 0.0, 1.0]))
+                first = _last_setpoint_before_run(sim)
+                target = v._origin_ned + enu_to_ned(np.array([0.0, 0.0, 1.0]))
+                v.link.stream_position(target)  # hold the point on position setpoints for 8 s
+                started = sim.time_boot_ms
+                v.link.wait_for(lambda: sim.time_boot_ms - started >= 8000, 20.0)
+                t, pos, vel, _, _ = truth(sim)
+                state = v.reset(np.array([1.0, 0.5, 1.0]))
+                second = _last_setpoint_before_run(sim)
+                rested_at = sim.time_boot_ms
+    hold = (t * 1e3 >= started + 2000) & (t * 1e3 < started + 8000)
+    offset = np.linalg.norm(pos[hold] - ned_to_enu(target), axis=1)
+    speed = np.linalg.norm(vel[hold], axis=1)
+    assert speed.max() >= 0.3 and offset.max() >= 0.25
+    assert not np.any((offset <= FAST["settle_tolerance_m"]) & (speed <= 0.2))
+    texts = [str(w.message) for w in caught]
+    assert sum("did not come to rest" in m for m in texts) == 1, texts
+    assert first == second == "velocity"
+    assert np.linalg.norm(state.velocity[0]) <= 0.2  # the run starts at rest
+    # resting, it may drift three tolerances; then at most 0.2 m/s until the run's slot (0.1 s)
+    far = np.linalg.norm(state.position[0] - [1.0, 0.5, 1.0])
+    assert far <= 3 * FAST["settle_tolerance_m"] + 0.2 * 0.1
+    assert rested_at - started < 8000 + 10000  # well within the reset timeout
+
+
+@pytest.mark.parametrize("rest", ["auto", "hold"])
+def test_a_position_hold_that_rests_is_where_a_run_starts(rest):
+    # ArduCopter's velocity mode keeps correcting the position error left at the start of a
+    # zero-velocity rest (0.15 m/s into the run on SITL): a hold that comes to rest is kept.
+    with peer() as sim:
+        with make_vehicle(f"mavlink:{sim.url}", rest=rest, **FAST) as v:
+            with warnings.catch_warnings():
+                warnings.simplefilter("error")
+                for point in ([0.0, 0.0, 1.0], [1.5, -1.0, 1.2]):
+                    state = v.reset(np.array(point))
+                    assert _last_setpoint_before_run(sim) == "position"
+                    assert np.linalg.norm(state.position[0] - point) <= FAST["settle_tolerance_m"]
+                    assert np.linalg.norm(state.velocity[0]) <= 0.2
+
+
+def test_an_unknown_rest_is_refused():
+    from cotsuav.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="rest must be one of auto, hold, velocity"):
+        MavlinkOptions(rest="sometimes")

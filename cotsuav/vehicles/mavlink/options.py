@@ -21,6 +21,8 @@ from ...errors import ConfigError
 KEY_ENV = "COTSUAV_MAVLINK_KEY"
 #: Highest setpoint rate (Hz) the backend sends.
 MAX_RATE_HZ = 50.0
+#: Where a vehicle may rest before a run (:attr:`MavlinkOptions.rest`).
+REST_MODES = ("auto", "hold", "velocity")
 
 
 @dataclass(frozen=True)
@@ -64,9 +66,19 @@ class MavlinkOptions:
     takeoff_timeout_s, land_timeout_s, reset_timeout_s : float
         Longest take-off, landing (until disarmed) and return to a start point (s).
     settle_s : float
-        Time at rest at the start point before each run (s).
+        Time at rest before each run (s), after the flight to the start point.
     settle_tolerance_m : float
-        Distance to the start point counted as there (m).
+        Distance to the start point counted as there (m); resting on a zero-velocity command,
+        the vehicle may drift three times that from it.
+    rest : str
+        Where the vehicle rests before a run: ``"hold"``, on the position hold at the start
+        point (within ``settle_tolerance_m``); ``"velocity"``, on a zero-velocity command (the
+        run's own mode) once it has arrived there; ``"auto"`` (default), on the hold until one
+        does not come to rest within ``hold_rest_s`` of arriving, on zero velocity from then
+        on. ArduCopter's hold rests, and its velocity mode keeps correcting the position error
+        of a zero-velocity rest into the run; PX4 SIH's hold swings about its point.
+    hold_rest_s : float
+        How long (s) ``"auto"`` waits for the position hold to rest before it gives up on it.
     signing_key_file : str or None
         File with the MAVLink 2 signing key: 64 hex digits, or a passphrase (SHA-256 of it).
     signing_key_env : str
@@ -95,6 +107,8 @@ class MavlinkOptions:
     reset_timeout_s: float = 60.0
     settle_s: float = 2.0
     settle_tolerance_m: float = 0.3
+    rest: str = "auto"
+    hold_rest_s: float = 20.0
     signing_key_file: str | None = None
     signing_key_env: str = KEY_ENV
     source_system: int = 255
@@ -117,11 +131,16 @@ class MavlinkOptions:
             "command_timeout_s",
             "connect_timeout_s",
             "settle_tolerance_m",
+            "hold_rest_s",
             "fence_xy_m",
         )
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ConfigError(f"mavlink: {name} must be > 0, got {getattr(self, name)}")
+        if self.rest not in REST_MODES:
+            raise ConfigError(
+                f"mavlink: rest must be one of {', '.join(REST_MODES)}, got {self.rest!r}"
+            )
         if not 0 <= self.min_height_m < self.altitude_m < self.fence_height_m:
             raise ConfigError(
                 "mavlink: need 0 <= min_height_m < altitude_m < fence_height_m, got "

@@ -54,6 +54,8 @@ AUTOPILOT_PARAMS = replace(
     jerk_limit_mps3=(5.0, 5.0, 5.0),
 )
 _GIMBAL_COMPONENT = 154
+#: Period of the position hold's swing (``PeerConfig.hold_swing_mps``, s).
+HOLD_SWING_PERIOD_S = 6.0
 
 
 @dataclass
@@ -76,6 +78,10 @@ class PeerConfig:
     land_mps: float = 1.5
     position_gain: float = 1.5
     position_speed_mps: float = 2.0
+    #: A position hold that never comes to rest (PX4 SIH's swings on its wandering estimate):
+    #: this much velocity (m/s) along East added to every position setpoint's command,
+    #: swinging with a period of :data:`HOLD_SWING_PERIOD_S`.
+    hold_swing_mps: float = 0.0
     setpoint_timeout_s: float | None = None  # default: ArduPilot 3 s, PX4 1 s
     gimbal_heartbeat: bool = True
     heartbeat_hz: float = 1.0
@@ -388,6 +394,8 @@ class SimulatedAutopilot:
         if kind == "position":
             self._target_enu = value
             cmd = self._toward(pos, value)
+            phase = 2 * math.pi * self.time_boot_ms / 1e3 / HOLD_SWING_PERIOD_S
+            cmd[0] += self.cfg.hold_swing_mps * math.sin(phase)
         else:
             cmd = value.copy()
             if on_ground and not self.px4:  # ArduCopter needs a take-off to leave the ground
