@@ -1,16 +1,27 @@
 """The offset (s) between the local monotonic clock and the autopilot's clock since boot.
 
-Estimated from the telemetry as the lower envelope of ``receive time - time_boot``: a sample
-is never received before it is stamped, and the earliest arrival is the one the link delayed
-least. The estimate creeps upward by :data:`CREEP_S` per sample so it follows a clock drift,
-and restarts from the sample when the offset rises more than :data:`RESET_S` above it (the
-autopilot's clock fell behind ours: a real-time simulator slowed down, or paused).
+Estimated from the telemetry as the lower envelope of ``receive time - time_boot`` over the
+last :data:`WINDOW_S`: a sample is never received before it is stamped, and the earliest
+arrival is the one the link delayed least. The envelope is a line, not a level: a simulator
+that runs slower than real time makes the offset grow steadily (PX4 SIH ran at 0.969 of real
+time on an idle two-core machine, 31 ms/s), so the offset's rate is fitted over the window
+and every sample's delay is read after taking that trend out. The estimate restarts from the
+sample when the offset rises more than :data:`RESET_S` above it (the autopilot's clock fell
+behind ours at once: a paused simulator).
 """
 
 from __future__ import annotations
 
-#: Upward creep (s per sample) of the estimate, so it follows clock drift.
-CREEP_S = 1e-4
+from collections import deque
+
+import numpy as np
+
+#: Span (s of local time) of the samples the envelope is taken over.
+WINDOW_S = 10.0
+#: Shortest span (s) over which the offset's rate is fitted; over less it is taken as zero.
+MIN_RATE_SPAN_S = 2.0
+#: Largest rate (s per s) believed: a clock running at 0.5-1.5 of real time.
+MAX_RATE = 0.5
 #: How far (s) the offset may rise above its estimate before the estimate restarts.
 RESET_S = 0.25
 
@@ -19,12 +30,17 @@ class ClockOffset:
     """Lower-envelope estimate of ``local time - autopilot time`` (module docstring)."""
 
     def __init__(self) -> None:
-        #: The estimate (s), None before the first sample or after a restart.
+        #: The estimate (s) at the newest sample, None before the first or after a restart.
         self.value: float | None = None
+        #: The offset's rate (s per s of local time): how much slower the autopilot runs.
+        self.rate = 0.0
+        self._samples: deque[tuple[float, float]] = deque()
 
     def reset(self) -> None:
         """Forget the estimate (the autopilot rebooted: its clock restarted)."""
         self.value = None
+        self.rate = 0.0
+        self._samples.clear()
 
     def update(self, received_s: float, time_boot_s: float) -> bool:
         """Take one sample received at ``received_s`` (local, s) stamped ``time_boot_s``
@@ -32,8 +48,18 @@ class ClockOffset:
         behind: a schedule kept on that clock must restart too)."""
         cand = received_s - time_boot_s
         restarted = self.value is not None and cand - self.value > RESET_S
-        if restarted or self.value is None or cand < self.value:
-            self.value = cand
-        else:
-            self.value += CREEP_S
+        if restarted:
+            self._samples.clear()
+        self._samples.append((received_s, cand))
+        while received_s - self._samples[0][0] > WINDOW_S:
+            self._samples.popleft()
+        t, d = np.array(self._samples).T
+        t = t - t[-1]
+        self.rate = 0.0
+        if -t[0] >= MIN_RATE_SPAN_S:  # least-squares slope of d over t
+            tc = t - t.mean()
+            slope = float(np.dot(tc, d - d.mean()) / np.dot(tc, tc))
+            self.rate = float(np.clip(slope, -MAX_RATE, MAX_RATE))
+        # every sample's delay carried forward to now along the trend; the least is the link's
+        self.value = float(np.min(d - self.rate * t))
         return restarted
