@@ -438,3 +438,19 @@ def test_outputs_have_the_usual_file_mode(tmp_path, quick_builtin_file):
 def test_report_of_an_empty_folder_is_a_one_line_error(tmp_path):
     _one_line_error(_run("report", str(tmp_path)), str(tmp_path), "no model.json")
     assert not (tmp_path / "report.html").exists()
+
+
+def test_a_warning_on_the_command_line_is_one_line_without_a_source_path(capsys):
+    import warnings
+
+    from cotsuav.cli import friendly
+
+    @friendly
+    def verb() -> int:
+        warnings.warn("the position hold did not come to rest", stacklevel=2)
+        return 7
+
+    assert verb() == 7
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert lines == ["warning: the position hold did not come to rest"], lines
+    assert warnings.showwarning.__module__ == "warnings"  # put back after the verb
