@@ -20,8 +20,9 @@ import numpy as np
 WINDOW_S = 10.0
 #: Shortest span (s) over which the offset's rate is fitted; over less it is taken as zero.
 MIN_RATE_SPAN_S = 2.0
-#: Largest rate (s per s) believed: a clock running at 0.5-1.5 of real time.
-MAX_RATE = 0.5
+#: The rates (s per s) believed: an autopilot clock running at 0-100 times real time (a
+#: simulator sped up runs faster: ArduCopter SITL's ``--speedup 5`` is a rate of -4).
+RATE_RANGE = (-99.0, 1.0)
 #: How far (s) the offset may rise above its estimate before the estimate restarts.
 RESET_S = 0.25
 
@@ -35,6 +36,14 @@ class ClockOffset:
         #: The offset's rate (s per s of local time): how much slower the autopilot runs.
         self.rate = 0.0
         self._samples: deque[tuple[float, float]] = deque()
+
+    def at(self, local_s: float) -> float | None:
+        """The estimate at local time ``local_s`` (s): carried from the newest sample along
+        the rate (a simulator at 5 times real time moves 80 ms of its clock between two
+        samples 20 ms apart of ours)."""
+        if self.value is None:
+            return None
+        return self.value + self.rate * (local_s - self._samples[-1][0])
 
     def reset(self) -> None:
         """Forget the estimate (the autopilot rebooted: its clock restarted)."""
@@ -59,7 +68,7 @@ class ClockOffset:
         if -t[0] >= MIN_RATE_SPAN_S:  # least-squares slope of d over t
             tc = t - t.mean()
             slope = float(np.dot(tc, d - d.mean()) / np.dot(tc, tc))
-            self.rate = float(np.clip(slope, -MAX_RATE, MAX_RATE))
+            self.rate = float(np.clip(slope, *RATE_RANGE))
         # every sample's delay carried forward to now along the trend; the least is the link's
         self.value = float(np.min(d - self.rate * t))
         return restarted

@@ -174,8 +174,8 @@ class Link:
 
     @property
     def _offset(self) -> float | None:
-        """The clock offset estimate (s, :mod:`.clock`): local time minus autopilot time."""
-        return self._clock.value
+        """The clock offset estimate now (s, :mod:`.clock`): local time minus autopilot time."""
+        return self._clock.at(time.monotonic())
 
     # -- main-thread API ------------------------------------------------------------
     def wait_for(self, predicate, timeout: float) -> bool:
