@@ -180,6 +180,25 @@ def test_arducopter_sitl_z_in_turbulence_validates_per_step():
     assert e["accel_limit_mps2"] == pytest.approx(0.7, rel=0.2)  # WPNAV_ACCEL_Z / 100
 
 
+def test_px4_sih_z_is_its_velocity_loops_dipole_and_validates_per_step():
+    # Recorded by `acquire` on PX4 SIH at its defaults (quick x/z, z kept; 2026-12-18). Its z
+    # loop (MPC_Z_VEL_P/I_ACC 4 / 2 on SIH's drag of 1/s) is a lag pair of 0.88 with unit gain:
+    # the dipole cuts the step error by 11 % here, and a first order in its place (K 0.91)
+    # validated at 5.5 / 7.7 % (DIPOLE_STEP_GAIN).
+    from pathlib import Path
+
+    from cotsuav.dataset import read_dataset
+
+    df = read_dataset(Path(__file__).parent / "data" / "px4_sih_z_quick.parquet")
+    model = _model(df, n_bootstrap=0)
+    e = model["axes"]["z"]
+    assert e["structure"] == "first_order_dipole", e["step_error"]
+    assert e["gain"] == pytest.approx(1.0, abs=0.03)  # the integrator's
+    assert 0.8 < e["dipole_zero_s"] / e["dipole_pole_s"] < 0.95
+    v = validate(model, df)[0]["axes"]["z"]
+    assert v["mean_mapd_pct"] <= 5.0 and v["max_mapd_pct"] <= 10.0
+
+
 def dipole(k: float, tau: float, slow: float, zero: float) -> ct.TransferFunction:
     """``K (1 + zero s) / ((1 + tau s)(1 + slow s))``."""
     return ct.tf([k * zero, k], [tau * slow, tau + slow, 1.0])

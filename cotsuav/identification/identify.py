@@ -37,7 +37,6 @@ from ..errors import DataError
 from .bootstrap import DEFAULT_DRAWS, bootstrap
 from .entry import named
 from .fit import (
-    ORDER_GAIN,
     ZERO_MAX_ZETA,
     Fit,
     choose_structure,
@@ -66,6 +65,13 @@ MIN_GATED_FREQS = 3
 LIMIT_GATE_FRACTION = 0.9
 #: The order the steps overrule the sines' choice with needs this share of its step error.
 STEP_ORDER_GAIN = 0.9
+#: The slow dipole the steps show is kept when its step error is below this share of the
+#: chosen order's. It is fitted on those steps, so it needs a margin, though a smaller one
+#: than :data:`~.fit.ORDER_GAIN`: its pair must also be significant, and the
+#: loops it stands for are made of it (PX4 SIH's z velocity PID on its drag, a pair of 0.88;
+#: at 0.8 one recording's z, whose dipole cut the step error by 11 %, was a first order of
+#: K 0.91 for a loop with an integrator, 5.5 / 7.7 % MAPD against 4.8 / 5.9 % with the pair).
+DIPOLE_STEP_GAIN = 0.9
 OTHER_ORDER = {"first_order": "second_order", "second_order": "first_order"}
 
 
@@ -326,7 +332,7 @@ def _dipole_by_steps(
         errors["steps_out_of_linear_range"] = nonlinear
     if pair is None or not significant_dipole(pair.params):
         return fit, errors
-    better = errors["first_order_dipole"] < ORDER_GAIN * errors[fit.structure]
+    better = errors["first_order_dipole"] < DIPOLE_STEP_GAIN * errors[fit.structure]
     return (pair if better else fit), errors
 
 

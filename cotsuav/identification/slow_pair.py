@@ -13,7 +13,7 @@ and ``a``. So:
 2. ``K``, ``tau`` and ``d`` are refitted on the sines holding the pair; twice.
 
 The step runs are held out of the sine fit, so their error is the criterion: the dipole is
-chosen when its step error is below ``ORDER_GAIN`` times the sine-chosen structure's and its
+chosen when its step error is below ``DIPOLE_STEP_GAIN`` times the chosen structure's and its
 pair is significant (:func:`~cotsuav.identification.fit.significant_dipole`).
 """
 
