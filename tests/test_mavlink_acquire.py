@@ -282,3 +282,36 @@ def test_an_unknown_rest_is_refused():
 
     with pytest.raises(ConfigError, match="rest must be one of auto, hold, velocity"):
         MavlinkOptions(rest="sometimes")
+
+
+def test_telemetry_lost_while_waiting_for_a_hold_to_rest_lands_without_turning_to_velocity():
+    # A hold that does not rest and a link that went quiet look alike to the wait; the lost
+    # link is a safety stop (hold, land), not a reason to rest on zero velocity.
+    import threading
+    import time
+
+    from cotsuav.errors import SafetyStop
+    from cotsuav.vehicles.mavlink.frames import enu_to_ned
+
+    with peer(hold_swing_mps=0.6) as sim:
+        v = make_vehicle(f"mavlink:{sim.url}", hold_rest_s=1.5, **FAST)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            v.reset(np.array([0.0, 0.0, 1.0]))  # the hold swings: from now on rests on velocity
+            v._rest_on_velocity = False  # as a vehicle whose hold has not failed yet
+            target = v._origin_ned + enu_to_ned(np.array([0.5, 0.0, 1.0]))
+
+            def cut_once_there() -> None:  # the telemetry stops once the vehicle has arrived
+                arrived = v._arrived(target)
+                while not arrived():
+                    time.sleep(0.005)
+                sim.telemetry_paused = True
+
+            threading.Thread(target=cut_once_there, daemon=True).start()
+            with pytest.raises(SafetyStop, match="telemetry lost while resting"):
+                v.reset(np.array([0.5, 0.0, 1.0]))
+            sim.telemetry_paused = False
+            v.close()
+        assert not sim.armed  # landed
+    texts = [str(w.message) for w in caught]
+    assert sum("did not come to rest" in m for m in texts) == 1, texts  # the first reset's only

@@ -37,6 +37,7 @@ from ..errors import DataError
 from .bootstrap import DEFAULT_DRAWS, bootstrap
 from .entry import named
 from .fit import (
+    ORDER_GAIN,
     ZERO_MAX_ZETA,
     Fit,
     choose_structure,
@@ -330,9 +331,15 @@ def _dipole_by_steps(
         errors["first_order_dipole"] = step_error(pair, data, shaping)
     if nonlinear:
         errors["steps_out_of_linear_range"] = nonlinear
-    if pair is None or not significant_dipole(pair.params):
+    if pair is None:
         return fit, errors
-    better = errors["first_order_dipole"] < DIPOLE_STEP_GAIN * errors[fit.structure]
+    # A pair closer than DIPOLE_MIN_RATIO is kept too when it cuts the steps' error by the
+    # richer structure's margin: its creep is then what the steps show (PX4 SIH, mass 1.3 kg
+    # and MPC_XY_VEL_I_ACC 0.8: x's pair of 1/1.07 cut it by 46 %, and the first order in its
+    # place, K 0.90, validated at 7.0 / 7.9 %).
+    cut = errors["first_order_dipole"] / errors[fit.structure]
+    significant = significant_dipole(pair.params)
+    better = cut < (DIPOLE_STEP_GAIN if significant else ORDER_GAIN)
     return (pair if better else fit), errors
 
 

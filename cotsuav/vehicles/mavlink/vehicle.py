@@ -437,7 +437,11 @@ class MavlinkVehicle(Vehicle):
         o = self.opts
         left = deadline - time.monotonic()
         if o.rest == "auto" and left > o.hold_rest_s:
-            return self.link.wait_for(self._held(target_ned), o.hold_rest_s)
+            if self.link.wait_for(self._held(target_ned), o.hold_rest_s):
+                return True
+            if self._fresh() is None:  # not a hold that swings: a lost link
+                self._safety_stop("telemetry lost while resting at the start point")
+            return False
         self._wait(self._held(target_ned), "at rest at the start point", deadline)
         return True
 
