@@ -332,7 +332,7 @@ def test_clock_offset_follows_an_autopilot_that_runs_slower_than_real_time():
 
 def test_clock_offset_follows_a_simulator_sped_up_five_times():
     # ArduCopter SITL's --speedup 5: the offset falls 4 s each second
-    from cotsuav.vehicles.mavlink.clock import ClockOffset
+    from cotsuav.vehicles.mavlink.clock import MIN_RATE_SPAN_S, REFIT_S, ClockOffset
 
     rng = np.random.default_rng(6)
     clock = ClockOffset()
@@ -342,7 +342,8 @@ def test_clock_offset_follows_a_simulator_sped_up_five_times():
     for r, b in zip(received, boot, strict=True):
         assert not clock.update(r, b)
         late.append(clock.value - (r - 5.0 * (r - 100.0)) - 5.0 * 0.003)
-    assert max(np.abs(late[500:])) < 0.01  # s of local time (5 times as much of its clock)
+    fitted = int((MIN_RATE_SPAN_S + REFIT_S) / 0.004)  # samples until its rate is fitted
+    assert max(np.abs(late[fitted:])) < 0.01  # s of local time (5 times as much of its clock)
     assert clock.rate == pytest.approx(-4.0, abs=0.01)
     # 20 ms after the last sample the autopilot's clock is 100 ms further on, not where it was
     now = received[-1] + 0.02

@@ -18,6 +18,11 @@ import numpy as np
 
 #: Span (s of local time) of the samples the envelope is taken over.
 WINDOW_S = 10.0
+#: The envelope's line is fitted again this often (s of local time); in between it is
+#: followed, and lowered by any sample below it. Fitting at every sample cost 0.25-1 ms each:
+#: at 250 samples/s (ArduCopter SITL at ``--speedup 5``) that is a fifth of a core in the
+#: I/O thread.
+REFIT_S = 0.5
 #: Shortest span (s) over which the offset's rate is fitted; over less it is taken as zero.
 MIN_RATE_SPAN_S = 2.0
 #: The rates (s per s) believed: an autopilot clock running at 0-100 times real time (a
@@ -35,20 +40,23 @@ class ClockOffset:
         self.value: float | None = None
         #: The offset's rate (s per s of local time): how much slower the autopilot runs.
         self.rate = 0.0
+        self._at = 0.0  # local time (s) of ``value``
+        self._fitted_at = -np.inf
         self._samples: deque[tuple[float, float]] = deque()
 
     def at(self, local_s: float) -> float | None:
         """The estimate at local time ``local_s`` (s): carried from the newest sample along
         the rate (a simulator at 5 times real time moves 80 ms of its clock between two
-        samples 20 ms apart of ours)."""
+        samples 20 ms apart of ours). Each new sample is judged against this line."""
         if self.value is None:
             return None
-        return self.value + self.rate * (local_s - self._samples[-1][0])
+        return self.value + self.rate * (local_s - self._at)
 
     def reset(self) -> None:
         """Forget the estimate (the autopilot rebooted: its clock restarted)."""
         self.value = None
         self.rate = 0.0
+        self._fitted_at = -np.inf
         self._samples.clear()
 
     def update(self, received_s: float, time_boot_s: float) -> bool:
@@ -56,19 +64,31 @@ class ClockOffset:
         (autopilot, s); whether the estimate restarted from it (the autopilot's clock fell
         behind: a schedule kept on that clock must restart too)."""
         cand = received_s - time_boot_s
-        restarted = self.value is not None and cand - self.value > RESET_S
+        line = self.at(received_s)
+        restarted = line is not None and cand - line > RESET_S
         if restarted:
-            self._samples.clear()
+            self.reset()
+            line = None
         self._samples.append((received_s, cand))
         while received_s - self._samples[0][0] > WINDOW_S:
             self._samples.popleft()
+        self.value = cand if line is None else min(line, cand)  # a sample below lowers it
+        self._at = received_s
+        if received_s - self._fitted_at >= REFIT_S:
+            self._refit(received_s)
+        return restarted
+
+    def _refit(self, now: float) -> None:
+        """The line: the offset's rate by least squares over the window, through the sample
+        that lies lowest under it."""
         t, d = np.array(self._samples).T
-        t = t - t[-1]
+        t = t - now
         self.rate = 0.0
-        if -t[0] >= MIN_RATE_SPAN_S:  # least-squares slope of d over t
+        if -t[0] >= MIN_RATE_SPAN_S:
             tc = t - t.mean()
             slope = float(np.dot(tc, d - d.mean()) / np.dot(tc, tc))
             self.rate = float(np.clip(slope, *RATE_RANGE))
         # every sample's delay carried forward to now along the trend; the least is the link's
         self.value = float(np.min(d - self.rate * t))
-        return restarted
+        self._at = now
+        self._fitted_at = now
