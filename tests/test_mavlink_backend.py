@@ -331,20 +331,22 @@ def test_clock_offset_follows_an_autopilot_that_runs_slower_than_real_time():
 
 
 def test_clock_offset_follows_a_simulator_sped_up_five_times():
-    # ArduCopter SITL's --speedup 5: the offset falls 4 s each second
-    from cotsuav.vehicles.mavlink.clock import MIN_RATE_SPAN_S, REFIT_S, ClockOffset
+    # ArduCopter SITL's --speedup 5: the offset falls 4 s each second, every sample's lower
+    # than the last but for the link's jitter; no rate is fitted, the envelope follows it
+    from cotsuav.vehicles.mavlink.clock import ClockOffset
 
     rng = np.random.default_rng(6)
     clock = ClockOffset()
     boot = np.arange(2000) * 0.02  # autopilot stamps (s): 40 s of its time, 8 s of ours
-    received = 100.0 + boot / 5.0 + 0.003 + rng.exponential(0.005, boot.size)
+    delay = 0.003 + rng.exponential(0.005, boot.size)
+    received = 100.0 + boot / 5.0 + delay
     late = []
     for r, b in zip(received, boot, strict=True):
         assert not clock.update(r, b)
-        late.append(clock.value - (r - 5.0 * (r - 100.0)) - 5.0 * 0.003)
-    fitted = int((MIN_RATE_SPAN_S + REFIT_S) / 0.004)  # samples until its rate is fitted
-    assert max(np.abs(late[fitted:])) < 0.01  # s of local time (5 times as much of its clock)
-    assert clock.rate == pytest.approx(-4.0, abs=0.01)
-    # 20 ms after the last sample the autopilot's clock is 100 ms further on, not where it was
-    now = received[-1] + 0.02
-    assert now - clock.at(now) == pytest.approx(5.0 * (now - 100.0) - 5.0 * 0.003, abs=0.01)
+        late.append(clock.value - (r - b))  # the estimate above this sample's own offset
+    late = np.array(late)
+    assert clock.rate == 0.0
+    # never above the newest sample's offset; below it by at most a few samples' fall (16 ms
+    # each) where an earlier sample arrived with less delay
+    assert late.max() <= 1e-12 and late.min() > -5 * 4 * 0.004 - 5 * delay.max()
+    assert np.mean(late) > -0.005

@@ -25,9 +25,12 @@ WINDOW_S = 10.0
 REFIT_S = 0.5
 #: Shortest span (s) over which the offset's rate is fitted; over less it is taken as zero.
 MIN_RATE_SPAN_S = 2.0
-#: The rates (s per s) believed: an autopilot clock running at 0-100 times real time (a
-#: simulator sped up runs faster: ArduCopter SITL's ``--speedup 5`` is a rate of -4).
-RATE_RANGE = (-99.0, 1.0)
+#: The rates (s per s) fitted: an autopilot clock slower than real time (0-1 times it). A
+#: faster one (ArduCopter SITL at ``--speedup 5``, a rate of -4) makes every sample lower than
+#: the last, which the envelope follows by itself; a line fitted through its bursts ran ahead
+#: of it, and its logged pulse came out 0.14-0.2 s short of the one sent
+#: (tests/test_sitl_logs.py, in two clean-clone runs of three).
+RATE_RANGE = (0.0, 1.0)
 #: How far (s) the offset may rise above its estimate before the estimate restarts.
 RESET_S = 0.25
 

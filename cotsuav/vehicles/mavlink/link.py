@@ -175,9 +175,7 @@ class Link:
     @property
     def _offset(self) -> float | None:
         """The clock offset estimate (s, :mod:`.clock`): local time minus autopilot time, at
-        the newest sample. Not carried on to now along its rate: ArduCopter SITL at
-        ``--speedup 5`` runs its clock in bursts, and its logged pulse came out up to 0.16 s
-        short of the one sent (tests/test_sitl_logs.py, one flight in two) when it was."""
+        the newest sample."""
         return self._clock.value
 
     # -- main-thread API ------------------------------------------------------------
