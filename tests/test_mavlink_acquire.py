@@ -234,7 +234,7 @@ def test_a_run_starts_at_rest_on_zero_velocity_though_the_position_hold_swings()
     from cotsuav.vehicles.mavlink.frames import enu_to_ned, ned_to_enu
 
     with peer(hold_swing_mps=0.6) as sim:
-        with make_vehicle(f"mavlink:{sim.url}", hold_rest_s=2.0, **FAST) as v:
+        with make_vehicle(f"mavlink:{sim.url}", rest="auto", hold_rest_s=2.0, **FAST) as v:
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
                 v.reset(np.array([0.0, 0.0, 1.0]))
@@ -294,7 +294,7 @@ def test_telemetry_lost_while_waiting_for_a_hold_to_rest_lands_without_turning_t
     from cotsuav.vehicles.mavlink.frames import enu_to_ned
 
     with peer(hold_swing_mps=0.6) as sim:
-        v = make_vehicle(f"mavlink:{sim.url}", hold_rest_s=1.5, **FAST)
+        v = make_vehicle(f"mavlink:{sim.url}", rest="auto", hold_rest_s=1.5, **FAST)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             v.reset(np.array([0.0, 0.0, 1.0]))  # the hold swings: from now on rests on velocity

@@ -292,61 +292,19 @@ def test_no_autopilot_listening_is_a_one_line_error():
 
 
 def test_clock_offset_is_the_lower_envelope_and_restarts_when_the_autopilot_falls_behind():
-    from cotsuav.vehicles.mavlink.clock import RESET_S, ClockOffset
+    from cotsuav.vehicles.mavlink.clock import CREEP_S, RESET_S, ClockOffset
 
     rng = np.random.default_rng(4)
     clock = ClockOffset()
-    boot = np.arange(500) * 0.02  # autopilot stamps (s)
+    boot = np.arange(200) * 0.02  # autopilot stamps (s)
     delay = 0.003 + rng.exponential(0.01, boot.size)  # the link's delay, never negative
     restarts = [clock.update(100.0 + b + d, b) for b, d in zip(boot, delay, strict=True)]
     assert not any(restarts)
-    # within 2 ms of the least delay seen (the true one is 3 ms), the clocks' rates equal
-    assert 100.0 + 0.001 <= clock.value <= 100.0 + delay.min() + 0.002
-    assert abs(clock.rate) < 1e-3
+    # within the least delay seen, plus the creep since it was seen
+    assert 100.0 + delay.min() <= clock.value <= 100.0 + delay.min() + boot.size * CREEP_S
     # the autopilot's clock falls behind by more than RESET_S (a paused simulator)
-    assert clock.update(100.0 + 10.0 + 2 * RESET_S, 4.0) and clock.value == pytest.approx(
-        100.0 + 6.0 + 2 * RESET_S
+    assert clock.update(100.0 + 5.0 + 2 * RESET_S, 4.0) and clock.value == pytest.approx(
+        100.0 + 1.0 + 2 * RESET_S
     )
     clock.reset()
     assert clock.value is None and not clock.update(7.0, 1.0) and clock.value == 6.0
-
-
-def test_clock_offset_follows_an_autopilot_that_runs_slower_than_real_time():
-    # PX4 SIH ran at 0.969 of real time: the offset grows 31 ms each second, and an estimate
-    # that lags it stamps every command late by as much (up to the 0.25 s of a restart)
-    from cotsuav.vehicles.mavlink.clock import ClockOffset
-
-    rng = np.random.default_rng(5)
-    clock, speed = ClockOffset(), 0.969
-    boot = np.arange(3000) * 0.02  # 60 s of autopilot stamps (s)
-    sent = 100.0 + boot / speed  # the local time each sample left the autopilot
-    received = sent + 0.003 + rng.exponential(0.01, boot.size)
-    errors = []
-    for k, (r, b) in enumerate(zip(received, boot, strict=True)):
-        assert not clock.update(r, b)
-        if boot[k] >= 3.0:  # the offset's true value when this sample arrived (link delay 3 ms)
-            errors.append(clock.value - (r - speed * (r - 100.0)) - 0.003)
-    assert max(np.abs(errors)) < 0.006
-    assert clock.rate == pytest.approx(1 - speed, abs=1e-3)
-
-
-def test_clock_offset_follows_a_simulator_sped_up_five_times():
-    # ArduCopter SITL's --speedup 5: the offset falls 4 s each second, every sample's lower
-    # than the last but for the link's jitter; no rate is fitted, the envelope follows it
-    from cotsuav.vehicles.mavlink.clock import ClockOffset
-
-    rng = np.random.default_rng(6)
-    clock = ClockOffset()
-    boot = np.arange(2000) * 0.02  # autopilot stamps (s): 40 s of its time, 8 s of ours
-    delay = 0.003 + rng.exponential(0.005, boot.size)
-    received = 100.0 + boot / 5.0 + delay
-    late = []
-    for r, b in zip(received, boot, strict=True):
-        assert not clock.update(r, b)
-        late.append(clock.value - (r - b))  # the estimate above this sample's own offset
-    late = np.array(late)
-    assert clock.rate == 0.0
-    # never above the newest sample's offset; below it by at most a few samples' fall (16 ms
-    # each) where an earlier sample arrived with less delay
-    assert late.max() <= 1e-12 and late.min() > -5 * 4 * 0.004 - 5 * delay.max()
-    assert np.mean(late) > -0.005

@@ -174,8 +174,7 @@ class Link:
 
     @property
     def _offset(self) -> float | None:
-        """The clock offset estimate (s, :mod:`.clock`): local time minus autopilot time, at
-        the newest sample."""
+        """The clock offset estimate (s, :mod:`.clock`): local time minus autopilot time."""
         return self._clock.value
 
     # -- main-thread API ------------------------------------------------------------
