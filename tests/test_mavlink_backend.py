@@ -308,3 +308,68 @@ def test_clock_offset_is_the_lower_envelope_and_restarts_when_the_autopilot_fall
     )
     clock.reset()
     assert clock.value is None and not clock.update(7.0, 1.0) and clock.value == 6.0
+
+
+def _fly_clock(speed: float, seconds: float, delay, pause_at_s: float | None = None):
+    """Feed a ClockOffset an autopilot at ``speed`` times real time sending every 20 ms of
+    its clock, each sample delayed by ``delay(t)`` (s, t local since start); return the
+    estimate's error (s) against the true offset plus the link's least delay (3 ms) at every
+    sample, the autopilot times, the restarts and the estimator."""
+    from cotsuav.vehicles.mavlink.clock import ClockOffset
+
+    clock = ClockOffset()
+    boot = np.arange(int(seconds / 0.02)) * 0.02
+    sent = 100.0 + boot / speed  # the local time each sample left the autopilot
+    if pause_at_s is not None:
+        sent[boot >= pause_at_s] += 1.0  # paused for 1 s of ours
+    received = sent + delay(sent - 100.0)
+    errors, restarts = [], []
+    for r, b, s in zip(received, boot, sent, strict=True):
+        restarts.append(clock.update(r, b))
+        errors.append(clock.value - (s - b) - 0.003)
+    return np.array(errors), boot, restarts, clock
+
+
+@pytest.mark.parametrize("speed", [0.969, 0.9])
+def test_clock_offset_follows_an_autopilot_that_runs_slower_than_real_time(speed):
+    # PX4 SIH ran at 0.969 of real time: the offset grows 31 ms each second, and an estimate
+    # that lags it stamps every command late by as much (up to the 0.25 s of a restart)
+    rng = np.random.default_rng(5)
+    errors, boot, restarts, clock = _fly_clock(
+        speed, 60.0, lambda t: 0.003 + rng.exponential(0.01, t.size)
+    )
+    settled = boot >= 12.0  # the rate is taken from five 1-s windows on, restarts aside
+    assert np.abs(errors[settled]).max() < 0.01
+    assert clock.rate == pytest.approx(1 - speed, rel=0.02)
+    assert sum(restarts) <= 2  # the old estimator restarted every 0.25 / (1 - speed) s
+
+
+def test_clock_offset_takes_no_rate_from_a_link_delayed_in_bursts():
+    # A loaded machine: now and then the link's least delay rises by up to 0.2 s for up to
+    # 3 s. The autopilot runs at real time; no rate may be read into the bursts, and the
+    # estimate may sit above the true offset only by what the bursts themselves add.
+    rng = np.random.default_rng(7)
+
+    def delay(t):
+        d = 0.003 + rng.exponential(0.01, t.size)
+        start = 0.0
+        while start < t[-1]:
+            start += rng.uniform(1.0, 6.0)
+            span, height = rng.uniform(0.5, 3.0), rng.uniform(0.02, 0.2)
+            burst = (t >= start) & (t < start + span)
+            d[burst] += height * np.sin(np.pi * (t[burst] - start) / span)
+        return d
+
+    errors, boot, restarts, clock = _fly_clock(1.0, 60.0, delay)
+    assert not any(restarts) and clock.rate < 0.005
+    assert errors.min() >= -1e-9  # never below: no sample arrives before it is stamped
+    assert np.mean(errors) < 0.01 and errors.max() < 0.03
+
+
+def test_clock_offset_restarts_once_when_a_slow_autopilot_pauses():
+    rng = np.random.default_rng(8)
+    errors, boot, restarts, clock = _fly_clock(
+        0.969, 40.0, lambda t: 0.003 + rng.exponential(0.01, t.size), pause_at_s=20.0
+    )
+    assert [b for b, r in zip(boot, restarts, strict=True) if r] == [20.0]
+    assert np.abs(errors[boot >= 27.0]).max() < 0.01  # the rate is taken again 5 s on
