@@ -201,17 +201,17 @@ def test_a_run_whose_start_point_is_not_reached_in_time_is_flown_again(monkeypat
     """PX4 SIH's hold wandered past the settle timeout once in a 45-run campaign, and the
     whole campaign was lost; now the run is flown again, the others are kept."""
     from cotsuav.errors import NotSettled
-    from cotsuav.vehicles.mavlink.vehicle import MavlinkVehicle
+    from cotsuav.vehicles.mavlink.rest import StartPointRest
 
-    real, calls = MavlinkVehicle._rest_at, []
+    real, calls = StartPointRest.__call__, []
 
     def wandering(self, target_ned):
         calls.append(1)
         if len(calls) == 2:  # the second run's first start
-            raise NotSettled(f"mavlink:{self.url}: not at rest at the start point within 60 s")
+            raise NotSettled(f"{self.where}: not at rest at the start point within 60 s")
         return real(self, target_ned)
 
-    monkeypatch.setattr(MavlinkVehicle, "_rest_at", wandering)
+    monkeypatch.setattr(StartPointRest, "__call__", wandering)
     notes: list[str] = []
     with peer() as sim:
         df = acquire(SMALL, vehicle=f"mavlink:{sim.url}", note=notes.append, **FAST)
@@ -298,11 +298,11 @@ def test_telemetry_lost_while_waiting_for_a_hold_to_rest_lands_without_turning_t
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             v.reset(np.array([0.0, 0.0, 1.0]))  # the hold swings: from now on rests on velocity
-            v._rest_on_velocity = False  # as a vehicle whose hold has not failed yet
+            v._rest.on_velocity = False  # as a vehicle whose hold has not failed yet
             target = v._origin_ned + enu_to_ned(np.array([0.5, 0.0, 1.0]))
 
             def cut_once_there() -> None:  # the telemetry stops once the vehicle has arrived
-                arrived = v._arrived(target)
+                arrived = v._rest._arrived(target)
                 while not arrived():
                     time.sleep(0.005)
                 sim.telemetry_paused = True

@@ -24,26 +24,17 @@ import warnings
 
 import numpy as np
 
-from ...errors import ConfigError, NotSettled, SafetyStop, VehicleError
+from ...errors import ConfigError, SafetyStop, VehicleError
 from ..base import State, Vehicle, as_batch
 from .autopilot import Flavour, flavour_of, is_armed
 from .frames import enu_to_ned, ned_to_enu
 from .link import RESULT_ACCEPTED, Link, mav
 from .options import MavlinkOptions
+from .rest import StartPointRest
 
 _RETRY_S = 1.0
 #: No heartbeat for this long (s): the link is lost, and landing commands cannot get through.
 HEARTBEAT_LOSS_S = 3.0
-#: At rest: slower than this (m/s).
-REST_SPEED_MPS = 0.2
-#: Arrived at a start point: within the settle tolerance of it and slower than this (m/s), so
-#: that braking on the zero-velocity rest stays near it (a position hold that swings through
-#: the point never comes to rest on it).
-ARRIVAL_SPEED_MPS = 1.0
-#: While it rests on a zero-velocity command the vehicle may drift this many settle
-#: tolerances from the start point (the run is a velocity command: where exactly it starts
-#: matters only for the fence, which is checked with margin).
-REST_DRIFT_TOLERANCES = 3.0
 
 
 class MavlinkVehicle(Vehicle):
@@ -75,8 +66,6 @@ class MavlinkVehicle(Vehicle):
         self._flying = False
         self._stopped: str | None = None
         self._closed = False
-        # rest on a zero-velocity command (``rest``); "auto" turns to it when a hold swings
-        self._rest_on_velocity = self.opts.rest == "velocity"
         self.link = Link(
             url,
             rate_hz=self.opts.rate_hz,
@@ -87,6 +76,7 @@ class MavlinkVehicle(Vehicle):
             source_system=self.opts.source_system,
             source_component=self.opts.source_component,
         )
+        self._rest = StartPointRest(self.link, self.opts, f"mavlink:{url}", self._safety_stop)
         atexit.register(self.close)
         try:
             self._connect()
@@ -121,7 +111,7 @@ class MavlinkVehicle(Vehicle):
         self.link.clear_flags()
         self.command(np.zeros(3))
         target_ned = self._origin_ned + enu_to_ned(target)
-        self._rest_at(target_ned)
+        self._rest(target_ned)
         # The run clock starts on a setpoint slot, so a command due at t goes out by t + one
         # slot period, whatever the rest's length.
         self.link.wait_slot(self.link.slots, 1.0)
@@ -403,126 +393,6 @@ class MavlinkVehicle(Vehicle):
                 f"mavlink: start point {tuple(np.round(p, 2).tolist())} m is outside the "
                 f"geofence (+-{self.opts.fence_xy_m:g} m, heights {lo[2]:g}-{hi[2]:g} m)"
             )
-
-    def _rest_at(self, target_ned: np.ndarray) -> None:
-        """Fly to ``target_ned`` on position setpoints and rest there for ``settle_s``, on the
-        position hold or on a zero-velocity command (``rest``, see
-        :class:`~cotsuav.vehicles.mavlink.options.MavlinkOptions`), all within
-        ``reset_timeout_s``. A zero-velocity rest that drifts too far is flown again."""
-        link, o = self.link, self.opts
-        deadline = time.monotonic() + o.reset_timeout_s
-        while True:
-            link.stream_position(target_ned)
-            self._wait(self._arrived(target_ned), "at the start point", deadline)
-            if not self._rest_on_velocity:
-                if self._rested_on_hold(target_ned, deadline):
-                    return
-                self._rest_on_velocity = True
-                warnings.warn(
-                    f"mavlink:{self.url}: the position hold did not come to rest at the start "
-                    f"point within {o.hold_rest_s:g} s; the runs rest on a zero-velocity "
-                    "command from now on",
-                    stacklevel=2,
-                )
-            link.stream_velocity(np.zeros(3))
-            outcome: list[str] = []
-            self._wait(self._still(target_ned, outcome), "at rest at the start point", deadline)
-            if outcome == ["rested"]:
-                return
-
-    def _rested_on_hold(self, target_ned: np.ndarray, deadline: float) -> bool:
-        """Wait for the position hold to rest within ``settle_tolerance_m`` of ``target_ned``
-        for ``settle_s``: True once it has, False after ``hold_rest_s`` when ``rest`` is
-        "auto" (and time is left); otherwise the wait runs to ``deadline``."""
-        o = self.opts
-        left = deadline - time.monotonic()
-        if o.rest == "auto" and left > o.hold_rest_s:
-            if self.link.wait_for(self._held(target_ned), o.hold_rest_s):
-                return True
-            if self._fresh() is None:  # not a hold that swings: a lost link
-                self._safety_stop("telemetry lost while resting at the start point")
-            return False
-        self._wait(self._held(target_ned), "at rest at the start point", deadline)
-        return True
-
-    def _fresh(self):
-        """The newest telemetry, or None when it is older than the telemetry timeout."""
-        tel = self.link.telemetry
-        if tel is None or time.monotonic() - tel.received > self.opts.telemetry_timeout_s:
-            return None
-        return tel
-
-    def _arrived(self, target_ned: np.ndarray):
-        """Predicate: within ``settle_tolerance_m`` of ``target_ned`` and slower than
-        :data:`ARRIVAL_SPEED_MPS`."""
-
-        def arrived() -> bool:
-            tel = self._fresh()
-            if tel is None or not self._close(tel, target_ned, 1.0):
-                return False
-            return bool(np.linalg.norm(tel.velocity_ned) <= ARRIVAL_SPEED_MPS)
-
-        return arrived
-
-    def _held(self, target_ned: np.ndarray):
-        """Predicate: within ``settle_tolerance_m`` of ``target_ned`` and slower than
-        :data:`REST_SPEED_MPS` for ``settle_s``."""
-        since: list[float | None] = [None]
-
-        def held() -> bool:
-            tel = self._fresh()
-            if tel is None:
-                return False
-            if not (self._close(tel, target_ned, 1.0) and self._slow(tel)):
-                since[0] = None
-                return False
-            if since[0] is None:
-                since[0] = tel.time_boot_ms
-            return tel.time_boot_ms - since[0] >= 1e3 * self.opts.settle_s
-
-        return held
-
-    def _still(self, target_ned: np.ndarray, outcome: list[str]):
-        """Predicate: slower than :data:`REST_SPEED_MPS` for ``settle_s`` (``outcome``
-        "rested"), or further than :data:`REST_DRIFT_TOLERANCES` tolerances from
-        ``target_ned`` ("drifted")."""
-        since: list[float | None] = [None]
-
-        def still() -> bool:
-            tel = self._fresh()
-            if tel is None:
-                return False
-            if not self._close(tel, target_ned, REST_DRIFT_TOLERANCES):
-                outcome.append("drifted")
-                return True
-            if not self._slow(tel):
-                since[0] = None
-                return False
-            if since[0] is None:
-                since[0] = tel.time_boot_ms
-            if tel.time_boot_ms - since[0] >= 1e3 * self.opts.settle_s:
-                outcome.append("rested")
-                return True
-            return False
-
-        return still
-
-    def _close(self, tel, target_ned: np.ndarray, tolerances: float) -> bool:
-        distance = np.linalg.norm(tel.position_ned - target_ned)
-        return bool(distance <= tolerances * self.opts.settle_tolerance_m)
-
-    @staticmethod
-    def _slow(tel) -> bool:
-        return bool(np.linalg.norm(tel.velocity_ned) <= REST_SPEED_MPS)
-
-    def _wait(self, predicate, what: str, deadline: float) -> None:
-        """Wait until ``deadline`` (monotonic s) for ``predicate``; a telemetry loss is a
-        safety stop, a timeout :class:`NotSettled`."""
-        o = self.opts
-        if not self.link.wait_for(predicate, max(0.0, deadline - time.monotonic())):
-            if self._fresh() is None:
-                self._safety_stop("telemetry lost while flying to the start point")
-            raise NotSettled(f"mavlink:{self.url}: not {what} within {o.reset_timeout_s:g} s")
 
     # -- safety ---------------------------------------------------------------------
     def _safety_stop(self, reason: str) -> None:
