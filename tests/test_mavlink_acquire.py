@@ -229,12 +229,13 @@ def test_a_run_starts_at_rest_on_zero_velocity_though_the_position_hold_swings()
     # PX4 SIH's position hold can swing through its point at up to 0.9 m/s; the peer's swings
     # at about 0.34 m/s and 0.33 m about its point (0.6 m/s of swing on its position gain of
     # 1.5 /s), never within 0.15 m and below 0.2 m/s at once, so no rest on position setpoints
-    # would do. With rest "auto" the first reset gives the hold hold_rest_s, warns once, and
-    # every rest from then on is on a zero-velocity command, where the vehicle stops.
+    # would do. With rest "auto" (the default) the first reset gives the hold hold_rest_s,
+    # warns once, and every rest from then on is on a zero-velocity command, where the
+    # vehicle stops.
     from cotsuav.vehicles.mavlink.frames import enu_to_ned, ned_to_enu
 
     with peer(hold_swing_mps=0.6) as sim:
-        with make_vehicle(f"mavlink:{sim.url}", rest="auto", hold_rest_s=2.0, **FAST) as v:
+        with make_vehicle(f"mavlink:{sim.url}", hold_rest_s=2.0, **FAST) as v:  # rest: auto
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
                 v.reset(np.array([0.0, 0.0, 1.0]))
@@ -294,7 +295,7 @@ def test_telemetry_lost_while_waiting_for_a_hold_to_rest_lands_without_turning_t
     from cotsuav.vehicles.mavlink.frames import enu_to_ned
 
     with peer(hold_swing_mps=0.6) as sim:
-        v = make_vehicle(f"mavlink:{sim.url}", rest="auto", hold_rest_s=1.5, **FAST)
+        v = make_vehicle(f"mavlink:{sim.url}", hold_rest_s=1.5, **FAST)  # rest: auto
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             v.reset(np.array([0.0, 0.0, 1.0]))  # the hold swings: from now on rests on velocity

@@ -73,12 +73,10 @@ class MavlinkOptions:
     rest : str
         Where the vehicle rests before a run: ``"hold"``, on the position hold at the start
         point (within ``settle_tolerance_m``); ``"velocity"``, on a zero-velocity command (the
-        run's own mode) once it has arrived there; ``"auto"``, on the hold until one does not
-        come to rest within ``hold_rest_s`` of arriving, on zero velocity from then on.
-        Default ``"hold"``: on PX4 SIH the zero-velocity rest needs a clock estimate that
-        follows an autopilot slower than real time, which is not in (see the README).
-        ArduCopter's hold rests, and its velocity mode keeps correcting the position error of
-        a zero-velocity rest into the run; PX4 SIH's hold swings about its point.
+        run's own mode) once it has arrived there; ``"auto"`` (default), on the hold until one
+        does not come to rest within ``hold_rest_s`` of arriving, on zero velocity from then
+        on. ArduCopter's hold rests, and its velocity mode keeps correcting the position error
+        of a zero-velocity rest into the run; PX4 SIH's hold swings about its point.
     hold_rest_s : float
         How long (s) ``"auto"`` waits for the position hold to rest before it gives up on it.
     signing_key_file : str or None
@@ -109,7 +107,7 @@ class MavlinkOptions:
     reset_timeout_s: float = 60.0
     settle_s: float = 2.0
     settle_tolerance_m: float = 0.3
-    rest: str = "hold"
+    rest: str = "auto"
     hold_rest_s: float = 20.0
     signing_key_file: str | None = None
     signing_key_env: str = KEY_ENV
