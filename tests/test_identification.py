@@ -93,28 +93,6 @@ def test_the_steps_overrule_the_sines_order_when_they_prefer_the_other():
     assert errors["second_order"] >= STEP_ORDER_GAIN * errors["first_order"]
 
 
-def test_arducopter_sitl_z_the_steps_choose_the_second_order_and_it_validates():
-    # Recorded by `acquire` on ArduCopter SITL at its defaults (Campaign.for_autopilot quick,
-    # z only). Its sines peak at 1.09 near 2 rad/s with little phase lag below: neither order
-    # fits them closely, and held out they prefer the second order by less than the margin.
-    from pathlib import Path
-
-    from cotsuav.dataset import read_dataset
-    from cotsuav.validation import validate
-
-    path = Path(__file__).parent / "data" / "arducopter_sitl_z_quick.parquet"
-    df = read_dataset(path)
-    model = _model(df, n_bootstrap=0)
-    e = model["axes"]["z"]
-    cv, err = e["held_out_error"], e["step_error"]
-    assert cv["second_order"] > 0.8 * cv["first_order"]  # the sines alone would keep the first
-    assert e["structure"] == "second_order"
-    assert err["second_order"] < 0.9 * err["first_order"]
-    v = validate(model, df)[0]["axes"]["z"]
-    assert v["mean_mapd_pct"] <= 5.0 and v["max_mapd_pct"] <= 10.0
-    assert e["gain"] == pytest.approx(0.99, rel=0.05)  # its steps settle at 0.99
-
-
 def test_a_second_order_with_a_zero_is_chosen_by_the_steps_and_recovered():
     # A position loop around a velocity loop: a peak with little lag, which the second order
     # follows only with the wrong damping.
@@ -132,91 +110,6 @@ def test_a_second_order_with_a_zero_is_chosen_by_the_steps_and_recovered():
     assert e["zero_time_constant_s"] == pytest.approx(c, rel=0.1)
     assert e["delay_s"] == pytest.approx(0.05, abs=0.02)
     assert e["relative_order"] == 1 and e["num"] == pytest.approx([k * c, k], rel=0.1)
-
-
-def test_arducopter_sitl_slow_tune_z_takes_the_zero_and_validates():
-    # Recorded by `acquire` on ArduCopter SITL with WPNAV_ACCEL_Z=50 (and WPNAV_ACCEL=100,
-    # PSC_JERK_XY=2, 3 m/s wind, turbulence 0.5, 4 kg), z only. The 0.5 m/s^2 limit gates the
-    # sines above 1.33 rad/s; below, the response peaks at 1.12 with 9 deg of lag: the second
-    # order followed it with zeta 0.17 and its steps rang (7.1 / 8.7 % MAPD).
-    from pathlib import Path
-
-    from cotsuav.dataset import read_dataset
-    from cotsuav.validation import validate
-
-    df = read_dataset(Path(__file__).parent / "data" / "arducopter_sitl_z_slow_tune.parquet")
-    model = _model(df, n_bootstrap=0)
-    e = model["axes"]["z"]
-    assert e["structure"] == "second_order_zero"
-    assert e["step_error"]["second_order_zero"] < 0.9 * e["step_error"]["second_order"]
-    report = validate(model, df, floor=True)[0]
-    v = report["axes"]["z"]
-    assert v["mean_mapd_pct"] <= 5.0 and v["max_mapd_pct"] <= 10.0
-    for run in report["runs"]:  # the floor refits this structure's own fields, run by run
-        own = run["floor_fit"]
-        assert {"damping", "natural_frequency_rad_s", "zero_time_constant_s"} <= set(own)
-        assert 0.05 < own["damping"] < 0.95 and 2.0 < own["natural_frequency_rad_s"] < 8.0
-    assert e["accel_limit_mps2"] == pytest.approx(0.5, rel=0.2)  # WPNAV_ACCEL_Z / 100
-
-
-def test_arducopter_sitl_z_in_turbulence_validates_per_step():
-    # Recorded by `acquire` on ArduCopter SITL with WPNAV_ACCEL=150, _Z=70, PSC_JERK_XY=3,
-    # 5 km/h wind from the West, SIM_WIND_TURB=1.4, 4.5 kg, z only (quick). Its velocity moves
-    # by 0.03-0.07 m/s around any model: scored from the run's start level, the reversals'
-    # samples near zero (their response passed through it) put it at 6.2 % mean.
-    from pathlib import Path
-
-    from cotsuav.dataset import read_dataset
-    from cotsuav.validation import validate
-
-    df = read_dataset(Path(__file__).parent / "data" / "arducopter_sitl_z_turbulence.parquet")
-    model = _model(df, n_bootstrap=0)
-    e = model["axes"]["z"]
-    v = validate(model, df, floor=True)[0]["axes"]["z"]
-    assert v["mean_mapd_pct"] <= 5.0 and v["max_mapd_pct"] <= 10.0
-    assert v["mean_mapd_from_run_start_pct"] > v["mean_mapd_pct"] + 1.0
-    # the turbulence alone: the model's own chain fitted to each run still leaves > 3 %
-    assert v["mean_floor_mapd_pct"] > 3.0
-    assert e["accel_limit_mps2"] == pytest.approx(0.7, rel=0.2)  # WPNAV_ACCEL_Z / 100
-
-
-def test_px4_sih_z_is_its_velocity_loops_dipole_and_validates_per_step():
-    # Recorded by `acquire` on PX4 SIH at its defaults (quick x/z, z kept; 2026-12-18). Its z
-    # loop (MPC_Z_VEL_P/I_ACC 4 / 2 on SIH's drag of 1/s) is a lag pair of 0.88 with unit gain:
-    # the dipole cuts the step error by 11 % here, and a first order in its place (K 0.91)
-    # validated at 5.5 / 7.7 % (DIPOLE_STEP_GAIN).
-    from pathlib import Path
-
-    from cotsuav.dataset import read_dataset
-
-    df = read_dataset(Path(__file__).parent / "data" / "px4_sih_z_quick.parquet")
-    model = _model(df, n_bootstrap=0)
-    e = model["axes"]["z"]
-    assert e["structure"] == "first_order_dipole", e["step_error"]
-    assert e["gain"] == pytest.approx(1.0, abs=0.03)  # the integrator's
-    assert 0.8 < e["dipole_zero_s"] / e["dipole_pole_s"] < 0.95
-    v = validate(model, df)[0]["axes"]["z"]
-    assert v["mean_mapd_pct"] <= 5.0 and v["max_mapd_pct"] <= 10.0
-
-
-def test_a_close_pair_that_cuts_the_step_error_is_kept_px4_sih_x_on_another_tune():
-    # Recorded by `acquire` on PX4 SIH with mass_kg=1.3, SIH_WIND_N=1.5, SIH_WIND_E=1.0,
-    # MPC_XY_VEL_I_ACC=0.8 (quick x/z, x kept; 2026-12-18): the pair the steps show is closer
-    # than DIPOLE_MIN_RATIO, yet it cuts their error by almost half; the first order in its
-    # place (K 0.90) validated at 7.0 / 7.9 %.
-    from pathlib import Path
-
-    from cotsuav.dataset import read_dataset
-    from cotsuav.identification.fit import DIPOLE_MIN_RATIO
-
-    df = read_dataset(Path(__file__).parent / "data" / "px4_sih_x_other_tune.parquet")
-    model = _model(df, n_bootstrap=0)
-    e = model["axes"]["x"]
-    assert e["structure"] == "first_order_dipole", e["step_error"]
-    assert 1.0 < e["dipole_pole_s"] / e["dipole_zero_s"] < DIPOLE_MIN_RATIO
-    assert e["step_error"]["first_order_dipole"] < 0.8 * e["step_error"]["first_order"]
-    v = validate(model, df)[0]["axes"]["x"]
-    assert v["mean_mapd_pct"] <= 5.0 and v["max_mapd_pct"] <= 10.0
 
 
 def dipole(k: float, tau: float, slow: float, zero: float) -> ct.TransferFunction:

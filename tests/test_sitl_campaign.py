@@ -77,17 +77,19 @@ def test_sitl_campaign_resumes_only_the_missing_cases_and_records_a_killed_simul
 ):
     model, out = tmp_path / "model.json", tmp_path / "camp"
     _model(model)
-    # 1. Interrupted once two cases are done: they stay, the simulators in flight are stopped.
+    # 1. Interrupted once a case is done: it stays, the simulators in flight are stopped.
+    # (Interrupted once two were done, one CI run's campaign had flown all four and exited 0:
+    # the cases' times vary with the load, and the interrupt came too late.)
     first = _campaign(model, out)
     started.append(first)
-    _wait(first, lambda: len(_parts(out)) >= 2, 240, "two finished cases")
+    _wait(first, lambda: len(_parts(out)) >= 1, 240, "a finished case")
     flying = [json.loads(p.read_text())["pid"] for p in out.glob("running-*.json")]
     first.send_signal(signal.SIGINT)
     output = first.communicate(timeout=60)[0]
     assert first.returncode == 130, output
     kept = {p.name: p.stat().st_mtime_ns for p in _parts(out)}
     done_before = set(pd.concat(pd.read_parquet(p) for p in _parts(out))["case"])
-    assert 2 <= len(done_before) < 4
+    assert 1 <= len(done_before) < 4
     outlived = [pid for pid in flying if not wait_gone(pid, 2.0)]  # exited (or a zombie)
     assert not outlived, "a simulator outlived the interruption"
     assert not list(out.glob("running-*.json"))
