@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 from pathlib import Path
 
 import pytest
@@ -33,3 +34,11 @@ def px4_name(instance: int, **options: object) -> str:
         f"{k}={v}" for k, v in {"binary": PX4, "instance": instance, **options}.items()
     )
     return f"px4-sih?{query}"
+
+
+def sigint_at_default() -> None:
+    """``preexec_fn`` of a CLI child a test interrupts: SIGINT at its default. A test runner
+    started in the background by a shell runs with SIGINT ignored, which the child would
+    inherit, and its Python would then install no Ctrl-C handler: the SIGINT would do
+    nothing."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)

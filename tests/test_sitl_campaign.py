@@ -16,7 +16,7 @@ import pytest
 from cotsuav.identification.model_file import first_order_model, write_model
 from cotsuav.vehicles.launcher import wait_gone
 
-from .sitl_common import ARDUCOPTER, needs_arducopter
+from .sitl_common import ARDUCOPTER, needs_arducopter, sigint_at_default
 
 pytestmark = needs_arducopter
 FIRST_INSTANCE = 1
@@ -51,7 +51,11 @@ def _campaign(model, out, *extra):
     cmd = [sys.executable, "-m", "cotsuav", "campaign", "--model", str(model), "--cases", "4"]
     cmd += ["--controller", "smc", "--vehicle", vehicle, "--workers", "2", "--out", str(out)]
     return subprocess.Popen(
-        [*cmd, *extra], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+        [*cmd, *extra],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        preexec_fn=sigint_at_default,  # the test interrupts it
     )
 
 
@@ -77,19 +81,17 @@ def test_sitl_campaign_resumes_only_the_missing_cases_and_records_a_killed_simul
 ):
     model, out = tmp_path / "model.json", tmp_path / "camp"
     _model(model)
-    # 1. Interrupted once a case is done: it stays, the simulators in flight are stopped.
-    # (Interrupted once two were done, one CI run's campaign had flown all four and exited 0:
-    # the cases' times vary with the load, and the interrupt came too late.)
+    # 1. Interrupted once two cases are done: they stay, the simulators in flight are stopped.
     first = _campaign(model, out)
     started.append(first)
-    _wait(first, lambda: len(_parts(out)) >= 1, 240, "a finished case")
+    _wait(first, lambda: len(_parts(out)) >= 2, 240, "two finished cases")
     flying = [json.loads(p.read_text())["pid"] for p in out.glob("running-*.json")]
     first.send_signal(signal.SIGINT)
     output = first.communicate(timeout=60)[0]
     assert first.returncode == 130, output
     kept = {p.name: p.stat().st_mtime_ns for p in _parts(out)}
     done_before = set(pd.concat(pd.read_parquet(p) for p in _parts(out))["case"])
-    assert 1 <= len(done_before) < 4
+    assert 2 <= len(done_before) < 4
     outlived = [pid for pid in flying if not wait_gone(pid, 2.0)]  # exited (or a zombie)
     assert not outlived, "a simulator outlived the interruption"
     assert not list(out.glob("running-*.json"))

@@ -21,7 +21,7 @@ from cotsuav.stages import design_controller
 from cotsuav.vehicles import make_vehicle
 from cotsuav.vehicles.launcher import wait_gone
 
-from .sitl_common import ARDUCOPTER, needs_arducopter, sitl_name
+from .sitl_common import ARDUCOPTER, needs_arducopter, sigint_at_default, sitl_name
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import DFReader, mavutil  # noqa: E402
@@ -90,16 +90,13 @@ def _cli_fly(tmp_path: Path, instance: int) -> tuple[subprocess.Popen, Path]:
         "--target", "3,0,2", "--hold", "100", "--duration", "150",
         "--vehicle", sitl_name(instance), "--out", str(out),
     ]  # fmt: skip
-    # SIGINT at its default in the child: a test runner started in the background by a
-    # shell runs with SIGINT ignored, which the child would inherit (and Ctrl-C would do
-    # nothing).
     proc = subprocess.Popen(
         cmd,
         cwd=REPO,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+        preexec_fn=sigint_at_default,
     )
     return proc, out
 
