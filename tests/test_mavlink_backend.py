@@ -346,24 +346,28 @@ def test_clock_offset_follows_an_autopilot_that_runs_slower_than_real_time(speed
 
 def test_clock_offset_takes_no_rate_from_a_link_delayed_in_bursts():
     # A loaded machine: now and then the link's least delay rises by up to 0.2 s for up to
-    # 3 s. The autopilot runs at real time; no rate may be read into the bursts, and the
-    # estimate may sit above the true offset only by what the bursts themselves add.
+    # 3 s. The autopilot runs at real time; no rate may be read into the bursts, so the
+    # estimate may sit no higher than the envelope alone (no rate) on the same samples.
+    from cotsuav.vehicles.mavlink.clock import CREEP_S
+
     rng = np.random.default_rng(7)
+    t = np.arange(3000) * 0.02  # 60 s; at real time local and autopilot times advance alike
+    d = 0.003 + rng.exponential(0.01, t.size)
+    start = 0.0
+    while start < t[-1]:
+        start += rng.uniform(1.0, 6.0)
+        span, height = rng.uniform(0.5, 3.0), rng.uniform(0.02, 0.2)
+        burst = (t >= start) & (t < start + span)
+        d[burst] += height * np.sin(np.pi * (t[burst] - start) / span)
 
-    def delay(t):
-        d = 0.003 + rng.exponential(0.01, t.size)
-        start = 0.0
-        while start < t[-1]:
-            start += rng.uniform(1.0, 6.0)
-            span, height = rng.uniform(0.5, 3.0), rng.uniform(0.02, 0.2)
-            burst = (t >= start) & (t < start + span)
-            d[burst] += height * np.sin(np.pi * (t[burst] - start) / span)
-        return d
-
-    errors, boot, restarts, clock = _fly_clock(1.0, 60.0, delay)
+    errors, boot, restarts, clock = _fly_clock(1.0, 60.0, lambda _: d)
     assert not any(restarts) and clock.rate < 0.005
     assert errors.min() >= -1e-9  # never below: no sample arrives before it is stamped
-    assert np.mean(errors) < 0.01 and errors.max() < 0.03
+    envelope = [d[0]]  # the envelope alone: each sample's delay, or the last plus the creep
+    for delay in d[1:]:
+        envelope.append(min(delay, envelope[-1] + CREEP_S))
+    # a rate under 5 ms/s, carried for the ~0.4 s between least delayed samples, adds < 2 ms
+    assert np.max(errors - (np.array(envelope) - 0.003)) < 0.002
 
 
 def test_clock_offset_restarts_once_when_a_slow_autopilot_pauses():
