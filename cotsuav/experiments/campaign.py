@@ -18,7 +18,7 @@ SAMPLE_RATE_HZ = 50.0
 #: Step heights of :meth:`Campaign.for_autopilot` (m/s), out and back: half the backend's
 #: default speed limits at most, and the smallest large enough to stand above the noise.
 AUTOPILOT_STEPS_XY = (1.5, 2.0, 2.5)
-AUTOPILOT_STEPS_Z = (0.7, 0.85, 1.0)
+AUTOPILOT_STEPS_Z = (1.0, 1.125, 1.25)
 
 
 @dataclass(frozen=True)
@@ -117,23 +117,27 @@ class Campaign:
         nothing linear to measure); sine amplitudes 0.5 and 1 m/s on x/y, 0.3 and 0.6 m/s on z
         (two amplitudes, so the LTI gate can see a limiter lower the larger one's gain), so the
         slowest sine travels at most 2 A / omega = 5 m; steps out and back of 1.5, 2 and 2.5 m/s
-        (z: 0.7, 0.85 and 1 m/s; the reversal asks for twice that, so the acceleration limit
+        (z: 1, 1.125 and 1.25 m/s; the reversal asks for twice that, so the acceleration limit
         shows, and the largest holds it long enough, about 2 s, to tell it from the jerk limit)
-        held 10 s each way on x/y (at most 25 m out) and 5 s on z (at most 5 m). The x/y holds
+        held 10 s each way on x/y (at most 25 m out) and 4 s on z (at most 5 m). The x/y holds
         are that long because a velocity loop with an integrator creeps for seconds after its
-        fast rise: PX4's (P 1.8, I 0.4 m/s^2 per m/s) on SIH's linear drag (1 /s) is a
-        pole-zero pair near 6.5 and 4.5 s, and with 5 s holds the steps saw too little of it to
-        pin it down (a recording with 10 s holds validated within 5 % mean MAPD, the earlier
-        ones with 5 s at 6.6-13.5 %; see the README); z's pair is faster (about 2.3 and 2 s),
-        and 10 s out and back would leave the height range below. For the same pair every sine
-        rests ``settle_s`` = 10 s before its analysed periods. The smallest step is no smaller:
-        an autopilot's velocity estimate wanders by about 0.1 m/s (PX4 SIH), which no model
-        follows, and on a 1 m/s step that alone left 12 % MAPD for the best fit of the run
-        itself in one recording. Every run is centred on a point 5 m above the take-off point,
-        so nothing goes further than 12.5 m from it horizontally (the default geofence is +-20
-        m) or outside 2.5-7.5 m of height (fence 0.5-10 m), and no command exceeds 2.5 m/s
-        (limits 5 m/s horizontal, 3 m/s vertical). Flight time: see :meth:`flight_time_s`, plus
-        the return to the start point and the rest there before each run.
+        fast rise: PX4's (P 1.8, I 0.4 m/s^2 per m/s) on SIH's linear drag (1 /s) is a pole-zero
+        pair near 6.5 and 4.5 s, and with 5 s holds the steps saw too little of it to pin it
+        down (a recording with 10 s holds validated within 5 % mean MAPD, the earlier ones with
+        5 s at 6.6-13.5 %; see the README); z's pair is faster (about 2.3 and 2 s), and 4 s
+        holds see most of it. For the same pair every sine rests ``settle_s`` = 10 s before its
+        analysed periods. The steps are no smaller because an autopilot's velocity estimate
+        wanders by several hundredths of a m/s for seconds (PX4 SIH), which no model follows: on
+        a 1 m/s x step it alone left 12 % MAPD for the best fit of the run itself in one
+        recording, and z steps of 0.7, 0.85 and 1 m/s held 5 s left 3.4-4.2 % mean MAPD for
+        those fits and 4.6-7.4 % for the identified models on four flights, against 2.5-3.2 %
+        and 3.9-4.4 % with steps of 1, 1.25 and 1.5 m/s held 4 s on two (see the README; 1.5 m/s
+        for 4 s leaves the height band given below, 1.25 m/s does not). Every run is centred on
+        a point 5 m above the take-off point, so nothing goes further than 12.5 m from it
+        horizontally (the default geofence is +-20 m) or outside 2.5-7.5 m of height (fence
+        0.5-10 m), and no command exceeds 2.5 m/s (limits 5 m/s horizontal, 3 m/s vertical).
+        Flight time: see :meth:`flight_time_s`, plus the return to the start point and the rest
+        there before each run.
         """
         common = dict(
             axes=axes,
@@ -142,7 +146,7 @@ class Campaign:
             start_height_m=5.0,
             settle_s=10.0,
             step_hold_s=10.0,
-            step_hold_z_s=5.0,
+            step_hold_z_s=4.0,
         )
         if quick:
             return cls(
