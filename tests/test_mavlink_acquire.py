@@ -316,3 +316,54 @@ def test_telemetry_lost_while_waiting_for_a_hold_to_rest_lands_without_turning_t
         assert not sim.armed  # landed
     texts = [str(w.message) for w in caught]
     assert sum("did not come to rest" in m for m in texts) == 1, texts  # the first reset's only
+
+
+class _DriftingVehicle:
+    """A real-time vehicle whose velocity is its command plus a constant drift (m/s, ENU):
+    what a biased velocity estimate does to a velocity-commanded autopilot."""
+
+    n, dt = 1, 0.02
+
+    def __init__(self, drift: tuple[float, float, float]) -> None:
+        self.drift = np.array(drift)
+        self.sent: list[np.ndarray] = []
+
+    def _state(self):
+        from cotsuav.vehicles import State
+
+        return State(self.t, self.pos[None].copy(), (self.cmd + self.drift)[None].copy())
+
+    def reset(self, position=None):
+        self.t = 0.0
+        self.pos = np.zeros(3) if position is None else np.array(position, dtype=float)
+        self.cmd = np.zeros(3)
+        return self._state()
+
+    def command(self, velocity):
+        self.cmd = np.asarray(velocity, dtype=float).reshape(-1)[:3].copy()
+        self.sent.append(self.cmd.copy())
+
+    def step(self):
+        self.pos = self.pos + (self.cmd + self.drift) * self.dt
+        self.t += self.dt
+        return self._state()
+
+
+def test_a_run_with_a_start_point_holds_its_other_axes_against_drift():
+    # 0.12 m/s of height drift over a 40 s x run: 4.8 m with zero commanded on z (PX4 SIH
+    # once breached its 10 m ceiling so); held, the drift settles at 0.12 / 0.3 = 0.4 m.
+    e = Experiment("x-sine", "sine", "x", 0.5, 0.4, 40.0, start_m=(-1.25, 0.0, 5.0))
+    v = _DriftingVehicle((0.0, -0.05, 0.12))
+    run = fly_timed(v, e)
+    assert v.pos[2] - 5.0 == pytest.approx(0.12 / 0.3, abs=0.02)
+    assert v.pos[1] == pytest.approx(-0.05 / 0.3, abs=0.02)
+    sent = np.array(v.sent)
+    # The run's axis carries its command alone, as recorded; the others at most 0.5 m/s.
+    np.testing.assert_allclose(run.cmd, 0.5 * np.sin(0.4 * run.t), atol=1e-12)
+    assert np.abs(sent[:, 1:]).max() <= 0.5
+    # Without a start point (the paper's batch runs) the other axes get zero, as before.
+    free = Experiment("x-sine", "sine", "x", 0.5, 0.4, 40.0)
+    v = _DriftingVehicle((0.0, 0.0, 0.12))
+    fly_timed(v, free)
+    assert v.pos[2] == pytest.approx(0.12 * 40.0, rel=0.01)
+    assert np.all(np.array(v.sent)[:, 1:] == 0.0)

@@ -23,6 +23,10 @@ RunStart = Callable[[int, int, str], None]
 Note = Callable[[str], None]
 #: Times a session run refused by the dataset checks is flown again.
 RETRIES = 2
+#: A run with a start point holds the other two axes where it started with this velocity
+#: per metre of drift (1/s), at most :data:`OFF_AXIS_HOLD_MAX_MPS` (:func:`fly_timed`).
+OFF_AXIS_HOLD_GAIN = 0.3
+OFF_AXIS_HOLD_MAX_MPS = 0.5
 
 
 def fly_batch(
@@ -69,6 +73,13 @@ def fly_timed(vehicle: Vehicle, experiment: Experiment, progress: Progress | Non
     by the vehicle's own clock (for MAVLink, the autopilot's ``time_boot_ms``); the command
     sent at a slot is the experiment's at the newest state's time.
 
+    A run with a start point (a session vehicle's: an autopilot's) holds the other two axes
+    where the reset left them, with a velocity of :data:`OFF_AXIS_HOLD_GAIN` per metre of
+    drift (at most :data:`OFF_AXIS_HOLD_MAX_MPS`): a zero command there lets the vehicle drift
+    with its velocity estimate (PX4 SIH, mass 1.3 kg in wind: 3-7.7 m of height over the x
+    sines of one flight, and in another the 10 m fence ceiling was breached during one). Only
+    the run's axis is recorded; the hold is a slow outer loop on the other axes.
+
     A vehicle that records its telemetry (a ``recorded()`` method, as the MAVLink backend
     has) gives every sample since the reset up to ``duration_s``, each with the command in
     force at it (the last one sent before it, as sent). Otherwise sample ``k`` is one per
@@ -82,11 +93,16 @@ def fly_timed(vehicle: Vehicle, experiment: Experiment, progress: Progress | Non
     state = vehicle.reset() if e.start_m is None else vehicle.reset(np.array(e.start_m))
     recorded = getattr(vehicle, "recorded", None)
     t0 = state.t
+    hold = None if e.start_m is None else np.array(state.position[0], dtype=float)
+    off_axes = np.arange(3) != axis
     full = np.zeros((1, 3))
     ts: list[float] = []
     cmds: list[float] = []
     vels: list[float] = []
     while (tk := state.t - t0) <= e.duration_s + 1e-9:
+        full[0] = 0.0
+        if hold is not None:
+            full[0, off_axes] = _off_axis_hold(state.position[0], hold)[off_axes]
         full[0, axis] = float(e.command(tk))
         vehicle.command(full)
         sent = np.asarray(getattr(vehicle, "commanded", full))[0, axis]
@@ -110,6 +126,14 @@ def fly_timed(vehicle: Vehicle, experiment: Experiment, progress: Progress | Non
     return Run(
         e.run, e.kind, e.axis, e.amplitude, e.omega, np.array(ts), np.array(cmds), np.array(vels)
     )
+
+
+def _off_axis_hold(position: np.ndarray, hold: np.ndarray) -> np.ndarray:
+    """The velocity (m/s, ENU) back toward ``hold`` (m) from ``position`` (m): zero where
+    either is not finite (the vehicle's own guards handle a lost state)."""
+    drift = np.asarray(position, dtype=float) - hold
+    v = np.clip(-OFF_AXIS_HOLD_GAIN * drift, -OFF_AXIS_HOLD_MAX_MPS, OFF_AXIS_HOLD_MAX_MPS)
+    return np.where(np.isfinite(v), v, 0.0)
 
 
 def _check_speed_limits(vehicle: Vehicle, experiments: Sequence[Experiment]) -> None:
