@@ -76,9 +76,10 @@ def fly_timed(vehicle: Vehicle, experiment: Experiment, progress: Progress | Non
     A run with a start point (a session vehicle's: an autopilot's) holds the other two axes
     where the reset left them, with a velocity of :data:`OFF_AXIS_HOLD_GAIN` per metre of
     drift (at most :data:`OFF_AXIS_HOLD_MAX_MPS`): a zero command there lets the vehicle drift
-    with its velocity estimate (PX4 SIH, mass 1.3 kg in wind: 3-7.7 m of height over the x
-    sines of one flight, and in another the 10 m fence ceiling was breached during one). Only
-    the run's axis is recorded; the hold is a slow outer loop on the other axes.
+    with its velocity estimate (PX4 SIH, mass 1.3 kg in wind: 1.2-7.7 m of height over the x
+    runs of one flight, and in another the 10 m fence ceiling was breached during an x sine;
+    held, 2.0-7.8 m over a whole x/z campaign). Only the run's axis is recorded; the hold is a
+    slow outer loop on the other axes.
 
     A vehicle that records its telemetry (a ``recorded()`` method, as the MAVLink backend
     has) gives every sample since the reset up to ``duration_s``, each with the command in
