@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import control as ct
 import numpy as np
+import pandas as pd
 import pytest
 
 from cotsuav.control.design import dominant_first_order
@@ -323,6 +324,44 @@ def test_symmetric_vehicle_shares_even_with_a_clipped_axis_run():
     assert all(r.startswith("y-") for r in model["excluded_runs"])
     assert model["xy_shared"] is True
     assert model["axes"]["x"]["gain"] == pytest.approx(1.0, rel=0.02)
+
+
+def _second_order_entry(t1: float, t2: float, delay_s: float) -> dict:
+    den = list(np.polymul([t1, 1.0], [t2, 1.0]))
+    return {
+        "structure": "second_order",
+        "gain": 1.0,
+        "time_constant_s": t1 + t2,
+        "delay_s": delay_s,
+        "num": [1.0],
+        "den": den,
+    }
+
+
+def test_xy_sharing_compares_what_the_fits_predict_not_their_parameters():
+    from cotsuav.identification.sharing import compare_xy
+
+    # Both axes measured alike at four frequencies (the data agree).
+    fr = pd.DataFrame(
+        [
+            {"run": f"{a}-{w}", "axis": a, "omega": w, "gain_db": -w, "phase_deg": -20 * w}
+            for a in "xy"
+            for w in (0.5, 1.0, 2.0, 4.0)
+        ]
+    )
+    # Two real poles and a dead time trade along a ridge: 40 ms apart in delay, the steps
+    # within 3 % of each other.
+    x = _second_order_entry(0.30, 0.12, 0.10)
+    y = _second_order_entry(0.37, 0.03, 0.14)
+    c = compare_xy(fr, {"x": x, "y": y}, set())
+    assert c["delay_diff_s"] == pytest.approx(0.04)
+    assert c["step_rel_diff"] < 0.03
+    assert c["data_say_shared"] is True
+    # The same lag 60 ms later: its step is 18 % behind at the steepest point (0.06 / 0.3 e^0).
+    late = {**y, "den": [0.3, 1.0], "delay_s": 0.16}
+    c = compare_xy(fr, {"x": {**y, "den": [0.3, 1.0], "delay_s": 0.10}, "y": late}, set())
+    assert c["step_rel_diff"] == pytest.approx(1 - np.exp(-0.06 / 0.3), abs=0.005)
+    assert c["data_say_shared"] is False
 
 
 def test_second_order_vehicle_gives_relative_order_two_the_papers_way():
