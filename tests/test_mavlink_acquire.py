@@ -138,14 +138,14 @@ def test_the_autopilot_campaign_stays_well_inside_the_fence_and_speed_limits(qui
         limit = o.max_speed_z_mps if e.axis == "z" else o.max_speed_xy_mps
         t = np.arange(0.0, e.duration_s, 1e-3)
         u = e.command(t)
-        assert np.abs(u).max() <= 0.5 * limit
+        assert np.abs(u).max() <= 0.6 * limit
         # the path of a unit-gain vehicle, integrated from the run's start point
         path = e.start_m[e.axis_index] + np.concatenate([[0.0], np.cumsum(u[1:] * 1e-3)])
         if e.axis == "z":
             assert path.min() >= o.min_height_m + 2.0 - 1e-9  # (rounding of the sum)
             assert path.max() <= o.fence_height_m - 2.5 + 1e-9
         else:
-            assert np.abs(path).max() <= 0.65 * o.fence_xy_m, e.run
+            assert np.abs(path).max() <= 0.75 * o.fence_xy_m + 1e-9, e.run
         if e.kind == "step":  # out and back: it ends near where it started
             assert abs(path[-1] - path[0]) <= 0.05 * e.travel_m()
     minutes = camp.flight_time_s() / 60
@@ -261,6 +261,26 @@ def test_a_run_starts_at_rest_on_zero_velocity_though_the_position_hold_swings()
     far = np.linalg.norm(state.position[0] - [1.0, 0.5, 1.0])
     assert far <= 3 * FAST["settle_tolerance_m"] + 0.2 * 0.1
     assert rested_at - started < 8000 + 10000  # well within the reset timeout
+
+
+def test_a_rest_waits_out_a_velocity_loop_that_creeps_after_braking(monkeypatch):
+    # PX4 SIH's velocity integrator, charged by the braking, carried a run into its step at
+    # 0.2 m/s (10 % of a 2 m/s step; that run's MAPD 10.8 %). The peer's loop creeps East at
+    # 0.3 m/s, decaying over 1 s from the switch to zero velocity.
+    from cotsuav.vehicles.mavlink import rest
+
+    def start_speed() -> float:
+        with peer(rest_creep_mps=0.3, rest_creep_tau_s=1.0) as sim:
+            opts = {**FAST, "settle_s": 0.5}
+            with make_vehicle(f"mavlink:{sim.url}", rest="velocity", **opts) as v:
+                return float(np.linalg.norm(v.reset(np.array([0.0, 0.0, 1.0])).velocity[0]))
+
+    mean_limit = rest.REST_MEAN_SPEED_MPS
+    rested = start_speed()
+    monkeypatch.setattr(rest, "REST_MEAN_SPEED_MPS", np.inf)  # "slower than 0.2 m/s" alone
+    speed_only = start_speed()
+    assert speed_only > 0.12  # the creep, carried into the run
+    assert rested < 1.4 * mean_limit  # 0.05 m/s on average over the rest, and falling
 
 
 @pytest.mark.parametrize("rest", ["auto", "hold"])

@@ -15,9 +15,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 SAMPLE_RATE_HZ = 50.0
-#: Step heights of :meth:`Campaign.for_autopilot` (m/s), out and back: half the backend's
+#: Step heights of :meth:`Campaign.for_autopilot` (m/s), out and back: 0.6 of the backend's
 #: default speed limits at most, and the smallest large enough to stand above the noise.
-AUTOPILOT_STEPS_XY = (1.5, 2.0, 2.5)
+AUTOPILOT_STEPS_XY = (2.0, 2.5, 3.0)
 AUTOPILOT_STEPS_Z = (1.0, 1.125, 1.25)
 
 
@@ -116,10 +116,10 @@ class Campaign:
         fewest ``identify`` accepts, and no higher: above that an autopilot's own limits leave
         nothing linear to measure); sine amplitudes 0.5 and 1 m/s on x/y, 0.3 and 0.6 m/s on z
         (two amplitudes, so the LTI gate can see a limiter lower the larger one's gain), so the
-        slowest sine travels at most 2 A / omega = 5 m; steps out and back of 1.5, 2 and 2.5 m/s
+        slowest sine travels at most 2 A / omega = 5 m; steps out and back of 2, 2.5 and 3 m/s
         (z: 1, 1.125 and 1.25 m/s; the reversal asks for twice that, so the acceleration limit
         shows, and the largest holds it long enough, about 2 s, to tell it from the jerk limit)
-        held 10 s each way on x/y (at most 25 m out) and 4 s on z (at most 5 m). The x/y holds
+        held 10 s each way on x/y (at most 30 m out) and 4 s on z (at most 5 m). The x/y holds
         are that long because a velocity loop with an integrator creeps for seconds after its
         fast rise: PX4's (P 1.8, I 0.4 m/s^2 per m/s) on SIH's linear drag (1 /s) is a pole-zero
         pair near 6.5 and 4.5 s, and with 5 s holds the steps saw too little of it to pin it
@@ -132,10 +132,14 @@ class Campaign:
         recording, and z steps of 0.7, 0.85 and 1 m/s held 5 s left 3.4-4.2 % mean MAPD for
         those fits and 4.6-7.4 % for the identified models on four flights, against 2.5-3.2 %
         and 3.9-4.4 % with steps of 1, 1.25 and 1.5 m/s held 4 s on two (see the README; 1.5 m/s
-        for 4 s leaves the height band given below, 1.25 m/s does not). Every run is centred on
-        a point 5 m above the take-off point, so nothing goes further than 12.5 m from it
+        for 4 s leaves the height band given below, 1.25 m/s does not); on x the 1.5 m/s step
+        scored worst in 5 of 8 PX4 recordings (its own best fit 5.8 % in one), and with 2, 2.5
+        and 3 m/s (and the rest before each run that waits out the creep, see
+        :mod:`cotsuav.vehicles.mavlink.rest`) the x model of PX4's defaults validated at 3.3 /
+        4.0 % mean / max, where 1.5, 2 and 2.5 m/s had left 4.9 / 6.8 %. Every run is centred on
+        a point 5 m above the take-off point, so nothing goes further than 15 m from it
         horizontally (the default geofence is +-20 m) or outside 2.5-7.5 m of height (fence
-        0.5-10 m), and no command exceeds 2.5 m/s (limits 5 m/s horizontal, 3 m/s vertical).
+        0.5-10 m), and no command exceeds 3 m/s (limits 5 m/s horizontal, 3 m/s vertical).
         Flight time: see :meth:`flight_time_s`, plus the return to the start point and the rest
         there before each run.
         """

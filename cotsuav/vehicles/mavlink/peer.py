@@ -82,6 +82,12 @@ class PeerConfig:
     #: this much velocity (m/s) along East added to every position setpoint's command,
     #: swinging with a period of :data:`HOLD_SWING_PERIOD_S`.
     hold_swing_mps: float = 0.0
+    #: A velocity loop that carries on after braking (PX4's integrator, charged while the
+    #: position setpoints stopped the vehicle): this much velocity (m/s) along East added to
+    #: the command of velocity setpoints, decaying with ``rest_creep_tau_s`` (s) from the
+    #: first of them after any other kind (or none).
+    rest_creep_mps: float = 0.0
+    rest_creep_tau_s: float = 1.0
     setpoint_timeout_s: float | None = None  # default: ArduPilot 3 s, PX4 1 s
     gimbal_heartbeat: bool = True
     heartbeat_hz: float = 1.0
@@ -147,6 +153,7 @@ class SimulatedAutopilot:
         self._outq: deque = deque()
         self._setpoint: tuple[str, np.ndarray, float] | None = None
         self._setpoint_ms = -1e9
+        self._velocity_since_ms = 0
         self._recent_setpoints: deque[int] = deque(maxlen=50)
         self._target_enu = self.home_enu.copy()
         self._stop = threading.Event()
@@ -284,6 +291,8 @@ class SimulatedAutopilot:
             return
         yaw = None if mask & 1024 else float(msg.yaw)
         if not mask & 0b111000:
+            if self._setpoint is None or self._setpoint[0] != "velocity":
+                self._velocity_since_ms = self.time_boot_ms
             self._setpoint = ("velocity", _ned_to_enu(ned_v), yaw)
         elif not mask & 0b111:
             self._setpoint = ("position", _ned_to_enu(ned_p), yaw)
@@ -398,6 +407,8 @@ class SimulatedAutopilot:
             cmd[0] += self.cfg.hold_swing_mps * math.sin(phase)
         else:
             cmd = value.copy()
+            since_s = (self.time_boot_ms - self._velocity_since_ms) / 1e3
+            cmd[0] += self.cfg.rest_creep_mps * math.exp(-since_s / self.cfg.rest_creep_tau_s)
             if on_ground and not self.px4:  # ArduCopter needs a take-off to leave the ground
                 cmd = np.zeros(3)
         if yaw is not None:

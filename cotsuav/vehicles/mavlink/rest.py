@@ -8,12 +8,18 @@ rest leaves (its runs then started at -0.15 m/s), so a hold is the better rest w
 to rest; PX4's hold can swing through the point and never rest (its velocity integrator).
 "auto" rests on the hold, and once a hold has not rested within ``hold_rest_s`` it warns and
 rests on zero velocity for the rest of the flight.
+
+At rest means slower than 0.2 m/s for ``settle_s`` and slower than 0.05 m/s on average over
+it. The average is for a loop that creeps: on zero velocity after braking, PX4 SIH's velocity
+integrator carried the vehicle on at up to 0.25 m/s for seconds, mostly under 0.2 m/s,
+and one 2 m/s x step started at 0.18 m/s and validated at 10.8 % MAPD (its own best fit 9.4 %).
 """
 
 from __future__ import annotations
 
 import time
 import warnings
+from collections import deque
 from collections.abc import Callable
 
 import numpy as np
@@ -22,8 +28,12 @@ from ...errors import NotSettled
 from .link import Link
 from .options import MavlinkOptions
 
-#: At rest: slower than this (m/s).
+#: At rest: slower than this (m/s) for ``settle_s`` ...
 REST_SPEED_MPS = 0.2
+#: ... and slower than this on average over that time (m/s): a velocity loop that creeps
+#: after braking (PX4's integrator) passes the first test at 0.2 m/s and would carry that
+#: into the run, 10 % of a 2 m/s step, on a pole too slow for the run to outlast.
+REST_MEAN_SPEED_MPS = 0.05
 #: Arrived at a start point: within the settle tolerance of it and slower than this (m/s), so
 #: that braking on the zero-velocity rest stays near it (a position hold that swings through
 #: the point never comes to rest on it).
@@ -134,11 +144,14 @@ class StartPointRest:
     def _at_rest(
         self, target_ned: np.ndarray, drift_tolerances: float | None, outcome: list[str]
     ) -> Callable[[], bool]:
-        """Predicate: slower than :data:`REST_SPEED_MPS` for ``settle_s`` (``outcome``
+        """Predicate: slower than :data:`REST_SPEED_MPS` for ``settle_s`` and slower than
+        :data:`REST_MEAN_SPEED_MPS` on average over the last ``settle_s`` (``outcome``
         "rested"). On the hold (``drift_tolerances`` None) the time counts only within
         ``settle_tolerance_m`` of ``target_ned``; on zero velocity it counts anywhere, and
         further than ``drift_tolerances`` tolerances ends the wait ("drifted")."""
         since: list[int | None] = [None]
+        window: deque[tuple[int, np.ndarray]] = deque()  # (time_boot_ms, velocity NED)
+        settle_ms = 1e3 * self.opts.settle_s
 
         def at_rest() -> bool:
             tel = self.fresh()
@@ -150,10 +163,18 @@ class StartPointRest:
             near = drift_tolerances is not None or self._close(tel, target_ned, 1.0)
             if not (near and np.linalg.norm(tel.velocity_ned) <= REST_SPEED_MPS):
                 since[0] = None
+                window.clear()
                 return False
             if since[0] is None:
                 since[0] = tel.time_boot_ms
-            if tel.time_boot_ms - since[0] < 1e3 * self.opts.settle_s:
+            if not window or window[-1][0] != tel.time_boot_ms:  # polled faster than sent
+                window.append((tel.time_boot_ms, np.asarray(tel.velocity_ned, dtype=float)))
+            while window[0][0] < tel.time_boot_ms - settle_ms:
+                window.popleft()
+            if tel.time_boot_ms - since[0] < settle_ms:
+                return False
+            mean = np.mean([v for _, v in window], axis=0)
+            if np.linalg.norm(mean) > REST_MEAN_SPEED_MPS:
                 return False
             outcome.append("rested")
             return True
