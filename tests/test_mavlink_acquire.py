@@ -51,10 +51,13 @@ def test_acquire_over_mavlink_records_every_telemetry_sample_in_one_flight():
     sine = runs["sine"]
     # A zero-order hold of the commands sent at 20 Hz slots, each computed at the newest
     # sample before its slot: every recorded command is 0.5 sin(4 tau) for a sample time tau
-    # at most ~2 slots before the sample.
-    lags = np.arange(0, 7) * 0.02
+    # at most ~2 slots before the sample; in the run's first 0.3 s up to 0.3 s before it, for a
+    # loaded machine can hold the first slots back (0.14 s seen with the MAVLink test files
+    # alone under pytest -n 2).
+    lags = np.arange(0, 16) * 0.02
     match = np.abs(sine.cmd[:, None] - 0.5 * np.sin(4.0 * (sine.t[:, None] - lags))) < 1e-9
-    assert match.any(axis=1)[sine.t >= lags[-1]].all()
+    assert match.any(axis=1).all()  # (before the run's first command: 0 = 0.5 sin(0))
+    assert match[:, :7].any(axis=1)[sine.t >= 0.3].all()
     assert np.mean(sine.cmd[1:] != sine.cmd[:-1]) == pytest.approx(20 / 50, abs=0.06)
     step = runs["step"]
     assert np.all(step.cmd[step.t < 0.5] == 0.0)
