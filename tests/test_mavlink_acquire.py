@@ -282,6 +282,8 @@ def test_a_rest_waits_out_a_velocity_loop_that_creeps_after_braking(monkeypatch)
     rested = start_speed()
     monkeypatch.setattr(rest, "REST_MEAN_SPEED_MPS", np.inf)  # "slower than 0.2 m/s" alone
     speed_only = start_speed()
+    # The creep alone is under 0.2 m/s from ln(0.3 / 0.2) = 0.41 s on; 0.5 s later, when that
+    # rule lets the run start, it is 0.3 exp(-0.91) = 0.12 m/s (more: the vehicle lags it).
     assert speed_only > 0.12  # the creep, carried into the run
     assert rested < 1.4 * mean_limit  # 0.05 m/s on average over the rest, and falling
 
