@@ -112,36 +112,26 @@ class Campaign:
     ) -> Campaign:
         """The campaign for a real or SITL autopilot flown in one session (one take-off).
 
-        The paper's range 0.4-15 rad/s (10 frequencies; ``quick``: 6 over 0.4-8 rad/s, the
-        fewest ``identify`` accepts, and no higher: above that an autopilot's own limits leave
-        nothing linear to measure); sine amplitudes 0.5 and 1 m/s on x/y, 0.3 and 0.6 m/s on z
-        (two amplitudes, so the LTI gate can see a limiter lower the larger one's gain), so the
-        slowest sine travels at most 2 A / omega = 5 m; steps out and back of 2, 2.5 and 3 m/s
-        (z: 1, 1.125 and 1.25 m/s; the reversal asks for twice that, so the acceleration limit
-        shows, and the largest holds it long enough, about 2 s, to tell it from the jerk limit)
-        held 10 s each way on x/y (at most 30 m out) and 4 s on z (at most 5 m). The x/y holds
-        are that long because a velocity loop with an integrator creeps for seconds after its
-        fast rise: PX4's (P 1.8, I 0.4 m/s^2 per m/s) on SIH's linear drag (1 /s) is a pole-zero
-        pair near 6.5 and 4.5 s, and with 5 s holds the steps saw too little of it to pin it
-        down (a recording with 10 s holds validated within 5 % mean MAPD, the earlier ones with
-        5 s at 6.6-13.5 %; see the README); z's pair is faster (about 2.3 and 2 s), and 4 s
-        holds see most of it. For the same pair every sine rests ``settle_s`` = 10 s before its
-        analysed periods. The steps are no smaller because an autopilot's velocity estimate
-        wanders by several hundredths of a m/s for seconds (PX4 SIH), which no model follows: on
-        a 1 m/s x step it alone left 12 % MAPD for the best fit of the run itself in one
-        recording, and z steps of 0.7, 0.85 and 1 m/s held 5 s left 3.4-4.2 % mean MAPD for
-        those fits and 4.6-7.4 % for the identified models on four flights, against 2.5-3.2 %
-        and 3.9-4.4 % with steps of 1, 1.25 and 1.5 m/s held 4 s on two (see the README; 1.5 m/s
-        for 4 s leaves the height band given below, 1.25 m/s does not); on x the 1.5 m/s step
-        scored worst in 5 of 8 PX4 recordings (its own best fit 5.8 % in one), and with 2, 2.5
-        and 3 m/s (and the rest before each run that waits out the creep, see
-        :mod:`cotsuav.vehicles.mavlink.rest`) the x model of PX4's defaults validated at 3.3 /
-        4.0 % mean / max, where 1.5, 2 and 2.5 m/s had left 4.9 / 6.8 %. Every run is centred on
-        a point 5 m above the take-off point, so nothing goes further than 15 m from it
-        horizontally (the default geofence is +-20 m) or outside 2.5-7.5 m of height (fence
-        0.5-10 m), and no command exceeds 3 m/s (limits 5 m/s horizontal, 3 m/s vertical).
-        Flight time: see :meth:`flight_time_s`, plus the return to the start point and the rest
-        there before each run.
+        Frequencies: the paper's range 0.4-15 rad/s (10 of them; ``quick``: 6 over 0.4-8
+        rad/s, the fewest ``identify`` accepts: above that an autopilot's own limits leave
+        nothing linear to measure). Sines of 0.5 and 1 m/s on x/y, 0.3 and 0.6 m/s on z (two
+        amplitudes, so the LTI gate can see a limiter lower the larger one's gain), each
+        resting ``settle_s`` = 10 s before its analysed periods. Steps out and back of
+        :data:`AUTOPILOT_STEPS_XY` (2-3 m/s) and :data:`AUTOPILOT_STEPS_Z` (1-1.25 m/s): the
+        reversal asks for twice the height, so the acceleration limit shows, and the largest
+        holds it about 2 s, which tells it from the jerk limit. x/y steps hold 10 s each way,
+        because a velocity loop with an integrator creeps for seconds after its fast rise
+        (PX4's PID on SIH's drag: a pole-zero pair near 6.5 and 4.5 s); z steps 4 s (its pair
+        is near 2.3 and 2 s). The steps are no smaller because an autopilot's velocity
+        estimate wanders by a few hundredths of a m/s for seconds, which no model follows:
+        the smaller the step, the larger its share (the README's "x steps of 2-3 m/s" and "z
+        steps as large as the height allows" give the flights).
+
+        Every run is centred on a point 5 m above the take-off point: nothing goes further than
+        15 m from it horizontally (default geofence +-20 m) or outside 2.5-7.5 m of height
+        (fence 0.5-10 m), and no command exceeds 3 m/s (limits 5 m/s horizontal, 3 m/s
+        vertical). Flight time: :meth:`flight_time_s`, plus the return to the start point and
+        the rest there before each run.
         """
         common = dict(
             axes=axes,
