@@ -94,6 +94,40 @@ def test_the_command_in_force_at_each_sample_is_the_last_one_sent_before_it():
     assert near.mean() < 0.6  # the check above is not empty
 
 
+def _edges(t: np.ndarray, cmd: np.ndarray) -> np.ndarray:
+    return t[np.flatnonzero(np.diff(cmd) != 0) + 1]
+
+
+def test_px4s_commands_are_timed_by_its_echo_where_its_clock_wanders():
+    # PX4 SIH's clock ran at 0.85-0.97 of real time, not steadily, and the clock estimate
+    # stamped its setpoints up to 0.18 s late; PX4's echo of the setpoint its position
+    # controller used (POSITION_TARGET_LOCAL_NED) is on its own clock. The peer's clock here
+    # runs at 1 and 0.7 of real time in turn, 1.5 s each.
+    e = Experiment("x-step", "step", "x", 0.5, float("nan"), 4.0, step_at_s=0.7, back_at_s=2.4)
+    with peer(autopilot="px4", clock_rates=(1.0, 0.7), clock_rate_period_s=1.5) as sim:
+        with make_vehicle(f"mavlink:{sim.url}", **FAST) as v:
+            assert v.echoes_commands
+            run = fly_timed(v, e)
+            t0_ms = v._t0_ms
+            samples, sent, _ = v.link.recorded_since(t0_ms)
+        got = [(r.time_boot_ms, r.fields["velocity_ned"][1]) for r in velocity_setpoints(sim)]
+    tb = t0_ms + np.round(run.t * 1e3)
+    # What the autopilot had: a setpoint handled on a tick is used from the next tick on.
+    arrived = np.array([g[0] for g in got])
+    east = np.array([g[1] for g in got])
+    k = np.searchsorted(arrived, tb, side="left") - 1
+    truth = np.where(k >= 0, east[np.maximum(k, 0)], 0.0)
+    assert len(_edges(run.t, truth)) == 2  # the step and its reversal
+    np.testing.assert_array_equal(run.cmd, truth)  # every sample, edges included
+    # The sent setpoints on the clock estimate (what ArduPilot's runs are timed by) put at
+    # least one of the two edges two ticks or more off here: the echo is what holds them.
+    sent_t = np.array([s[0] for s in sent])
+    j = np.searchsorted(sent_t, tb / 1e3, side="right") - 1
+    by_sent = np.array([s[1][1] for s in sent])[np.maximum(j, 0)]
+    off = np.abs(_edges(run.t, by_sent) - _edges(run.t, truth))
+    assert off.max() >= 0.04, off
+
+
 def _ids(df) -> list[str]:
     return list(dict.fromkeys(df["run"]))
 

@@ -36,6 +36,14 @@ class Flavour:
     modes: dict[str, tuple[int, int, int]]
     #: True if the command mode needs setpoints streaming before the switch (PX4).
     stream_before_switch: bool
+    #: True if the recorded command is timed by the autopilot's echo of it
+    #: (POSITION_TARGET_LOCAL_NED): PX4 stamps it with its position controller's cycle
+    #: (``vehicle_local_position_setpoint``), within 20 ms after it took the setpoint in, where
+    #: the clock estimate stamped PX4 SIH's setpoints up to 0.18 s late (its clock's rate
+    #: wanders, 0.85-0.97 of real time). ArduPilot stamps the echo when it sends it, one
+    #: stream period late, and its own clock held the estimate within 1 ms (every edge of a
+    #: SITL flight echoed exactly 20 ms after its stamp).
+    commands_by_echo: bool = False
 
     def set_mode_params(self, mode: str) -> tuple[float, float, float]:
         """DO_SET_MODE parameters 1-3 for ``mode``."""
@@ -73,6 +81,7 @@ PX4 = Flavour(
         "hold": (px4_mode(4, 3), 4, 3),
     },
     stream_before_switch=True,
+    commands_by_echo=True,
 )
 
 

@@ -7,8 +7,10 @@ through one lock. It
   remembers its system and component ids, which every command then addresses;
 * keeps the latest LOCAL_POSITION_NED (NED, with its ``time_boot_ms``), ATTITUDE yaw,
   heartbeat, COMMAND_ACKs and STATUSTEXTs, and records every LOCAL_POSITION_NED sample and
-  every velocity setpoint sent (with its time on the autopilot's clock) in bounded buffers
-  of ``record_s`` seconds, so experiments are logged at the telemetry rate;
+  every velocity setpoint sent (with its time on the autopilot's clock) and, where the
+  autopilot streams it, every POSITION_TARGET_LOCAL_NED it sends back (the setpoint its
+  position controller used, on its own clock) in bounded buffers of ``record_s`` seconds, so
+  experiments are logged at the telemetry rate;
 * estimates the offset between the autopilot's clock and the local clock from the
   telemetry (:mod:`.clock`), and sends the setpoint stream at fixed slots of that clock;
 * applies the safety rules at every slot, whatever the main thread is doing: a velocity
@@ -64,6 +66,17 @@ class Telemetry:
     position_ned: np.ndarray
     velocity_ned: np.ndarray
     received: float
+
+
+@dataclass(frozen=True)
+class Echo:
+    """One POSITION_TARGET_LOCAL_NED: the setpoint the autopilot's position controller used at
+    ``time_boot_ms`` (its clock, ms): its velocity (NED, m/s; NaN read as 0) and whether it held
+    a position (any position field set), whose velocity is the controller's own, not ours."""
+
+    time_boot_ms: int
+    velocity_ned: np.ndarray
+    position_held: bool
 
 
 def open_connection(url: str, source_system: int, source_component: int):
@@ -148,6 +161,9 @@ class Link:
         self.sent: deque[tuple[float, np.ndarray]] = deque(
             maxlen=max(1, int(2 * record_s * rate_hz))
         )
+        #: Every POSITION_TARGET_LOCAL_NED received (bounded), oldest first: the autopilot's own
+        #: record of the setpoint in force, :class:`Echo`.
+        self.echoes: deque[Echo] = deque(maxlen=max(1, int(record_s * telemetry_hz)))
         self.yaw_rad: float | None = None
         self.statustexts: deque[str] = deque(maxlen=50)
         self.rejected = 0
@@ -339,6 +355,18 @@ class Link:
                 break
         return samples, sent[first:], overflow
 
+    def echoed_since(self, time_boot_ms: int) -> list[Echo]:
+        """The echoes of the setpoint in force from the last one at or before ``time_boot_ms``
+        (ms, autopilot clock) on."""
+        with self._cond:
+            echoes = list(self.echoes)
+        first = 0
+        for i in range(len(echoes) - 1, -1, -1):
+            if echoes[i].time_boot_ms <= time_boot_ms:
+                first = i
+                break
+        return echoes[first:]
+
     def autopilot_time_s(self) -> float | None:
         """The autopilot's clock now (s since its boot), from the offset estimate."""
         return None if self._offset is None else time.monotonic() - self._offset
@@ -424,6 +452,10 @@ class Link:
                 self._on_telemetry(msg)
             elif kind == "ATTITUDE":
                 self.yaw_rad = float(msg.yaw)
+            elif kind == "POSITION_TARGET_LOCAL_NED":
+                vel = np.nan_to_num(np.array([msg.vx, msg.vy, msg.vz], float))
+                held = bool(np.isfinite([msg.x, msg.y, msg.z]).any())
+                self.echoes.append(Echo(int(msg.time_boot_ms), vel, held))
             elif kind == "COMMAND_ACK":
                 self._acks[int(msg.command)] = (int(msg.result), time.monotonic())
             elif kind == "PARAM_VALUE":

@@ -11,8 +11,10 @@ It behaves as the real ones do where the backend depends on it:
   are already streaming;
 * COMMAND_ACK for every COMMAND_LONG; messages addressed to another system or component
   (including component 0) are ignored;
-* SET_MESSAGE_INTERVAL for LOCAL_POSITION_NED and ATTITUDE, stamped with ``time_boot_ms``
-  on the simulation clock;
+* SET_MESSAGE_INTERVAL for LOCAL_POSITION_NED, ATTITUDE and POSITION_TARGET_LOCAL_NED (the
+  setpoint the tick used: its velocity, or its position with the position loop's velocity),
+  stamped with ``time_boot_ms`` on the simulation clock, which may run slower than real time
+  and not steadily (``clock_rates``, as PX4 SIH's does);
 * SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED: velocity or position by
   ``type_mask``, a fixed yaw unless ignored (then ArduCopter turns to face its direction of
   travel above 0.5 m/s); a velocity setpoint times out (ArduCopter: 3 s -> stop; PX4: 1 s ->
@@ -88,6 +90,11 @@ class PeerConfig:
     #: first of them after any other kind (or none).
     rest_creep_mps: float = 0.0
     rest_creep_tau_s: float = 1.0
+    #: A simulator that runs slower than real time, and not steadily (PX4 SIH: 0.85-0.97 of
+    #: real time): the simulation clock runs at these rates of real time in turn, each for
+    #: ``clock_rate_period_s`` (s of real time).
+    clock_rates: tuple[float, ...] = (1.0,)
+    clock_rate_period_s: float = 2.0
     setpoint_timeout_s: float | None = None  # default: ArduPilot 3 s, PX4 1 s
     gimbal_heartbeat: bool = True
     heartbeat_hz: float = 1.0
@@ -153,6 +160,7 @@ class SimulatedAutopilot:
         self._outq: deque = deque()
         self._setpoint: tuple[str, np.ndarray, float] | None = None
         self._setpoint_ms = -1e9
+        self._used: tuple[str, np.ndarray, np.ndarray] = ("none", np.zeros(3), np.zeros(3))
         self._velocity_since_ms = 0
         self._recent_setpoints: deque[int] = deque(maxlen=50)
         self._target_enu = self.home_enu.copy()
@@ -163,6 +171,7 @@ class SimulatedAutopilot:
     def start(self) -> SimulatedAutopilot:
         """Start the simulation thread."""
         self._boot = time.monotonic()
+        self._next_tick = self._boot + self.cfg.params.dt / self._rate(self._boot)
         self._thread.start()
         return self
 
@@ -196,17 +205,22 @@ class SimulatedAutopilot:
         return [r for r in list(self.received) if r.kind == "COMMAND_LONG"]
 
     # -- thread ---------------------------------------------------------------------
+    def _rate(self, now: float) -> float:
+        """The simulation clock's rate of real time at ``now`` (``clock_rates``)."""
+        rates = self.cfg.clock_rates
+        return rates[int((now - self._boot) / self.cfg.clock_rate_period_s) % len(rates)]
+
     def _run(self) -> None:
         dt = self.cfg.params.dt
         while not self._stop.is_set():
             now = time.monotonic()
-            next_tick = self._boot + (self._tick + 1) * dt
-            if now >= next_tick:
+            if now >= self._next_tick:
                 self._tick += 1
+                self._next_tick += dt / self._rate(self._next_tick)
                 self._physics()
                 self._emit()
                 continue
-            wake = next_tick
+            wake = self._next_tick
             if self._outq:
                 wake = min(wake, self._outq[0][0])
             if self._inq:
@@ -305,7 +319,7 @@ class SimulatedAutopilot:
         c, p = int(msg.command), _params(msg)
         ready = self.time_boot_ms >= 1e3 * self.cfg.estimate_after_s
         if c == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
-            if int(p[0]) not in (32, 30):
+            if int(p[0]) not in (32, 30, 85):
                 return _UNSUPPORTED
             self._intervals[int(p[0])] = p[1] / 1e6 if p[1] > 0 else 0.0
             return _ACCEPTED
@@ -368,9 +382,10 @@ class SimulatedAutopilot:
         pos = self._position()
         on_ground = pos[2] <= 1e-3
         cmd = np.zeros(3)
+        following = self.armed and self.mode in ("guided", "offboard")
         if not self.armed:
             cmd = np.zeros(3)
-        elif self.mode in ("guided", "offboard"):
+        elif following:
             cmd = self._follow_setpoint(pos, on_ground)
         elif self.mode in ("takeoff", "hold"):
             cmd = self._toward(pos, self._target_enu)
@@ -379,6 +394,8 @@ class SimulatedAutopilot:
                 self._setpoint = None
         elif self.mode == "land":
             cmd = np.array([0.0, 0.0, -self.cfg.land_mps])
+        if not following:
+            self._used = ("none", self._target_enu.copy(), cmd.copy())
         v.command(cmd)
         v.step()
         pos = self._position()
@@ -391,6 +408,13 @@ class SimulatedAutopilot:
         )
 
     def _follow_setpoint(self, pos: np.ndarray, on_ground: bool) -> np.ndarray:
+        cmd = self._setpoint_command(pos, on_ground)
+        kind = "none" if self._setpoint is None else self._setpoint[0]
+        value = self._target_enu if self._setpoint is None else self._setpoint[1]
+        self._used = (kind, value.copy(), cmd.copy())
+        return cmd
+
+    def _setpoint_command(self, pos: np.ndarray, on_ground: bool) -> np.ndarray:
         if self._setpoint is None:
             return self._toward(pos, self._target_enu)
         kind, value, yaw = self._setpoint
@@ -446,6 +470,25 @@ class SimulatedAutopilot:
                 self._send(m.local_position_ned_encode(t_ms, p[1], p[0], -p[2], v[1], v[0], -v[2]))
             elif msg_id == 30:
                 self._send(m.attitude_encode(t_ms, 0.0, 0.0, self.yaw, 0.0, 0.0, 0.0))
+            elif msg_id == 85:
+                self._send(self._setpoint_echo(m, t_ms))
+
+    def _setpoint_echo(self, m, t_ms: int):
+        """POSITION_TARGET_LOCAL_NED of the setpoint this tick used, as PX4 fills it from its
+        position controller: a velocity setpoint's velocity with no position (NaN); a held
+        position with the velocity its loop asked for."""
+        kind, value, cmd = self._used
+        nan = float("nan")
+        if kind == "velocity":
+            n, e, d = value[1], value[0], -value[2]
+            pos = (nan, nan, nan)
+        else:
+            n, e, d = cmd[1], cmd[0], -cmd[2]
+            pos = (value[1], value[0], -value[2])
+        frame = mav.MAV_FRAME_LOCAL_NED
+        return m.position_target_local_ned_encode(
+            t_ms, frame, 0, *pos, n, e, d, 0.0, 0.0, 0.0, 0.0, 0.0
+        )
 
     def _heartbeat(self, m):
         base = 1 | (128 if self.armed else 0)

@@ -35,6 +35,9 @@ from .rest import StartPointRest
 _RETRY_S = 1.0
 #: No heartbeat for this long (s): the link is lost, and landing commands cannot get through.
 HEARTBEAT_LOSS_S = 3.0
+#: Largest gap (s) between the autopilot's echoes of its setpoint over a run for them to time
+#: the run's commands (:meth:`MavlinkVehicle.recorded`); else the setpoints sent do.
+ECHO_MAX_GAP_S = 0.1
 
 
 class MavlinkVehicle(Vehicle):
@@ -66,6 +69,8 @@ class MavlinkVehicle(Vehicle):
         self._flying = False
         self._stopped: str | None = None
         self._closed = False
+        #: Whether the autopilot echoes its setpoint and the runs' commands are timed by it.
+        self.echoes_commands = False
         self.link = Link(
             url,
             rate_hz=self.opts.rate_hz,
@@ -175,6 +180,13 @@ class MavlinkVehicle(Vehicle):
         velocity : ndarray, shape (n, 3)
             Measured velocity (ENU, m/s).
 
+        Where the autopilot echoes the setpoint its position controller used (PX4,
+        :attr:`~.autopilot.Flavour.commands_by_echo`) and the echoes cover the run (none more
+        than :data:`ECHO_MAX_GAP_S` apart), the command in force at a sample is the last one
+        echoed at or before it, as the autopilot took it: what it echoes on its own clock, and
+        zero while it held a position. Else it is the last one sent before it, on the clock
+        estimate.
+
         Raises
         ------
         VehicleError
@@ -190,6 +202,9 @@ class MavlinkVehicle(Vehicle):
         tb = np.array([s.time_boot_ms for s in samples], dtype=np.int64)
         t = (tb - self._t0_ms) / 1e3
         vel = ned_to_enu(np.array([s.velocity_ned for s in samples]).reshape(n, 3))
+        echoed = self._echoed_commands(tb) if self.echoes_commands and n else None
+        if echoed is not None:
+            return t, echoed, vel
         cmd = np.zeros((n, 3))
         if sent:
             sent_t = np.array([x[0] for x in sent])
@@ -197,6 +212,21 @@ class MavlinkVehicle(Vehicle):
             k = np.searchsorted(sent_t, tb / 1e3, side="right") - 1
             cmd[k >= 0] = sent_v[k[k >= 0]]
         return t, cmd, vel
+
+    def _echoed_commands(self, tb: np.ndarray) -> np.ndarray | None:
+        """The command in force at each sample time ``tb`` (ms) from the autopilot's echoes
+        (ENU, m/s), or None where they do not cover the samples (:meth:`recorded`)."""
+        echoes = self.link.echoed_since(int(tb[0]))
+        if not echoes or echoes[0].time_boot_ms > tb[0]:
+            return None
+        et = np.array([e.time_boot_ms for e in echoes], dtype=np.int64)
+        covered = et[(et >= tb[0]) & (et <= tb[-1])]
+        edges = np.concatenate([[et[0]], covered, [tb[-1]]])
+        if np.max(np.diff(edges)) > 1e3 * ECHO_MAX_GAP_S:
+            return None
+        vel = np.array([np.zeros(3) if e.position_held else e.velocity_ned for e in echoes])
+        k = np.searchsorted(et, tb, side="right") - 1
+        return ned_to_enu(vel[k])
 
     def set_payload(self, mass_kg: np.ndarray | float) -> None:
         """No effect: a real vehicle carries what it really carries (a mission's simulated
@@ -281,6 +311,12 @@ class MavlinkVehicle(Vehicle):
         ):
             if self.link.request_interval(msg_id, rate) is None:
                 raise VehicleError(self._no_ack_reason("SET_MESSAGE_INTERVAL"))
+        if self.flavour is not None and self.flavour.commands_by_echo:
+            # Optional: refused or unanswered, the sent setpoints time the commands.
+            echo = mav.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED
+            self.echoes_commands = (
+                self.link.request_interval(echo, self.opts.telemetry_hz) == RESULT_ACCEPTED
+            )
 
     def _no_heartbeat_reason(self) -> str:
         link, t = self.link, self.opts.connect_timeout_s
