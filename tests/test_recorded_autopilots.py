@@ -102,3 +102,22 @@ def test_a_close_pair_that_cuts_the_step_error_is_kept_px4_sih_x_on_another_tune
     assert e["step_error"]["first_order_dipole"] < 0.8 * e["step_error"]["first_order"]
     v = validate(model, df)[0]["axes"]["x"]
     assert v["mean_mapd_pct"] <= 5.0 and v["max_mapd_pct"] <= 10.0
+
+
+def test_px4_sih_x_keeps_the_steps_pair_when_the_sines_pull_it_to_the_bound():
+    # Recorded by `acquire` on PX4 SIH at its defaults with the commands timed by PX4's echo
+    # (quick x/z, x kept; 2026-12-20). The steps pin a pair near 13 s (a rise to 0.72 of the
+    # command, a creep to about 0.9 over the 10 s hold); fitted again on sines and steps
+    # together, the pair ran to its slowest bound (20 s, twice the hold), which had left no
+    # pair and a first order of K 0.74 that validated at 10.1 / 10.7 %.
+    from cotsuav.identification.slow_pair import AT_BOUND, SLOWEST_POLE_HOLDS
+
+    df = read_dataset(DATA / "px4_sih_x_echo.parquet")
+    model = _model(df)
+    e = model["axes"]["x"]
+    assert e["structure"] == "first_order_dipole", e["step_error"]
+    assert 5.0 < e["dipole_pole_s"] < AT_BOUND * SLOWEST_POLE_HOLDS * 10.0
+    assert 0.5 < e["dipole_zero_s"] / e["dipole_pole_s"] < 0.8
+    assert e["step_error"]["first_order_dipole"] < 0.2 * e["step_error"]["first_order"]
+    v = validate(model, df)[0]["axes"]["x"]
+    assert v["mean_mapd_pct"] <= 5.0 and v["max_mapd_pct"] <= 10.0

@@ -195,6 +195,13 @@ def fit_slow_pair(
     )
     params = {k: float(v) for k, v in unpack("first_order_dipole", res.x).items()}
     if params["slow"] >= AT_BOUND * slowest:
-        return None
+        if paired.params["slow"] >= AT_BOUND * slowest:
+            return None
+        # The steps pinned a pair and the sines pulled it to the slowest bound: a few degrees
+        # of phase at their lowest frequency, which a pair far below them cannot be told by
+        # (PX4 SIH, x: the steps' pole at 13 s, the joint fit's at its 20 s bound and no
+        # pair, and the first order left in its place, K 0.74, validated at 10.1 / 10.7 %).
+        # The steps' own pair stands, on the sines' band.
+        res.x, params = x0, paired.params
     sine_mse = float(np.sum(sine_f(res.x) ** 2) / len(sines[0]))
     return Fit("first_order_dipole", params, sine_mse, ("slow", "ratio"))
