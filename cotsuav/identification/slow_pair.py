@@ -8,9 +8,12 @@ sine (0.4 rad/s): the sines see only ``K a / b`` and ``tau``, and only the steps
 and ``a``. So:
 
 1. the pair ``(b, a/b)`` is fitted on the step runs by least squares on their velocity
-   (relative to each run's start level, per unit of step height, the model's limiter
-   included), holding the sines' ``K a / b``, ``tau`` and ``d``;
-2. ``K``, ``tau`` and ``d`` are refitted on the sines holding the pair; twice.
+   (relative to each run's start level, per unit of step height, through the limiter where
+   one is given), holding the sines' ``K a / b``, ``tau`` and ``d``;
+2. all five are fitted again on sines and steps together, from there. Where that runs the
+   pair to its slowest bound and step 1 did not, step 1's pair stands: the pull is the
+   sines' (a few degrees of phase at their lowest frequency), which cannot see a pair below
+   them.
 
 The step runs are held out of the sine fit, so their error is the criterion: the dipole is
 chosen when its step error is below ``DIPOLE_STEP_GAIN`` times the chosen structure's and its
