@@ -89,16 +89,15 @@ def test_px4_sih_z_is_its_velocity_loops_dipole_and_validates_per_step():
 
 def test_a_close_pair_that_cuts_the_step_error_is_kept_px4_sih_x_on_another_tune():
     # Recorded by `acquire` on PX4 SIH with mass_kg=1.3, SIH_WIND_N=1.5, SIH_WIND_E=1.0,
-    # MPC_XY_VEL_I_ACC=0.8 (quick x/z, x kept; 2026-12-18): the pair the steps show is closer
-    # than DIPOLE_MIN_RATIO, yet it cuts their error by almost half; the first order in its
-    # place (K 0.90) validated at 7.0 / 7.9 %.
-    from cotsuav.identification.fit import DIPOLE_MIN_RATIO
-
+    # MPC_XY_VEL_I_ACC=0.8 (quick x/z, x kept; 2026-12-18): the pair the steps show is close
+    # (the joint fit's 1/1.07, under DIPOLE_MIN_RATIO; the steps and sines in turn, kept as
+    # the better on the steps, 1/1.13), yet it cuts their error by almost half; the first
+    # order in its place (K 0.90) validated at 7.0 / 7.9 %.
     df = read_dataset(DATA / "px4_sih_x_other_tune.parquet")
     model = _model(df)
     e = model["axes"]["x"]
     assert e["structure"] == "first_order_dipole", e["step_error"]
-    assert 1.0 < e["dipole_pole_s"] / e["dipole_zero_s"] < DIPOLE_MIN_RATIO
+    assert 1.0 < e["dipole_pole_s"] / e["dipole_zero_s"] < 1.2
     assert e["step_error"]["first_order_dipole"] < 0.8 * e["step_error"]["first_order"]
     v = validate(model, df)[0]["axes"]["x"]
     assert v["mean_mapd_pct"] <= 5.0 and v["max_mapd_pct"] <= 10.0

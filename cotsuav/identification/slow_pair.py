@@ -29,7 +29,7 @@ from scipy.optimize import least_squares
 
 from ..dataset import Run, step_changes, step_levels
 from .entry import linear_entry
-from .fit import Fit, bounds, pack, sine_residual, unpack
+from .fit import Fit, bounds, pack, significant_dipole, sine_residual, unpack
 from .hammerstein import hold, simulate_runs, uniform_grid
 
 #: Step runs are compared on this period at most (s): the pair is slow.
@@ -169,18 +169,7 @@ def fit_slow_pair(
     if lo_all[2] >= hi_all[2]:  # steps too short to see anything below the sine band
         return None
     lo, hi = lo_all[2:4], hi_all[2:4]
-    best = None
-    for b0, r0 in STARTS:
-        res = least_squares(
-            lambda x: _residuals(linear_entry(_with_pair(base, *np.exp(x)), limits), data),
-            np.clip(np.log([b0, r0]), lo + 1e-9, hi - 1e-9),
-            bounds=(lo, hi),
-            diff_step=1e-3,
-            ftol=FIT_TOL,
-            xtol=FIT_TOL,
-        )
-        if best is None or res.cost < best.cost:
-            best = res
+    best = _pair_on_steps(base, data, limits, (lo, hi), STARTS)
     if np.all(best.x >= hi - NO_PAIR_LOG):
         # The steps want no pair at all (its zero on its pole, at the slowest bound): the
         # sines, whose band is above it, cannot make one; the joint fit (the cost) is skipped.
@@ -197,14 +186,84 @@ def fit_slow_pair(
         joint, x0, bounds=(lo_all, hi_all), diff_step=1e-3, ftol=FIT_TOL, xtol=FIT_TOL
     )
     params = {k: float(v) for k, v in unpack("first_order_dipole", res.x).items()}
-    if params["slow"] >= AT_BOUND * slowest:
-        if paired.params["slow"] >= AT_BOUND * slowest:
-            return None
+    joined = None
+    if params["slow"] < AT_BOUND * slowest:
+        joined = _dipole(params, sine_f)
+    elif paired.params["slow"] < AT_BOUND * slowest:
         # The steps pinned a pair and the sines pulled it to the slowest bound: a few degrees
         # of phase at their lowest frequency, which a pair far below them cannot be told by
         # (PX4 SIH, x: the steps' pole at 13 s, the joint fit's at its 20 s bound and no
         # pair, and the first order left in its place, K 0.74, validated at 10.1 / 10.7 %).
         # The steps' own pair stands, on the sines' band.
-        res.x, params = x0, paired.params
-    sine_mse = float(np.sum(sine_f(res.x) ** 2) / len(sines[0]))
+        joined = _dipole(paired.params, sine_f)
+    # The other way to share the work: the steps own the pair, the sines the band, in turn.
+    # In the joint fit the sines weigh about 40 times the steps and can move a pair far below
+    # them (PX4 SIH's x, another tune: 17.9 / 16.7 s against the steps' 4.8 s / 0.9, 4.9 %
+    # MAPD against 3.2 % this way); near the band they see it, and there the joint fit does
+    # better (PX4 SIH's z). The one whose steps fit better is kept, a significant pair first.
+    turns = _alternated(best.x, base, data, sine_f, limits, (lo_all, hi_all), slowest)
+    found = [f for f in (joined, turns) if f is not None]
+    if not found:
+        return None
+    significant = [f for f in found if significant_dipole(f.params)]
+    return min(significant or found, key=lambda f: step_error(f, data, limits))
+
+
+def _dipole(params: dict[str, float], sine_f) -> Fit:
+    """The dipole of ``params`` with its sine error."""
+    params = {k: float(v) for k, v in params.items()}
+    x = pack("first_order_dipole", params)
+    sine_mse = float(np.mean(sine_f(x) ** 2) * 2)  # real and imaginary parts per frequency
     return Fit("first_order_dipole", params, sine_mse, ("slow", "ratio"))
+
+
+def _pair_on_steps(band: Fit, data: list[StepData], limits: dict | None, box, starts):
+    """The least-squares pair ``(log b, log a/b)`` on the steps holding the first-order band
+    ``band`` (``K a / b``, ``tau``, ``d``), best of ``starts``."""
+    lo, hi = box
+    best = None
+    for b0, r0 in starts:
+        res = least_squares(
+            lambda x: _residuals(linear_entry(_with_pair(band, *np.exp(x)), limits), data),
+            np.clip(np.log([b0, r0]), lo + 1e-9, hi - 1e-9),
+            bounds=(lo, hi),
+            diff_step=1e-3,
+            ftol=FIT_TOL,
+            xtol=FIT_TOL,
+        )
+        if best is None or res.cost < best.cost:
+            best = res
+    return best
+
+
+def _band_on_sines(pair: np.ndarray, band: Fit, sine_f, box) -> Fit:
+    """``K``, ``tau`` and ``d`` refitted on the sines holding the pair ``(log b, log a/b)``;
+    returned as the first-order band the steps see it through (``K a / b``, ``tau``, ``d``)."""
+    free = [0, 1, 4]
+    lo, hi = box
+    x0 = pack("first_order_dipole", _with_pair(band, *np.exp(pair)).params)
+    x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
+
+    def f(z: np.ndarray) -> np.ndarray:
+        x = x0.copy()
+        x[free] = z
+        return sine_f(x)
+
+    x0[free] = least_squares(f, x0[free], bounds=(lo[free], hi[free]), diff_step=1e-3).x
+    p = unpack("first_order_dipole", x0)
+    gain = p["gain"] * p["zero"] / p["slow"]
+    return Fit("first_order", {"gain": gain, "tau": p["tau"], "delay": p["delay"]}, 0.0)
+
+
+def _alternated(pair, base, data, sine_f, limits, box, slowest) -> Fit | None:
+    """The pair on the steps and the band on the sines in turn, from the steps' first pair
+    ``pair``; None where the steps put it at the slowest bound, first or then."""
+    lo, hi = box[0][2:4], box[1][2:4]
+    if np.exp(pair[0]) >= AT_BOUND * slowest:  # the steps pinned no pair to begin with
+        return None
+    band = _band_on_sines(pair, base, sine_f, box)
+    again = _pair_on_steps(band, data, limits, (lo, hi), (tuple(np.exp(pair)),)).x
+    if np.exp(again[0]) >= AT_BOUND * slowest or np.all(again >= hi - NO_PAIR_LOG):
+        return None
+    band = _band_on_sines(again, band, sine_f, box)
+    return _dipole(_with_pair(band, *np.exp(again)).params, sine_f)
