@@ -162,7 +162,9 @@ def fit_slow_pair(
 ) -> Fit | None:
     """The dipole of the module docstring, from the first-order sine fit ``base``, the step
     runs ``data`` and the sine runs ``(omega, log_h, weight)``: the pair first, on the
-    steps, holding the sines' band; then all five parameters on sines and steps together."""
+    steps, holding the sines' band; then two candidates from there, all five parameters on
+    sines and steps together, and the steps and the sines in turn (pair, then band, twice);
+    the one whose steps fit better, a significant pair first. None: no pair the steps pin."""
     lo_all, hi_all = (np.array(b, dtype=float) for b in bounds("first_order_dipole"))
     slowest = SLOWEST_POLE_HOLDS * max(d.hold_s for d in data)
     lo_all[2], hi_all[2] = -np.log(np.min(sines[0])), np.log(slowest)
