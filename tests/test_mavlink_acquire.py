@@ -121,11 +121,41 @@ def test_px4s_commands_are_timed_by_its_echo_where_its_clock_wanders():
     np.testing.assert_array_equal(run.cmd, truth)  # every sample, edges included
     # The sent setpoints on the clock estimate (what ArduPilot's runs are timed by) put at
     # least one of the two edges two ticks or more off here: the echo is what holds them.
+    off = np.abs(_edges(run.t, _by_sent_stamps(sent, tb)) - _edges(run.t, truth))
+    assert off.max() >= 0.04, off
+
+
+def _by_sent_stamps(sent: list, tb: np.ndarray) -> np.ndarray:
+    """The East command in force at each sample (ms) by the setpoints sent, on the clock
+    estimate."""
     sent_t = np.array([s[0] for s in sent])
     j = np.searchsorted(sent_t, tb / 1e3, side="right") - 1
-    by_sent = np.array([s[1][1] for s in sent])[np.maximum(j, 0)]
-    off = np.abs(_edges(run.t, by_sent) - _edges(run.t, truth))
-    assert off.max() >= 0.04, off
+    return np.where(j >= 0, np.array([s[1][1] for s in sent])[np.maximum(j, 0)], 0.0)
+
+
+@pytest.mark.parametrize("lost", ["refused", "paused"])
+def test_without_px4s_echo_the_commands_fall_back_to_the_sent_stamps_and_say_so(lost):
+    e = Experiment("x-step", "step", "x", 0.5, float("nan"), 2.0, step_at_s=0.5, back_at_s=1.4)
+    with peer(autopilot="px4", echoes_setpoints=lost != "refused") as sim:
+        with make_vehicle(f"mavlink:{sim.url}", **FAST) as v:
+            assert v.echoes_commands == (lost != "refused")
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                fly_timed(v, e)
+                sim.echo_paused = lost == "paused"  # from the second run on
+                run = fly_timed(v, e)
+                _, sent, _ = v.link.recorded_since(v._t0_ms)
+                tb = v._t0_ms + np.round(run.t * 1e3)
+                fly_timed(v, e)
+    texts = [str(w.message) for w in caught if "timed by the setpoints sent" in str(w.message)]
+    if lost == "refused":  # said once, for the flight
+        assert len(texts) == 1 and "did not echo its setpoint (result 3)" in texts[0], texts
+    else:  # said for each run the echo did not cover, with how long it was missing
+        assert len(texts) == 2 and all("its echo of the setpoint has a gap of" in t for t in texts)
+        gap = float(texts[0].split("a gap of ")[1].split(" s")[0])
+        assert gap >= e.duration_s, texts
+    assert len(_edges(run.t, run.cmd)) == 2
+    np.testing.assert_array_equal(run.cmd, _by_sent_stamps(sent, tb))
 
 
 def _ids(df) -> list[str]:

@@ -95,6 +95,8 @@ class PeerConfig:
     #: ``clock_rate_period_s`` (s of real time).
     clock_rates: tuple[float, ...] = (1.0,)
     clock_rate_period_s: float = 2.0
+    #: Whether it streams POSITION_TARGET_LOCAL_NED when asked (PX4's echo of its setpoint).
+    echoes_setpoints: bool = True
     setpoint_timeout_s: float | None = None  # default: ArduPilot 3 s, PX4 1 s
     gimbal_heartbeat: bool = True
     heartbeat_hz: float = 1.0
@@ -146,6 +148,7 @@ class SimulatedAutopilot:
         self.armed = False
         self.yaw = cfg.yaw_rad
         self.telemetry_paused = False
+        self.echo_paused = False
         self.received: list[Received] = []
         self.truth: list[tuple[int, np.ndarray, np.ndarray, str, bool]] = []
         self.texts: list[str] = []
@@ -319,7 +322,7 @@ class SimulatedAutopilot:
         c, p = int(msg.command), _params(msg)
         ready = self.time_boot_ms >= 1e3 * self.cfg.estimate_after_s
         if c == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
-            if int(p[0]) not in (32, 30, 85):
+            if int(p[0]) not in (32, 30, 85) or (int(p[0]) == 85 and not self.cfg.echoes_setpoints):
                 return _UNSUPPORTED
             self._intervals[int(p[0])] = p[1] / 1e6 if p[1] > 0 else 0.0
             return _ACCEPTED
@@ -470,7 +473,7 @@ class SimulatedAutopilot:
                 self._send(m.local_position_ned_encode(t_ms, p[1], p[0], -p[2], v[1], v[0], -v[2]))
             elif msg_id == 30:
                 self._send(m.attitude_encode(t_ms, 0.0, 0.0, self.yaw, 0.0, 0.0, 0.0))
-            elif msg_id == 85:
+            elif msg_id == 85 and not self.echo_paused:
                 self._send(self._setpoint_echo(m, t_ms))
 
     def _setpoint_echo(self, m, t_ms: int):

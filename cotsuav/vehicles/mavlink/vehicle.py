@@ -71,6 +71,8 @@ class MavlinkVehicle(Vehicle):
         self._closed = False
         #: Whether the autopilot echoes its setpoint and the runs' commands are timed by it.
         self.echoes_commands = False
+        self._echo_answer: int | None = None  # the autopilot's answer to the echo request
+        self._sent_stamps_warned = False
         self.link = Link(
             url,
             rate_hz=self.opts.rate_hz,
@@ -185,7 +187,8 @@ class MavlinkVehicle(Vehicle):
         than :data:`ECHO_MAX_GAP_S` apart), the command in force at a sample is the last one
         echoed at or before it, as the autopilot took it: what it echoes on its own clock, and
         zero while it held a position. Else it is the last one sent before it, on the clock
-        estimate.
+        estimate, with a warning (:class:`RuntimeWarning`) that says why: once for a flight
+        whose autopilot did not echo, for each run whose echoes had a gap.
 
         Raises
         ------
@@ -202,9 +205,15 @@ class MavlinkVehicle(Vehicle):
         tb = np.array([s.time_boot_ms for s in samples], dtype=np.int64)
         t = (tb - self._t0_ms) / 1e3
         vel = ned_to_enu(np.array([s.velocity_ned for s in samples]).reshape(n, 3))
-        echoed = self._echoed_commands(tb) if self.echoes_commands and n else None
-        if echoed is not None:
-            return t, echoed, vel
+        if self.echoes_commands and n:
+            echoed, gap = self._echoed_commands(tb)
+            if echoed is not None:
+                return t, echoed, vel
+            self._warn_sent_stamps(f"its echo of the setpoint has {gap} over this run")
+        elif self.flavour is not None and self.flavour.commands_by_echo and n:
+            answer = self._echo_answer
+            why = "no answer" if answer is None else f"result {answer}"
+            self._warn_sent_stamps(f"it did not echo its setpoint ({why})", once=True)
         cmd = np.zeros((n, 3))
         if sent:
             sent_t = np.array([x[0] for x in sent])
@@ -213,20 +222,38 @@ class MavlinkVehicle(Vehicle):
             cmd[k >= 0] = sent_v[k[k >= 0]]
         return t, cmd, vel
 
-    def _echoed_commands(self, tb: np.ndarray) -> np.ndarray | None:
+    def _warn_sent_stamps(self, why: str, once: bool = False) -> None:
+        """Say that a run's commands fall back to the sent stamps, and why."""
+        if once and self._sent_stamps_warned:
+            return
+        self._sent_stamps_warned = True
+        warnings.warn(
+            f"mavlink:{self.url}: {why}: the commands are timed by the setpoints sent, on "
+            "the clock estimate (PX4 SIH's were up to 0.18 s late)",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+
+    def _echoed_commands(self, tb: np.ndarray) -> tuple[np.ndarray | None, str]:
         """The command in force at each sample time ``tb`` (ms) from the autopilot's echoes
-        (ENU, m/s), or None where they do not cover the samples (:meth:`recorded`)."""
+        (ENU, m/s), or None and what is missing where they do not cover the samples
+        (:meth:`recorded`)."""
         echoes = self.link.echoed_since(int(tb[0]))
-        if not echoes or echoes[0].time_boot_ms > tb[0]:
-            return None
+        if not echoes:
+            return None, "no message"
+        if echoes[0].time_boot_ms > tb[0]:
+            late = (echoes[0].time_boot_ms - tb[0]) / 1e3
+            return None, f"no message in its first {late:.2f} s"
         et = np.array([e.time_boot_ms for e in echoes], dtype=np.int64)
         covered = et[(et >= tb[0]) & (et <= tb[-1])]
         edges = np.concatenate([[et[0]], covered, [tb[-1]]])
-        if np.max(np.diff(edges)) > 1e3 * ECHO_MAX_GAP_S:
-            return None
+        gaps = np.diff(edges)
+        if gaps.max() > 1e3 * ECHO_MAX_GAP_S:
+            at = (edges[np.argmax(gaps)] - tb[0]) / 1e3
+            return None, f"a gap of {gaps.max() / 1e3:.2f} s at {max(at, 0.0):.2f} s"
         vel = np.array([np.zeros(3) if e.position_held else e.velocity_ned for e in echoes])
         k = np.searchsorted(et, tb, side="right") - 1
-        return ned_to_enu(vel[k])
+        return ned_to_enu(vel[k]), ""
 
     def set_payload(self, mass_kg: np.ndarray | float) -> None:
         """No effect: a real vehicle carries what it really carries (a mission's simulated
@@ -314,9 +341,9 @@ class MavlinkVehicle(Vehicle):
         if self.flavour is not None and self.flavour.commands_by_echo:
             # Optional: refused or unanswered, the sent setpoints time the commands.
             echo = mav.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED
-            self.echoes_commands = (
-                self.link.request_interval(echo, self.opts.telemetry_hz) == RESULT_ACCEPTED
-            )
+            answer = self.link.request_interval(echo, self.opts.telemetry_hz)
+            self._echo_answer = answer
+            self.echoes_commands = answer == RESULT_ACCEPTED
 
     def _no_heartbeat_reason(self) -> str:
         link, t = self.link, self.opts.connect_timeout_s
