@@ -10,10 +10,13 @@ and ``a``. So:
 1. the pair ``(b, a/b)`` is fitted on the step runs by least squares on their velocity
    (relative to each run's start level, per unit of step height, through the limiter where
    one is given), holding the sines' ``K a / b``, ``tau`` and ``d``;
-2. all five are fitted again on sines and steps together, from there. Where that runs the
-   pair to its slowest bound and step 1 did not, step 1's pair stands: the pull is the
-   sines' (a few degrees of phase at their lowest frequency), which cannot see a pair below
-   them.
+2. all five are fitted again from there, in three ways: on sines and steps together as
+   their residuals come (where that runs the pair to its slowest bound and step 1 did not,
+   step 1's pair stands: the pull is the sines' few degrees of phase at their lowest
+   frequency, which cannot see a pair below them); the same led by the steps (the steps'
+   residuals weighed :data:`STEP_LEAD` times), kept where its pole is within the
+   longest step hold; and the pair on the steps and the band on the sines in turn. The one
+   whose steps fit better is kept, a significant pair first.
 
 The step runs are held out of the sine fit, so their error is the criterion: the dipole is
 chosen when its step error is below ``DIPOLE_STEP_GAIN`` times the chosen structure's and its
@@ -40,6 +43,10 @@ STEP_FIT_DT_S = 0.04
 #: pair lies below the sine band (within it, the sines would have seen it).
 SLOWEST_POLE_HOLDS = 2.0
 AT_BOUND = 0.95
+#: Weight of the steps' residuals in the steps-led joint fit (:func:`fit_slow_pair`): the
+#: steps lead, the sines shape what the steps leave free (16-256 gave the same fits within
+#: 0.1 % MAPD on PX4 SIH's tune in wind; 1-8 left its z at 5.1 %).
+STEP_LEAD = 32.0
 #: Window before a step's command next changes over which its level is read (s).
 LEVEL_WINDOW_S = 1.0
 #: A step run whose level falls more than this below the smallest step's is not linear.
@@ -162,9 +169,10 @@ def fit_slow_pair(
 ) -> Fit | None:
     """The dipole of the module docstring, from the first-order sine fit ``base``, the step
     runs ``data`` and the sine runs ``(omega, log_h, weight)``: the pair first, on the
-    steps, holding the sines' band; then two candidates from there, all five parameters on
-    sines and steps together, and the steps and the sines in turn (pair, then band, twice);
-    the one whose steps fit better, a significant pair first. None: no pair the steps pin."""
+    steps, holding the sines' band; then three candidates from there, all five parameters on
+    sines and steps together (as their residuals come, then led by the steps), and the steps
+    and the sines in turn (pair, then band, twice); the one whose steps fit better, a
+    significant pair first. None: no pair the steps pin."""
     lo_all, hi_all = (np.array(b, dtype=float) for b in bounds("first_order_dipole"))
     slowest = SLOWEST_POLE_HOLDS * max(d.hold_s for d in data)
     lo_all[2], hi_all[2] = -np.log(np.min(sines[0])), np.log(slowest)
@@ -179,15 +187,9 @@ def fit_slow_pair(
     paired = _with_pair(base, *np.exp(best.x))
     sine_f = sine_residual("first_order_dipole", *sines)
 
-    def joint(x: np.ndarray) -> np.ndarray:
-        fit = Fit("first_order_dipole", unpack("first_order_dipole", x), 0.0)
-        return np.concatenate([sine_f(x), _residuals(linear_entry(fit, limits), data)])
-
     x0 = np.clip(pack("first_order_dipole", paired.params), lo_all + 1e-9, hi_all - 1e-9)
-    res = least_squares(
-        joint, x0, bounds=(lo_all, hi_all), diff_step=1e-3, ftol=FIT_TOL, xtol=FIT_TOL
-    )
-    params = {k: float(v) for k, v in unpack("first_order_dipole", res.x).items()}
+    box = (lo_all, hi_all)
+    params = _joint(x0, sine_f, data, limits, box, 1.0)
     joined = None
     if params["slow"] < AT_BOUND * slowest:
         joined = _dipole(params, sine_f)
@@ -198,17 +200,39 @@ def fit_slow_pair(
         # pair, and the first order left in its place, K 0.74, validated at 10.1 / 10.7 %).
         # The steps' own pair stands, on the sines' band.
         joined = _dipole(paired.params, sine_f)
+    # The steps leading: where the sines' band and the steps disagree (PX4 SIH's z: the
+    # sines' phase at 8 rad/s asks for a delay of 0.066 s, the steps' rise for 0.026 s), the
+    # joint fit settles between them (5.1 % MAPD on the tune's z steps
+    # against 2.7 % led by them, the sines' rms log error 0.05 -> 0.14). Kept only where its
+    # pole is within the longest hold: slower, its gain is the steps' extrapolation (PX4 SIH's
+    # z at its defaults: K 1.08 on a 4 s hold, against the integrator's 1).
+    led = _dipole(_joint(x0, sine_f, data, limits, box, STEP_LEAD), sine_f)
+    if led.params["slow"] > max(d.hold_s for d in data):
+        led = None
     # The other way to share the work: the steps own the pair, the sines the band, in turn.
     # In the joint fit the sines weigh about 40 times the steps and can move a pair far below
     # them (PX4 SIH's x, another tune: 17.9 / 16.7 s against the steps' 4.8 s / 0.9, 4.9 %
     # MAPD against 3.2 % this way); near the band they see it, and there the joint fit does
     # better (PX4 SIH's z). The one whose steps fit better is kept, a significant pair first.
     turns = _alternated(best.x, base, data, sine_f, limits, (lo_all, hi_all), slowest)
-    found = [f for f in (joined, turns) if f is not None]
+    found = [f for f in (joined, led, turns) if f is not None]
     if not found:
         return None
     significant = [f for f in found if significant_dipole(f.params)]
     return min(significant or found, key=lambda f: step_error(f, data, limits))
+
+
+def _joint(x0, sine_f, data: list[StepData], limits, box, step_weight: float) -> dict:
+    """All five dipole parameters fitted on sines and steps together from ``x0`` (packed),
+    the steps' residuals weighed ``step_weight`` times."""
+
+    def f(x: np.ndarray) -> np.ndarray:
+        fit = Fit("first_order_dipole", unpack("first_order_dipole", x), 0.0)
+        steps = _residuals(linear_entry(fit, limits), data)
+        return np.concatenate([sine_f(x), step_weight * steps])
+
+    res = least_squares(f, x0, bounds=box, diff_step=1e-3, ftol=FIT_TOL, xtol=FIT_TOL)
+    return {k: float(v) for k, v in unpack("first_order_dipole", res.x).items()}
 
 
 def _dipole(params: dict[str, float], sine_f) -> Fit:
