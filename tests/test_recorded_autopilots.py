@@ -19,6 +19,14 @@ def _model(df):
     return ModelIdentifier(n_bootstrap=0).fit(df).model_
 
 
+def _identified(name: str, axis: str) -> tuple[dict, dict]:
+    """The axis entry identified from ``tests/data/<name>.parquet``, and its validation on
+    the same file's steps."""
+    df = read_dataset(DATA / f"{name}.parquet")
+    model = _model(df)
+    return model["axes"][axis], validate(model, df)[0]["axes"][axis]
+
+
 def test_arducopter_sitl_z_the_steps_choose_the_second_order_and_it_validates():
     # Recorded by `acquire` on ArduCopter SITL at its defaults (Campaign.for_autopilot quick,
     # z only). Its sines peak at 1.09 near 2 rad/s with little phase lag below: neither order
@@ -78,13 +86,10 @@ def test_px4_sih_z_is_its_velocity_loops_dipole_and_validates_per_step():
     # the dipole cuts the step error by 11 % here, and a first order in its place (K 0.91)
     # validated at 5.5 / 7.7 % (DIPOLE_STEP_GAIN). Led by its steps (STEP_LEAD), the pair's
     # pole went to 8.3 s, twice the 4 s hold, and K to 1.08: that candidate is set aside.
-    df = read_dataset(DATA / "px4_sih_z_quick.parquet")
-    model = _model(df)
-    e = model["axes"]["z"]
+    e, v = _identified("px4_sih_z_quick", "z")
     assert e["structure"] == "first_order_dipole", e["step_error"]
     assert e["gain"] == pytest.approx(1.0, abs=0.03)  # the integrator's
     assert 0.8 < e["dipole_zero_s"] / e["dipole_pole_s"] < 0.95
-    v = validate(model, df)[0]["axes"]["z"]
     assert v["mean_mapd_pct"] <= 5.0 and v["max_mapd_pct"] <= 10.0
 
 
@@ -92,16 +97,13 @@ def test_px4_sih_z_on_another_tune_is_led_by_its_steps_where_the_sines_disagree(
     # Recorded by `acquire` on PX4 SIH with mass_kg=1.3, SIH_WIND_N=1.5, SIH_WIND_E=1.0,
     # MPC_XY_VEL_I_ACC=0.8, MPC_Z_VEL_I_ACC=1.5, the commands timed by PX4's echo (quick x/z,
     # z kept; 2026-12-20). The sines' phase at 8 rad/s asks for a delay of 0.066 s, the
-    # steps' rise for 0.026 s: fitted on both with the runs weighed alike, the dipole
+    # steps' rise for 0.026 s: fitted on both as their residuals come, the dipole
     # validated at 5.1 / 6.5 %; led by the steps (STEP_LEAD), at 2.7 / 3.1 %.
-    df = read_dataset(DATA / "px4_sih_z_tune.parquet")
-    model = _model(df)
-    e = model["axes"]["z"]
+    e, v = _identified("px4_sih_z_tune", "z")
     assert e["structure"] == "first_order_dipole", e["step_error"]
     assert e["delay_s"] < 0.045
     assert e["gain"] == pytest.approx(1.0, abs=0.05)  # the integrator's
     assert e["dipole_pole_s"] <= 4.0 + 0.1  # within the steps' hold: its gain is seen
-    v = validate(model, df)[0]["axes"]["z"]
     assert v["mean_mapd_pct"] <= 4.0 and v["max_mapd_pct"] <= 5.0
 
 
@@ -110,13 +112,10 @@ def test_px4_sih_x_on_a_light_tune_gets_its_pair_from_the_steps_leading():
     # MPC_XY_VEL_P_ACC=2.4, MPC_Z_VEL_P_ACC=3.0, echo-timed (quick x/z, x kept; 2026-12-20),
     # after the steps-led candidate was written, on other data: before it, no candidate kept
     # a pair, and the first order (K 0.78) validated at 6.5 / 7.2 %.
-    df = read_dataset(DATA / "px4_sih_x_light_tune.parquet")
-    model = _model(df)
-    e = model["axes"]["x"]
+    e, v = _identified("px4_sih_x_light_tune", "x")
     assert e["structure"] == "first_order_dipole", e["step_error"]
     assert e["step_error"]["first_order_dipole"] < 0.3 * e["step_error"]["first_order"]
     assert 0.6 < e["dipole_zero_s"] / e["dipole_pole_s"] < 0.9
-    v = validate(model, df)[0]["axes"]["x"]
     assert v["mean_mapd_pct"] <= 4.5 and v["max_mapd_pct"] <= 5.5
 
 
@@ -126,13 +125,10 @@ def test_a_close_pair_that_cuts_the_step_error_is_kept_px4_sih_x_on_another_tune
     # (the joint fit's 1/1.07, under DIPOLE_MIN_RATIO; the steps and sines in turn, kept as
     # the better on the steps, 1/1.13), yet it cuts their error by almost half; the first
     # order in its place (K 0.90) validated at 7.0 / 7.9 %.
-    df = read_dataset(DATA / "px4_sih_x_other_tune.parquet")
-    model = _model(df)
-    e = model["axes"]["x"]
+    e, v = _identified("px4_sih_x_other_tune", "x")
     assert e["structure"] == "first_order_dipole", e["step_error"]
     assert 1.0 < e["dipole_pole_s"] / e["dipole_zero_s"] < 1.2
     assert e["step_error"]["first_order_dipole"] < 0.8 * e["step_error"]["first_order"]
-    v = validate(model, df)[0]["axes"]["x"]
     assert v["mean_mapd_pct"] <= 5.0 and v["max_mapd_pct"] <= 10.0
 
 
@@ -144,12 +140,9 @@ def test_px4_sih_x_keeps_the_steps_pair_when_the_sines_pull_it_to_the_bound():
     # pair and a first order of K 0.74 that validated at 10.1 / 10.7 %.
     from cotsuav.identification.slow_pair import AT_BOUND, SLOWEST_POLE_HOLDS
 
-    df = read_dataset(DATA / "px4_sih_x_echo.parquet")
-    model = _model(df)
-    e = model["axes"]["x"]
+    e, v = _identified("px4_sih_x_echo", "x")
     assert e["structure"] == "first_order_dipole", e["step_error"]
     assert 5.0 < e["dipole_pole_s"] < AT_BOUND * SLOWEST_POLE_HOLDS * 10.0
     assert 0.5 < e["dipole_zero_s"] / e["dipole_pole_s"] < 0.8
     assert e["step_error"]["first_order_dipole"] < 0.2 * e["step_error"]["first_order"]
-    v = validate(model, df)[0]["axes"]["x"]
     assert v["mean_mapd_pct"] <= 5.0 and v["max_mapd_pct"] <= 10.0
