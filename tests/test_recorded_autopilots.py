@@ -84,8 +84,9 @@ def test_px4_sih_z_is_its_velocity_loops_dipole_and_validates_per_step():
     # Recorded by `acquire` on PX4 SIH at its defaults (quick x/z, z kept; 2026-12-18). Its z
     # loop (MPC_Z_VEL_P/I_ACC 4 / 2 on SIH's drag of 1/s) is a lag pair of 0.88 with unit gain:
     # the dipole cuts the step error by 11 % here, and a first order in its place (K 0.91)
-    # validated at 5.5 / 7.7 % (DIPOLE_STEP_GAIN). Led by its steps (STEP_LEAD), the pair's
-    # pole went to 8.3 s, twice the 4 s hold, and K to 1.08: that candidate is set aside.
+    # validated at 5.5 / 7.7 % (DIPOLE_STEP_GAIN). Led by its steps (STEP_LEAD) with the
+    # pole free, the pole went to 8.3 s on the 5 s hold and K to 1.08; held within the hold,
+    # that fit ends at its bound and is set aside.
     e, v = _identified("px4_sih_z_quick", "z")
     assert e["structure"] == "first_order_dipole", e["step_error"]
     assert e["gain"] == pytest.approx(1.0, abs=0.03)  # the integrator's
@@ -122,9 +123,10 @@ def test_px4_sih_x_on_a_light_tune_gets_its_pair_from_the_steps_leading():
 def test_a_close_pair_that_cuts_the_step_error_is_kept_px4_sih_x_on_another_tune():
     # Recorded by `acquire` on PX4 SIH with mass_kg=1.3, SIH_WIND_N=1.5, SIH_WIND_E=1.0,
     # MPC_XY_VEL_I_ACC=0.8 (quick x/z, x kept; 2026-12-18): the pair the steps show is close
-    # (the joint fit's 1/1.07, under DIPOLE_MIN_RATIO; the steps and sines in turn, kept as
-    # the better on the steps, 1/1.13), yet it cuts their error by almost half; the first
-    # order in its place (K 0.90) validated at 7.0 / 7.9 %.
+    # (the joint fit's 1/1.07, under DIPOLE_MIN_RATIO; the steps and sines in turn 1/1.13;
+    # led by the steps 1/1.10, kept as the best on the steps: 2.95 % against 4.0 % for the
+    # turns), yet it cuts their error by more than half; the first order in its place
+    # (K 0.90) validated at 7.0 / 7.9 %.
     e, v = _identified("px4_sih_x_other_tune", "x")
     assert e["structure"] == "first_order_dipole", e["step_error"]
     assert 1.0 < e["dipole_pole_s"] / e["dipole_zero_s"] < 1.2

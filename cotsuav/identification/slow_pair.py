@@ -14,8 +14,8 @@ and ``a``. So:
    their residuals come (where that runs the pair to its slowest bound and step 1 did not,
    step 1's pair stands: the pull is the sines' few degrees of phase at their lowest
    frequency, which cannot see a pair below them); the same led by the steps (the steps'
-   residuals weighed :data:`STEP_LEAD` times), kept where its pole is within the
-   longest step hold; and the pair on the steps and the band on the sines in turn. The one
+   residuals weighed :data:`STEP_LEAD` times), its pole held within the longest step hold;
+   and the pair on the steps and the band on the sines in turn. The one
    whose steps fit better is kept, a significant pair first.
 
 The step runs are held out of the sine fit, so their error is the criterion: the dipole is
@@ -202,13 +202,9 @@ def fit_slow_pair(
         joined = _dipole(paired.params, sine_f)
     # The steps leading: where the sines' band and the steps disagree (PX4 SIH's z: the
     # sines' phase at 8 rad/s asks for a delay of 0.066 s, the steps' rise for 0.026 s), the
-    # joint fit settles between them (5.1 % MAPD on the tune's z steps
-    # against 2.7 % led by them, the sines' rms log error 0.05 -> 0.14). Kept only where its
-    # pole is within the longest hold: slower, its gain is the steps' extrapolation (PX4 SIH's
-    # z at its defaults: K 1.08 on a 4 s hold, against the integrator's 1).
-    led = _dipole(_joint(x0, sine_f, data, limits, box, STEP_LEAD), sine_f)
-    if led.params["slow"] > max(d.hold_s for d in data):
-        led = None
+    # joint fit settles between them (5.1 % MAPD on the tune's z steps against 2.7 % led by
+    # them, the sines' rms log error 0.05 -> 0.14).
+    led = _steps_led(x0, sine_f, data, limits, box)
     # The other way to share the work: the steps own the pair, the sines the band, in turn.
     # In the joint fit the sines weigh about 40 times the steps and can move a pair far below
     # them (PX4 SIH's x, another tune: 17.9 / 16.7 s against the steps' 4.8 s / 0.9, 4.9 %
@@ -220,6 +216,21 @@ def fit_slow_pair(
         return None
     significant = [f for f in found if significant_dipole(f.params)]
     return min(significant or found, key=lambda f: step_error(f, data, limits))
+
+
+def _steps_led(x0, sine_f, data: list[StepData], limits, box) -> Fit | None:
+    """The joint fit led by the steps (:data:`STEP_LEAD`), its pole held within the longest
+    step hold: slower, its gain is the steps' extrapolation (PX4 SIH's z at its defaults:
+    K 1.08 with the pole free, at 8.3 s on a 5 s hold, against the integrator's 1). None where the
+    fit ends at that bound, or the hold is below the sine band."""
+    held = max(d.hold_s for d in data)
+    lo, hi = box[0], box[1].copy()
+    hi[2] = min(hi[2], np.log(held))
+    if lo[2] >= hi[2]:
+        return None
+    x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
+    led = _dipole(_joint(x0, sine_f, data, limits, (lo, hi), STEP_LEAD), sine_f)
+    return None if led.params["slow"] > AT_BOUND * held else led
 
 
 def _joint(x0, sine_f, data: list[StepData], limits, box, step_weight: float) -> dict:
