@@ -210,7 +210,7 @@ def fit_slow_pair(
     # them (PX4 SIH's x, another tune: 17.9 / 16.7 s against the steps' 4.8 s / 0.9, 4.9 %
     # MAPD against 3.2 % this way); near the band they see it, and there the joint fit does
     # better (PX4 SIH's z). The one whose steps fit better is kept, a significant pair first.
-    turns = _alternated(best.x, base, data, sine_f, limits, (lo_all, hi_all), slowest)
+    turns = _alternated(best.x, base, data, sine_f, limits, box, slowest)
     found = [f for f in (joined, led, turns) if f is not None]
     if not found:
         return None
@@ -221,8 +221,8 @@ def fit_slow_pair(
 def _steps_led(x0, sine_f, data: list[StepData], limits, box) -> Fit | None:
     """The joint fit led by the steps (:data:`STEP_LEAD`), its pole held within the longest
     step hold: slower, its gain is the steps' extrapolation (PX4 SIH's z at its defaults:
-    K 1.08 with the pole free, at 8.3 s on a 5 s hold, against the integrator's 1). None where the
-    fit ends at that bound, or the hold is below the sine band."""
+    K 1.08 with the pole free, at 8.3 s on a 5 s hold, against the integrator's 1). None
+    where the fit ends at that bound, or the hold is below the sine band."""
     held = max(d.hold_s for d in data)
     lo, hi = box[0], box[1].copy()
     hi[2] = min(hi[2], np.log(held))

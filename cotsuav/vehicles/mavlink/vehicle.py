@@ -69,8 +69,6 @@ class MavlinkVehicle(Vehicle):
         self._flying = False
         self._stopped: str | None = None
         self._closed = False
-        #: Whether the autopilot echoes its setpoint and the runs' commands are timed by it.
-        self.echoes_commands = False
         self._echo_answer: int | None = None  # the autopilot's answer to the echo request
         self._sent_stamps_warned = False
         self.link = Link(
@@ -166,6 +164,11 @@ class MavlinkVehicle(Vehicle):
         vel = ned_to_enu(tel.velocity_ned)
         t = (tel.time_boot_ms - self._t0_ms) / 1e3
         return State(t, pos[None, :], vel[None, :])
+
+    @property
+    def echoes_commands(self) -> bool:
+        """Whether the autopilot echoes its setpoint and the runs' commands are timed by it."""
+        return self._echo_answer == RESULT_ACCEPTED
 
     def recorded(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Every telemetry sample since the last :meth:`reset`, with the command in force.
@@ -341,9 +344,7 @@ class MavlinkVehicle(Vehicle):
         if self.flavour is not None and self.flavour.commands_by_echo:
             # Optional: refused or unanswered, the sent setpoints time the commands.
             echo = mav.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED
-            answer = self.link.request_interval(echo, self.opts.telemetry_hz)
-            self._echo_answer = answer
-            self.echoes_commands = answer == RESULT_ACCEPTED
+            self._echo_answer = self.link.request_interval(echo, self.opts.telemetry_hz)
 
     def _no_heartbeat_reason(self) -> str:
         link, t = self.link, self.opts.connect_timeout_s
