@@ -137,7 +137,35 @@ def shape_series(
     out = np.empty_like(target)
     ref = np.broadcast_to(np.asarray(ref0, dtype=float), target.shape[1:]).copy()
     ref_accel = np.zeros_like(ref)
+    width = ref.shape
+    a = np.broadcast_to(np.asarray(accel, dtype=float), width)
+    # shape_step's arithmetic with its constants taken out of the loop: the same operations
+    # in the same order, so the same numbers (a Python step per sample is what the
+    # identification's limit fits pay for).
+    if jerk is not None and not np.isfinite(jerk).any():
+        jerk = None  # shape_step's rate limit where no element has a jerk limit
+    if jerk is None:
+        step = a * dt
+        for k in range(len(target)):
+            ref = ref + np.clip(target[k] - ref, -step, step)
+            out[k] = ref
+        return out
+    if not np.isfinite(jerk).all():  # a mix within one series (only ndim != 2 gets here)
+        for k in range(len(target)):
+            ref, ref_accel = shape_step(ref, ref_accel, target[k], dt, accel, jerk)
+            out[k] = ref
+        return out
+    j = np.broadcast_to(np.asarray(jerk, dtype=float), width)
+    k_lin = j / a
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        corner = j / k_lin**2
+        offset = (j / k_lin) ** 2
+    jstep = j * dt
     for k in range(len(target)):
-        ref, ref_accel = shape_step(ref, ref_accel, target[k], dt, accel, jerk)
+        x = target[k] - ref
+        brake = np.sign(x) * np.sqrt(np.maximum(2.0 * j * np.abs(x) - offset, 0.0))
+        wanted = np.clip(np.where(np.abs(x) > corner, brake, k_lin * x), -a, a)
+        ref_accel = ref_accel + np.clip(wanted - ref_accel, -jstep, jstep)
+        ref = ref + ref_accel * dt
         out[k] = ref
     return out

@@ -16,7 +16,7 @@ from cotsuav.experiments.campaign import Experiment
 from cotsuav.identification.hammerstein import AFTER_LIMITER, simulate_axis
 from cotsuav.identification.limits import estimate_limits
 from cotsuav.identification.model_file import first_order_model
-from cotsuav.kinematics import shape_series
+from cotsuav.kinematics import shape_series, shape_step
 from cotsuav.validation import mapd
 from cotsuav.vehicles.builtin import DEFAULT_PARAMS, BuiltinParams, BuiltinVehicle
 
@@ -168,3 +168,23 @@ def test_bad_limits_and_mixed_axes_are_one_line_errors():
     z = Run("z-s", "step", "z", 1.0, float("nan"), t, u, u)
     with pytest.raises(DataError, match="runs on axes x, z"):
         estimate_limits([x, z], _paper_entry())
+
+
+@pytest.mark.parametrize("jerk", [None, (5.0, 2.0, 40.0), (5.0, np.inf, 1.0), (np.inf,) * 3])
+def test_a_shaped_series_is_the_shaper_stepped_sample_by_sample(jerk):
+    """shape_series takes shape_step's constants out of its loop: the numbers must not move."""
+    rng = np.random.default_rng(3)
+    dt = 0.02
+    target = np.repeat(rng.uniform(-3.0, 3.0, size=(12, 3)), 40, axis=0)  # steps every 0.8 s
+    target += 0.05 * rng.standard_normal(target.shape)
+    accel = np.array([2.5, 1.0, 6.0])
+    ref0 = np.array([0.3, -1.0, 0.0])
+    jerk_arr = None if jerk is None else np.array(jerk)
+    ref, ref_accel = ref0.copy(), np.zeros(3)
+    stepped = []
+    for row in target:
+        ref, ref_accel = shape_step(ref, ref_accel, row, dt, accel, jerk_arr)
+        stepped.append(ref)
+    assert np.array_equal(shape_series(target, dt, accel, jerk_arr, ref0=ref0), np.array(stepped))
+    one = shape_series(target[:, 0], dt, accel[0], None if jerk is None else jerk[0], ref0[0])
+    assert np.array_equal(one, np.array(stepped)[:, 0])
