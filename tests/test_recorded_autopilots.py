@@ -148,3 +148,26 @@ def test_px4_sih_x_keeps_the_steps_pair_when_the_sines_pull_it_to_the_bound():
     assert 0.5 < e["dipole_zero_s"] / e["dipole_pole_s"] < 0.8
     assert e["step_error"]["first_order_dipole"] < 0.2 * e["step_error"]["first_order"]
     assert v["mean_mapd_pct"] <= 5.0 and v["max_mapd_pct"] <= 10.0
+
+
+def test_through_arducopters_limiter_the_pair_is_judged_before_its_joint_fits(monkeypatch):
+    # ArduCopter SITL's steps are shaped by its limiter, which the pair's fits leave out (for
+    # their cost): the steps' own pair, judged through the limiter, does not beat the order,
+    # so the joint fits are skipped; run anyway, they find no better pair and the model is
+    # the same.
+    import cotsuav.identification.identify as identify
+    import cotsuav.identification.slow_pair as slow_pair
+
+    calls = []
+    joint = slow_pair._joint
+    monkeypatch.setattr(slow_pair, "_joint", lambda *a: calls.append(1) or joint(*a))
+    df = read_dataset(DATA / "arducopter_sitl_z_quick.parquet")
+    judged = _model(df)["axes"]["z"]
+    assert judged["accel_limit_mps2"] is not None and calls == []
+    fit_pair = identify.fit_slow_pair
+    monkeypatch.setattr(identify, "fit_slow_pair", lambda *a: fit_pair(*a[:4]))
+    unjudged = _model(df)["axes"]["z"]
+    assert len(calls) >= 2  # the joint fits ran
+    assert unjudged["structure"] == judged["structure"] == "second_order"
+    for key in ("gain", "natural_frequency_rad_s", "damping", "accel_limit_mps2"):
+        assert unjudged[key] == pytest.approx(judged[key], rel=1e-9), key

@@ -325,8 +325,9 @@ def _dipole_by_steps(
         chosen = zero
     fit = chosen
     # Fitted without the limiter (each simulation of it costs a Python step per sample), and
-    # judged with it.
-    pair = fit_slow_pair(full["first_order"], data, sines, None)
+    # judged with it: where there is one, the steps' own pair must first beat the order.
+    judge = (shaping, errors[fit.structure]) if shaping["accel_limit_mps2"] else None
+    pair = fit_slow_pair(full["first_order"], data, sines, None, judge)
     if pair is not None:  # None: no pair the steps pin down
         errors["first_order_dipole"] = step_error(pair, data, shaping)
     if nonlinear:

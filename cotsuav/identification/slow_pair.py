@@ -166,13 +166,19 @@ def fit_slow_pair(
     data: list[StepData],
     sines: tuple[np.ndarray, np.ndarray, np.ndarray],
     limits: dict | None,
+    judge: tuple[dict, float] | None = None,
 ) -> Fit | None:
     """The dipole of the module docstring, from the first-order sine fit ``base``, the step
     runs ``data`` and the sine runs ``(omega, log_h, weight)``: the pair first, on the
     steps, holding the sines' band; then three candidates from there, all five parameters on
     sines and steps together (as their residuals come, then led by the steps), and the steps
     and the sines in turn (pair, then band, twice); the one whose steps fit better, a
-    significant pair first. None: no pair the steps pin."""
+    significant pair first. None: no pair the steps pin.
+
+    ``judge`` = ``(shaping, error)``: the pair is fitted through ``limits`` (None: none) and
+    judged through ``shaping`` against the chosen structure's step ``error``; where the
+    steps' own pair, judged so, does not beat it, their shape is the limiter's and not a
+    pair's, and None is returned without the joint fits (the cost)."""
     lo_all, hi_all = (np.array(b, dtype=float) for b in bounds("first_order_dipole"))
     slowest = SLOWEST_POLE_HOLDS * max(d.hold_s for d in data)
     lo_all[2], hi_all[2] = -np.log(np.min(sines[0])), np.log(slowest)
@@ -185,6 +191,10 @@ def fit_slow_pair(
         # sines, whose band is above it, cannot make one; the joint fit (the cost) is skipped.
         return None
     paired = _with_pair(base, *np.exp(best.x))
+    if judge is not None and step_error(paired, data, judge[0]) >= judge[1]:
+        # ArduCopter SITL's steps through its limiter: the steps' pair 17 times the first
+        # order's error there, and the joint fits' no better (no pair in any recording).
+        return None
     sine_f = sine_residual("first_order_dipole", *sines)
 
     x0 = np.clip(pack("first_order_dipole", paired.params), lo_all + 1e-9, hi_all - 1e-9)
