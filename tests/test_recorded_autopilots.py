@@ -171,3 +171,17 @@ def test_through_arducopters_limiter_the_pair_is_judged_before_its_joint_fits(mo
     assert unjudged["structure"] == judged["structure"] == "second_order"
     for key in ("gain", "natural_frequency_rad_s", "damping", "accel_limit_mps2"):
         assert unjudged[key] == pytest.approx(judged[key], rel=1e-9), key
+
+
+def test_arducopter_sitl_fast_z_tune_gets_its_limits_from_all_its_steps():
+    # Recorded by `acquire` on ArduCopter SITL with WPNAV_ACCEL_Z=300 (WPNAV_ACCEL=500, 2 m/s
+    # wind from 45 deg; PSC_JERK_Z at its default 5 m/s^3), quick x/z, its z runs. The z steps
+    # are S-curves of the jerk limit, their peaks 0.81-0.84 of the linear model's: none was
+    # limited, the one limited sine left the limit unreached, and without a limiter the first
+    # order validated at 13.5 / 14.8 %.
+    e, v = _identified("arducopter_sitl_z_fast_tune", "z")
+    assert e["accel_limit_mps2"] == pytest.approx(3.0, rel=0.10)  # WPNAV_ACCEL_Z 300 cm/s^2
+    assert e["jerk_limit_mps3"] == pytest.approx(5.0, rel=0.25)  # PSC_JERK_Z
+    fitted = sorted(e["limits_evidence"]["fitted_runs"])
+    assert fitted == ["z-step-1", "z-step-1.125", "z-step-1.25"]
+    assert v["mean_mapd_pct"] <= 3.0 and v["max_mapd_pct"] <= 4.0

@@ -7,8 +7,16 @@ triangle whose slope is the limit). Accelerations are Savitzky-Golay derivatives
 velocity (window :data:`SG_WINDOW_S`, at most a sixth of a sine's period), applied alike to
 the data and to the model.
 
-**The fit.** The limited steps (or, when no step is limited, the most limited sines: their
-triangles are fitted worse) are fitted together, since one vehicle has one pair of limits:
+**The fit.** Where any run's peak falls below :data:`SEARCH_FRACTION` of the linear model's,
+all the step runs (where they do not pin the limit down, the most limited sines: their
+triangles are fitted worse) are fitted together, since
+one vehicle has one pair of limits. All of them, not the limited ones only: a step below the
+limit says where it is
+not, and a jerk-limited shaper whose acceleration limit is barely reached slows its steps
+less than the peak test sees (ArduCopter SITL at ``WPNAV_ACCEL_Z=300``: its z steps' peaks
+0.81-0.84 of the linear model's, none limited; the one limited sine left the limit
+unreached, and without a limiter those steps validated at 13.5 % MAPD against 1.8 % with
+the steps' 3.05 m/s^2 and 4.6 m/s^3, for 3.0 and ``PSC_JERK_Z`` 5). The fit:
 the Hammerstein model of :mod:`~cotsuav.identification.hammerstein` (the entry's linear part
 and dead time, a limiter ``a``, ``j`` in front) is simulated on every run's command for a grid
 of candidate pairs around the highest peak acceleration, all in one batch; each run's mean
@@ -54,6 +62,11 @@ from .hammerstein import hold, simulate_runs, uniform_grid
 
 #: A run is limited when its peak acceleration is below this fraction of the linear model's.
 LIMITED_FRACTION = 0.8
+#: The limits are fitted where any run's peak is below this fraction of the linear model's
+#: (a jerk limit whose acceleration limit is barely reached lowers them less than
+#: :data:`LIMITED_FRACTION`: ArduCopter SITL's z at ``WPNAV_ACCEL_Z=300``, 0.81-0.84); above it
+#: everywhere (the built-in vehicle without limits: 0.97 and up), nothing is fitted.
+SEARCH_FRACTION = 0.9
 #: Savitzky-Golay window of the acceleration estimate (s) and its polynomial order.
 SG_WINDOW_S = 0.4
 SG_ORDER = 2
@@ -120,13 +133,22 @@ def estimate_limits(
     rows = [_peaks(r, entry) for r in steps + sines]
     limited = [i for i, row in enumerate(rows) if row["limited"]]
     sine_lim = sorted((i for i in limited if rows[i]["kind"] == "sine"), key=_ratio(rows))
-    # Steps when any is limited; else the most limited sines (their triangles fit worse).
-    fit_idx = [i for i in limited if rows[i]["kind"] == "step"] or sine_lim[:MAX_SINE_RUNS]
-    fit = None
-    if fit_idx:
-        runs = steps + sines
-        peaks = np.array([rows[i]["peak_accel_mps2"] for i in fit_idx])
-        fit = _fit_runs([runs[i] for i in fit_idx], peaks, entry, np.random.default_rng(rng))
+    # Where any run falls short: every step run (those below the limit say where it is not);
+    # where they do not pin it, the most limited sines (their triangles fit worse).
+    short = any(
+        row["peak_accel_mps2"] < SEARCH_FRACTION * row["linear_peak_accel_mps2"] for row in rows
+    )
+    runs = steps + sines
+    fit, fit_idx = None, []
+    for idx in (list(range(len(steps))) if short else [], sine_lim[:MAX_SINE_RUNS]):
+        if not idx:
+            continue
+        peaks = np.array([rows[i]["peak_accel_mps2"] for i in idx])
+        fit = _fit_runs([runs[i] for i in idx], peaks, entry, np.random.default_rng(rng))
+        fit_idx = idx
+        if fit["accel"] is not None:
+            break
+    if fit is not None:
         for i, (a, j) in zip(fit_idx, fit.pop("per_run"), strict=True):
             rows[i]["fit_accel_mps2"] = a
             rows[i]["fit_jerk_mps3"] = j if np.isfinite(j) else None
@@ -342,11 +364,11 @@ def _summary(rows: list[dict], fit: dict | None, fit_idx: list[int]) -> dict:
     seen = max(row["peak_accel_mps2"] for row in rows)
     accel = None if fit is None else fit["accel"]
     if accel is not None:
-        note = f"limit from {len(fit_idx)} limited run(s)"
+        note = f"limit from {len(fit_idx)} run(s)"
     elif fit is not None:
         note = (
-            f"limit >= {seen:.3g} m/s^2 not reached: {len(fit_idx)} run(s) limited, but a "
-            "limit they do not reach explains them as well"
+            f"limit >= {seen:.3g} m/s^2 not reached: a limit that {len(fit_idx)} fitted "
+            "run(s) do not reach explains them as well"
         )
     else:
         note = f"limit >= {seen:.3g} m/s^2 not reached"
