@@ -185,3 +185,17 @@ def test_arducopter_sitl_fast_z_tune_gets_its_limits_from_all_its_steps():
     fitted = sorted(e["limits_evidence"]["fitted_runs"])
     assert fitted == ["z-step-1", "z-step-1.125", "z-step-1.25"]
     assert v["mean_mapd_pct"] <= 3.0 and v["max_mapd_pct"] <= 4.0
+
+
+def test_arducopter_sitl_x_through_its_limiter_is_led_by_its_steps():
+    # Recorded by `acquire` on ArduCopter SITL with WPNAV_ACCEL=500 (WPNAV_ACCEL_Z=300, 2 m/s
+    # wind from 45 deg), quick x/z, its x runs. The first order from the sines (K 0.953,
+    # d 0.147 s) and the limits fitted holding it validated at 4.3 / 4.7 % where one first
+    # order fitted to all three steps left 0.8 %: refitted led by the steps through the limiter,
+    # its gain is the position-holding loop's 1 and the steps validate at 1.6 %.
+    e, v = _identified("arducopter_sitl_x_fast_tune", "x")
+    assert e["structure"] == "first_order"
+    assert e["step_error"]["steps_led"] < 0.5 * e["step_error"]["first_order"]
+    assert e["gain"] == pytest.approx(1.0, abs=0.02)
+    assert e["accel_limit_mps2"] == pytest.approx(5.0, rel=0.2)  # WPNAV_ACCEL 500 cm/s^2
+    assert v["mean_mapd_pct"] <= 2.5 and v["max_mapd_pct"] <= 3.0

@@ -55,6 +55,7 @@ from .lti import LTIThresholds, lti_check, lti_gate
 from .paper import fit_axis_paper
 from .sharing import compare_xy
 from .slow_pair import AT_BOUND, fit_slow_pair, step_data, step_error, step_gate
+from .steps_led import refit_led
 
 MIN_FREQUENCIES = 6
 METHODS = ("default", "paper")
@@ -324,9 +325,17 @@ def _dipole_by_steps(
     if peaked and errors[zero.structure] < STEP_ORDER_GAIN * errors[chosen.structure]:
         chosen = zero
     fit = chosen
+    # Through a limiter, the order led by the steps (:mod:`.steps_led`), kept on the same
+    # margin; the order's own error stays under its name, the refit's as "steps_led".
+    led = refit_led(fit, data, sines, shaping)
+    fit_error = errors[fit.structure]
+    if led is not None:
+        errors["steps_led"] = step_error(led, data, shaping)
+        if errors["steps_led"] < STEP_ORDER_GAIN * fit_error:
+            fit, fit_error = led, errors["steps_led"]
     # Fitted without the limiter (each simulation of it costs a Python step per sample), and
     # judged with it: where there is one, the steps' own pair must first beat the order.
-    judge = (shaping, errors[fit.structure]) if shaping["accel_limit_mps2"] else None
+    judge = (shaping, fit_error) if shaping["accel_limit_mps2"] else None
     pair = fit_slow_pair(full["first_order"], data, sines, None, judge)
     if pair is not None:  # None: no pair the steps pin down
         errors["first_order_dipole"] = step_error(pair, data, shaping)
@@ -338,7 +347,7 @@ def _dipole_by_steps(
     # richer structure's margin: its creep is then what the steps show (PX4 SIH, mass 1.3 kg
     # and MPC_XY_VEL_I_ACC 0.8: x's pair of 1/1.07 cut it by 46 %, and the first order in its
     # place, K 0.90, validated at 7.0 / 7.9 %).
-    cut = errors["first_order_dipole"] / errors[fit.structure]
+    cut = errors["first_order_dipole"] / fit_error
     significant = significant_dipole(pair.params)
     better = cut < (DIPOLE_STEP_GAIN if significant else ORDER_GAIN)
     return (pair if better else fit), errors
