@@ -110,10 +110,11 @@ def _check_runs(
     assert pulse.t[on[0]] == pytest.approx(1.0, abs=0.15)  # 1 s of rest before the jump
     assert flight.pulse_s == pytest.approx(3.0, abs=0.5)  # the flight ran the schedule
     # From its first sample to the first after it: each end is then within one period of the
-    # time base (~10 Hz PSC on ArduCopter); to its last sample it read up to two periods short
-    # (2.80 s for 2.95 s in one clean-clone run).
+    # time base (~10 Hz PSC on ArduCopter), plus the link's latency on a loaded host (3.10 s
+    # for 2.98 s sent in one clean-clone CI run beside the other SITL tests); to its last
+    # sample it read up to two periods short (2.80 s for 2.95 s in one clean-clone run).
     held = pulse.t[on[-1] + 1] - pulse.t[on[0]]
-    assert held == pytest.approx(flight.pulse_s, abs=0.25 if staircase else 0.12)
+    assert held == pytest.approx(flight.pulse_s, abs=0.25 if staircase else 0.15)
     assert pulse.cmd[0] == 0.0 and pulse.cmd[-1] == 0.0
     assert np.all(pulse.cmd[on[0] : on[-1] + 1] == PULSE)
     assert runs[f"x-step-{STEP0:g}"].amplitude == pytest.approx(STEP0)
