@@ -9,11 +9,10 @@ the data and to the model.
 
 **The fit.** Where any run's peak falls below :data:`SEARCH_FRACTION` of the linear model's,
 all the step runs (where they do not pin the limit down, the most limited sines: their
-triangles are fitted worse) are fitted together, since
-one vehicle has one pair of limits. All of them, not the limited ones only: a step below the
-limit says where it is
-not, and a jerk-limited shaper whose acceleration limit is barely reached slows its steps
-less than the peak test sees (ArduCopter SITL at ``WPNAV_ACCEL_Z=300``: its z steps' peaks
+triangles are fitted worse) are fitted together, since one vehicle has one pair of limits.
+All of them, not the limited ones only: a step below the limit says where it is not, and a
+jerk-limited shaper whose acceleration limit is barely reached slows its steps less than the
+peak test sees (ArduCopter SITL at ``WPNAV_ACCEL_Z=300``: its z steps' peaks
 0.81-0.84 of the linear model's, none limited; the one limited sine left the limit
 unreached, and without a limiter those steps validated at 13.5 % MAPD against 1.8 % with
 the steps' 3.05 m/s^2 and 4.6 m/s^3, for 3.0 and ``PSC_JERK_Z`` 5). The fit:

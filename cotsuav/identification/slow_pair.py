@@ -130,7 +130,10 @@ def step_gate(runs: list[Run]) -> tuple[list[Run], dict[str, str]]:
     return [r for r in runs if r.run in levels and r.run not in out], out
 
 
-def _residuals(entry: dict, data: list[StepData]) -> np.ndarray:
+def step_residuals(entry: dict, data: list[StepData]) -> np.ndarray:
+    """The step runs' velocity errors (m/s per m/s of step) of the axis entry ``entry``
+    simulated on their commands (with its limits, if it has any) from their onsets, each run
+    weighed by the root of its length."""
     gain = float(entry["gain"])
     sims = simulate_runs(entry, [(d.t, d.cmd, gain * d.start_cmd) for d in data])
     parts = []
@@ -143,7 +146,7 @@ def _residuals(entry: dict, data: list[StepData]) -> np.ndarray:
 def step_error(fit: Fit, data: list[StepData], limits: dict | None) -> float:
     """Mean squared velocity error of the fit on the step runs from their onsets, per unit of
     step height squared (each run weighed alike)."""
-    r = _residuals(linear_entry(fit, limits), data)
+    r = step_residuals(linear_entry(fit, limits), data)
     return float(np.sum(r**2) / len(data))
 
 
@@ -249,7 +252,7 @@ def _joint(x0, sine_f, data: list[StepData], limits, box, step_weight: float) ->
 
     def f(x: np.ndarray) -> np.ndarray:
         fit = Fit("first_order_dipole", unpack("first_order_dipole", x), 0.0)
-        steps = _residuals(linear_entry(fit, limits), data)
+        steps = step_residuals(linear_entry(fit, limits), data)
         return np.concatenate([sine_f(x), step_weight * steps])
 
     res = least_squares(f, x0, bounds=box, diff_step=1e-3, ftol=FIT_TOL, xtol=FIT_TOL)
@@ -271,7 +274,7 @@ def _pair_on_steps(band: Fit, data: list[StepData], limits: dict | None, box, st
     best = None
     for b0, r0 in starts:
         res = least_squares(
-            lambda x: _residuals(linear_entry(_with_pair(band, *np.exp(x)), limits), data),
+            lambda x: step_residuals(linear_entry(_with_pair(band, *np.exp(x)), limits), data),
             np.clip(np.log([b0, r0]), lo + 1e-9, hi - 1e-9),
             bounds=(lo, hi),
             diff_step=1e-3,

@@ -27,7 +27,7 @@ from ..kinematics import shape_series
 from .entry import linear_entry
 from .fit import Fit, bounds, pack, sine_residual, unpack
 from .hammerstein import shaper_lag
-from .slow_pair import FIT_TOL, STEP_LEAD, StepData, _residuals
+from .slow_pair import FIT_TOL, STEP_LEAD, StepData, step_residuals
 
 #: The orders refitted so (the dipole has its own led fit, :mod:`.slow_pair`). The second
 #: order was tried too: on ArduCopter SITL's z it cut the steps' error and validated worse
@@ -55,7 +55,7 @@ def refit_led(
     if fit.structure not in REFITTED or not accel:
         return None
     k0 = float(fit.params["gain"])
-    lag = shaper_lag({}, np.array([accel]), None if jerk is None else np.array([jerk]))
+    lag = shaper_lag(limits, np.array([accel]), None if jerk is None else np.array([jerk]))
     shaped = []
     for d in data:
         dt = float(d.t[1] - d.t[0])
@@ -71,7 +71,7 @@ def refit_led(
         return e
 
     def f(x: np.ndarray) -> np.ndarray:
-        return np.concatenate([sine_f(x), STEP_LEAD * _residuals(entry(x), shaped)])
+        return np.concatenate([sine_f(x), STEP_LEAD * step_residuals(entry(x), shaped)])
 
     x0 = np.clip(pack(fit.structure, fit.params), lo + 1e-9, hi - 1e-9)
     res = least_squares(f, x0, bounds=(lo, hi), diff_step=1e-3, ftol=FIT_TOL, xtol=FIT_TOL)
