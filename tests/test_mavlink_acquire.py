@@ -60,8 +60,11 @@ def test_acquire_over_mavlink_records_every_telemetry_sample_in_one_flight():
     assert match[:, :7].any(axis=1)[sine.t >= 0.3].all()
     assert np.mean(sine.cmd[1:] != sine.cmd[:-1]) == pytest.approx(20 / 50, abs=0.06)
     step = runs["step"]
-    assert np.all(step.cmd[step.t < 0.5] == 0.0)
-    assert np.all(step.cmd[step.t >= 0.5 + 0.1] == 0.5)
+    # One switch from 0 to 0.5, at the step's time or after it by at most 0.3 s (the same
+    # allowance for a loaded machine as the sine's first slots: 0.12 s seen under CI load).
+    onset = int(np.argmax(step.cmd == 0.5))
+    assert np.all(step.cmd[:onset] == 0.0) and np.all(step.cmd[onset:] == 0.5)
+    assert 0.5 <= step.t[onset] <= 0.5 + 0.3
     # The built-in stabilizer's steady gain is about 1.16 on y (North): the velocity read back
     # in ENU reaches it with the right sign.
     tail = step.vel[step.t > 2.2]

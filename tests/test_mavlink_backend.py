@@ -124,7 +124,9 @@ def test_telemetry_loss_commands_a_hold_within_the_timeout_and_lands():
         )
         delay = (first_zero.time_boot_ms - paused_ms) / 1e3
         assert 0.44 <= delay <= 0.5, delay  # the hold within the 0.5 s timeout of the loss
-        after = [r for r in sp if r.time_boot_ms >= first_zero.time_boot_ms]
+        # Every setpoint received after the hold, in the order of arrival: the peer stamps
+        # arrivals with its 20 ms tick, so a setpoint sent just before the hold may share it.
+        after = sp[sp.index(first_zero) :]
         assert not any(r.fields["velocity_ned"].any() for r in after)
         assert _cmds(sim, SET_MODE)[-1].fields["params"][1] == 9.0 and not sim.armed
 
