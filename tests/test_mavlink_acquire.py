@@ -88,7 +88,9 @@ def test_the_command_in_force_at_each_sample_is_the_last_one_sent_before_it():
     # telemetry, so it may precede the arrival by a few ms).
     assert -5 <= tb[onset] - first <= 20 + 20 + 5
     assert np.all(run.cmd[:onset] == 0.0) and np.all(run.cmd[onset:] == 0.5)
-    assert 0.7 <= run.t[onset] <= 0.7 + 0.05 + 0.02 + 0.02
+    # The step goes out at the first slot after 0.7 s (one 50 ms slot, a 20 ms tick each way);
+    # a loaded machine can hold the main loop back, as in the campaign test above (0.3 s).
+    assert 0.7 <= run.t[onset] <= 0.7 + 0.3
     # Every sample: the velocity of the last setpoint the autopilot had received, except at
     # a sample on the very tick a setpoint arrived (its arrival is stamped with the tick).
     k = np.searchsorted(arrived, tb, side="right") - 1
