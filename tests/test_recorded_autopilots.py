@@ -10,6 +10,7 @@ import pytest
 
 from cotsuav.dataset import read_dataset
 from cotsuav.identification import ModelIdentifier
+from cotsuav.identification.limits import linear_lag
 from cotsuav.validation import validate
 
 DATA = Path(__file__).parent / "data"
@@ -198,4 +199,25 @@ def test_arducopter_sitl_x_through_its_limiter_is_led_by_its_steps():
     assert e["step_error"]["steps_led"] < 0.5 * e["step_error"]["first_order"]
     assert e["gain"] == pytest.approx(1.0, abs=0.02)
     assert e["accel_limit_mps2"] == pytest.approx(5.0, rel=0.2)  # WPNAV_ACCEL 500 cm/s^2
+    assert e["jerk_limit_mps3"] == pytest.approx(5.0, rel=0.2)  # PSC_JERK_XY (was 0.5)
     assert v["mean_mapd_pct"] <= 2.5 and v["max_mapd_pct"] <= 3.0
+
+
+def test_arducopter_sitl_limiter_lag_is_held_within_the_linear_parts():
+    # Recorded by `acquire` on ArduCopter SITL with WPNAV_ACCEL=400, PSC_JERK_XY=4 (limiter lag
+    # a / j 1.0 s), mass 2.8 kg, 6 m/s wind from 150 deg, turbulence 1.0, quick x/y/z; its x/y
+    # runs. Its steps barely reach the limit, and along the limits' valley a limiter lag of
+    # 9.5 s and the lead that divided it out fitted them as well: 4.74 m/s^2 with 0.5 m/s^3, the
+    # old grid's floor. Held within the small-signal lag of the linear part (1.06 s), the
+    # jerk is ArduCopter's and the limit moves toward the configured one.
+    df = read_dataset(DATA / "arducopter_sitl_xy_jerk_tune.parquet")
+    model = _model(df)
+    scores = validate(model, df)[0]["axes"]
+    assert model["xy_shared"]
+    e = model["axes"]["x"]
+    lag = e["accel_limit_mps2"] / e["jerk_limit_mps3"]
+    assert 0.75 * linear_lag(e) - 1e-9 <= lag <= linear_lag(e) + 1e-9
+    assert e["jerk_limit_mps3"] == pytest.approx(4.0, rel=0.2)  # PSC_JERK_XY
+    assert e["accel_limit_mps2"] == pytest.approx(4.0, rel=0.12)  # WPNAV_ACCEL 400 cm/s^2
+    for axis in ("x", "y"):
+        assert scores[axis]["mean_mapd_pct"] <= 1.5 and scores[axis]["max_mapd_pct"] <= 1.5

@@ -36,15 +36,39 @@ percentiles of the same fit over runs drawn with replacement (:data:`BOOTSTRAP_S
 seeded), computed from the per-run errors without new simulations, widened to that stretch.
 Each run's own best pair is kept as evidence.
 
+**The limiter's lag.** Near its target the jerk-limited shaper is a first-order lag of
+``a / j`` (:mod:`~cotsuav.identification.hammerstein`), part of the small-signal lag ``T``
+the sines measure (:func:`linear_lag`: the linear part's group delay at zero frequency, dead
+time included), and the identified entries keep it inside their linear part (``linear_part``
+``small_signal``). So ``a / j`` is searched within :data:`LAG_BAND` of ``T``, the jerk as
+``k = j / a`` (1/s): at most ``T``, since what follows the limiter,
+``G(s) (1 + (a/j) s) / K``, cannot lead it; at least three quarters of it, since an
+autopilot's shaper is the slow part of its small-signal response, its loops tracking the
+shaped reference within tens of milliseconds (ArduCopter SITL: ``WPNAV_ACCEL / PSC_JERK_XY``
+and ``WPNAV_ACCEL_Z / PSC_JERK_Z`` are 0.7-1.1 of ``T`` on twelve campaigns). Outside the
+band, along the valley, a limiter lag of seconds and the lead that divides it out explained
+the steps as well as the real one: ArduCopter SITL at ``WPNAV_ACCEL=400``,
+``PSC_JERK_XY=4`` (``T`` 1.06 s) read 4.74 m/s^2 with 0.5 m/s^3, in the band 3.65 with 3.6.
+A rate limit alone (no jerk, no lag) stays a candidate, taken only where it lowers the
+summed error by more than :data:`RATE_ONLY_GAIN` against the band's best: it trades with a
+higher limit (``WPNAV_ACCEL=500``: 6.29 m/s^2 without a jerk, 4.19 with 4.8 m/s^3 in the
+band, for 5.0 and 5). Where a shaper is much faster than the vehicle behind it the band is
+wrong, and the jerk with it: the shaped built-in vehicle (``a / j`` 0.5 s, ``T`` 1.42 s)
+reads 2.45 m/s^2 for 2.5, and 2.3 m/s^3 for 5. A linear part given as the dynamics after
+the limiter (``after_limiter``) holds none of its lag: there the jerk itself is searched,
+over :data:`JERK_GRID`.
+
 **Reached or not.** Runs can be limited by the jerk, or by the dynamics, without reaching the
 acceleration limit. The grid therefore also holds limits far above anything seen
 (:data:`UNREACHED_ACCEL`); the limit is pinned down only when the best of those explains the
 runs at least :data:`PINNED_RATIO` times worse than the best reached one. Otherwise, and where
 no run is limited, the limit is None and the highest acceleration seen is a lower bound.
 
-**Jerk.** The jerk limit is reported only where it changes the response: at the estimated
-acceleration, the best finite jerk must lower the summed error by more than
-:data:`JERK_SHOWN_GAIN` against no jerk limit, below the top of the jerk grid; else None.
+**Jerk.** In the band the jerk is reported with the limit (it carries the limiter's lag),
+unless the rate limit alone was taken. Over :data:`JERK_GRID` it is reported only where it
+changes the response: at the estimated acceleration, the best finite jerk must lower the
+summed error by more than :data:`JERK_SHOWN_GAIN` against no jerk limit, below the top of the
+grid; else None.
 """
 
 from __future__ import annotations
@@ -57,7 +81,7 @@ from scipy.signal import savgol_filter
 
 from ..dataset import Run, iter_runs
 from ..errors import DataError
-from .hammerstein import hold, simulate_runs, uniform_grid
+from .hammerstein import SMALL_SIGNAL, hold, simulate_runs, uniform_grid
 
 #: A run is limited when its peak acceleration is below this fraction of the linear model's.
 LIMITED_FRACTION = 0.8
@@ -79,10 +103,21 @@ PINNED_RATIO = 1.25
 #: Accelerations whose best jerk explains the runs within this ratio of the least summed
 #: squared error are consistent with the runs (``accel_limit_consistent_mps2``).
 VALLEY_RATIO = 1.25
-#: Candidate jerk limits (m/s^3); ``inf`` is no jerk limit.
+#: Candidate jerk limits (m/s^3) where the entry's linear part follows the limiter
+#: (``linear_part`` ``after_limiter``): it holds no lag of the limiter's to bound it; ``inf``
+#: is no jerk limit, reported only where a finite one lowers the summed squared error by
+#: more than :data:`JERK_SHOWN_GAIN`.
 JERK_GRID = (*np.geomspace(0.5, 40.0, 17), np.inf)
-#: A run shows the jerk limit when the best finite jerk cuts its squared error by this much.
 JERK_SHOWN_GAIN = 0.2
+#: The limiter's small-signal lag ``a / j`` is searched within these fractions of the linear
+#: part's own, ``T`` (module docstring, "The limiter's lag"), at :data:`LAG_POINTS` points.
+LAG_BAND = (0.75, 1.0)
+LAG_POINTS = 7
+#: Least ``T`` (s) the band uses (a linear part with a lead at DC leaves the limiter no lag).
+MIN_LAG_S = 0.02
+#: The rate limit alone (no jerk limit, no lag) is taken only where it lowers the summed
+#: squared error by more than this fraction against the best jerk in the band.
+RATE_ONLY_GAIN = 0.2
 #: Sample period (s) the candidates are simulated and scored at, at most (decimated to it).
 FIT_DT_S = 0.04
 #: Sine runs fitted per axis at most (the most limited), and the seconds of each used.
@@ -217,25 +252,39 @@ def _fit_runs(runs: list[Run], peaks: np.ndarray, entry: dict, rng: np.random.Ge
         k = max(1, int(FIT_DT_S / dt + 1e-9))
         data.append((t[::k], cmd[::k], vel[::k], r))
     n = len(ACCEL_GRID)
-    a_g, j_g = np.meshgrid(
-        peaks.max() * np.asarray(ACCEL_GRID + UNREACHED_ACCEL), JERK_GRID, indexing="ij"
-    )
-    err = _errors(entry, data, a_g, j_g)  # (runs, na, nj)
+    accels = peaks.max() * np.asarray(ACCEL_GRID + UNREACHED_ACCEL)
+    banded = entry.get("linear_part", SMALL_SIGNAL) == SMALL_SIGNAL
+    if banded:
+        # The jerk searched as the limiter's small-signal rate k = j / a (1/s), its lag 1 / k
+        # in the band of the linear part's; inf (a rate limit alone) last, its error weighed up.
+        lag = max(linear_lag(entry), MIN_LAG_S)
+        rates = 1.0 / np.geomspace(LAG_BAND[1] * lag, LAG_BAND[0] * lag, LAG_POINTS)
+        rates = np.append(rates, np.inf)
+        weigh = np.append(np.ones(LAG_POINTS), 1.0 / (1.0 - RATE_ONLY_GAIN))
+        a_g, k_g = np.meshgrid(accels, rates, indexing="ij")
+        err = _errors(entry, data, a_g, a_g * k_g) * weigh  # (runs, na, nk)
+    else:  # the jerk itself searched, its axis the same for every acceleration
+        rates = np.asarray(JERK_GRID)
+        a_g, k_g = np.meshgrid(accels, rates, indexing="ij")
+        err = _errors(entry, data, a_g, k_g)
     total = err.sum(axis=0)
     profile = total.min(axis=1)  # least error at each acceleration
     best_reached = profile[:n].min()
     pinned_by = float(profile[n:].min() / best_reached) if best_reached > 0 else np.inf
-    accel, jerk, valley, gain = _estimate(total[None, :n], a_g[:n, 0], j_g[0])
+    accel, rate, valley, gain = _estimate(total[None, :n], a_g[:n, 0], rates)
+    jerk = accel * rate if banded else rate
     reached = bool(pinned_by >= PINNED_RATIO and accel[0] < a_g[n - 1, 0])
     reduction = float(gain[0])
-    top_jerk = JERK_GRID[-2]
-    shown = bool(np.isfinite(jerk[0]) and reduction > JERK_SHOWN_GAIN and jerk[0] < top_jerk)
+    shown = bool(
+        np.isfinite(rate[0]) and (banded or (reduction > JERK_SHOWN_GAIN and rate[0] < rates[-2]))
+    )
     counts = np.stack([np.bincount(d, minlength=len(runs)) for d in _draws(len(runs), rng)])
-    boot = np.tensordot(counts, err[:, :n], axes=1)  # (draws, na, nj): the error of each draw
-    b_accel, b_jerk, *_ = _estimate(boot, a_g[:n, 0], j_g[0])
+    boot = np.tensordot(counts, err[:, :n], axes=1)  # (draws, na, nk): the error of each draw
+    b_accel, b_rate, *_ = _estimate(boot, a_g[:n, 0], rates)
+    b_jerk = b_accel * b_rate if banded else b_rate
     per_run = [
-        (float(a[0]), float(j[0]))
-        for a, j, *_ in (_estimate(e[None, :n], a_g[:n, 0], j_g[0]) for e in err)
+        (float(a[0]), float(a[0] * k[0] if banded else k[0]))
+        for a, k, *_ in (_estimate(e[None, :n], a_g[:n, 0], rates) for e in err)
     ]
     lo, hi = valley[0]
     ci = _interval(b_accel)
@@ -251,16 +300,27 @@ def _fit_runs(runs: list[Run], peaks: np.ndarray, entry: dict, rng: np.random.Ge
     }
 
 
+def linear_lag(entry: dict) -> float:
+    """Small-signal lag (s) of an axis entry's linear part: its group delay at zero
+    frequency, ``den'(0)/den(0) - num'(0)/num(0)``, plus its dead time."""
+    num = np.trim_zeros(np.asarray(entry["num"], dtype=float), "f")
+    den = np.trim_zeros(np.asarray(entry["den"], dtype=float), "f")
+    lead = num[-2] / num[-1] if len(num) > 1 else 0.0
+    lag = den[-2] / den[-1] if len(den) > 1 else 0.0
+    return float(lag - lead + float(entry.get("delay_s") or 0.0))
+
+
 def _estimate(
     total: np.ndarray, accels: np.ndarray, jerks: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The least-error limits and the valley around them (module docstring), for each of a
     stack of error tables.
 
-    ``total`` (k, na, nj) are summed squared errors over ``accels`` (na,) x ``jerks`` (nj,).
-    Returns the acceleration (k,), the jerk (k,; ``inf``: none), the valley's ends (k, 2)
-    and the fraction (k,) by which that jerk lowers the error at that acceleration against
-    no jerk limit.
+    ``total`` (k, na, nj) are summed squared errors over ``accels`` (na,) x ``jerks`` (nj,),
+    the jerk given as any positive increasing measure of it (:func:`_fit_runs`: the rate
+    ``j / a``), ``inf`` last. Returns the acceleration (k,), that jerk measure (k,; ``inf``:
+    none), the valley's ends (k, 2) and the fraction (k,) by which that jerk lowers the error
+    at that acceleration against no jerk limit.
     """
     profile = total.min(axis=2)  # (k, na)
     best = profile.min(axis=1, keepdims=True)

@@ -36,9 +36,11 @@ from .slow_pair import FIT_TOL, STEP_LEAD, StepData, step_residuals
 REFITTED = ("first_order",)
 #: The refit may cost the sines this much of the order's rms log error, no more: the steps
 #: move the fit within the structure's own misfit, not off the sines (ArduCopter SITL:
-#: 1.4-1.6 x; an exact first order behind a clipped command, whose clip the limits read as
-#: an acceleration limit: tau 0.50 -> 0.35 s, 25 x).
-SINE_COST = 2.0
+#: 1.4-2.05 x, the 2.05 at ``WPNAV_ACCEL=500`` with the limiter's lag held in its band,
+#: :mod:`.limits`, where without the refit its x validated at 4.2 % against 0.9 %; an exact
+#: first order behind a clipped command, whose clip the limits read as an acceleration
+#: limit: tau 0.50 -> 0.35 s, 25 x).
+SINE_COST = 2.5
 
 
 def refit_led(
