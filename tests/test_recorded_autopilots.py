@@ -221,3 +221,21 @@ def test_arducopter_sitl_limiter_lag_is_held_within_the_linear_parts():
     assert e["accel_limit_mps2"] == pytest.approx(4.0, rel=0.12)  # WPNAV_ACCEL 400 cm/s^2
     for axis in ("x", "y"):
         assert scores[axis]["mean_mapd_pct"] <= 1.5 and scores[axis]["max_mapd_pct"] <= 1.5
+
+
+def test_arducopter_sitl_led_first_order_replaces_the_second_order_it_beats_by_far():
+    # Recorded by `acquire` on ArduCopter SITL with WPNAV_ACCEL=450, PSC_JERK_XY=5, mass 2.5 kg,
+    # 5 m/s wind from 30 deg, turbulence 0.8, quick x/y/z with the 2, 3 and 4.5 m/s x/y steps;
+    # its x/y runs. The steps chose the second order (10 % under the first), which validated
+    # at 3.2-3.3 %; the first order led by the steps cuts that order's step error 3.5 x.
+    df = read_dataset(DATA / "arducopter_sitl_xy_big_step.parquet")
+    model = _model(df)
+    scores = validate(model, df)[0]["axes"]
+    e = model["axes"]["x"]
+    assert model["xy_shared"] and e["structure"] == "first_order"
+    assert e["step_error"]["steps_led"] < 0.4 * e["step_error"]["second_order"]
+    assert e["step_error"]["second_order"] < 0.9 * e["step_error"]["first_order"]
+    assert e["accel_limit_mps2"] == pytest.approx(4.5, rel=0.1)  # WPNAV_ACCEL 450 cm/s^2
+    assert e["jerk_limit_mps3"] == pytest.approx(5.0, rel=0.2)  # PSC_JERK_XY
+    for axis in ("x", "y"):
+        assert scores[axis]["mean_mapd_pct"] <= 2.0 and scores[axis]["max_mapd_pct"] <= 2.0

@@ -75,6 +75,13 @@ STEP_ORDER_GAIN = 0.9
 #: K 0.91 for a loop with an integrator, 5.5 / 7.7 % MAPD against 4.8 / 5.9 % with the pair).
 DIPOLE_STEP_GAIN = 0.9
 OTHER_ORDER = {"first_order": "second_order", "second_order": "first_order"}
+#: Through a limiter the first order led by the steps replaces another order the steps chose
+#: only below this share of its step error: the limits are estimated again on whichever is
+#: kept, and a led first order cutting the error 2.0 x validated worse than the second
+#: order it replaced (ArduCopter SITL z, ``tests/data/arducopter_sitl_z_quick``: 3.9 ->
+#: 5.0 % MAPD); cutting it 3.3-3.5 x, better (x at ``WPNAV_ACCEL=450``: 3.3 -> 1.2 %; z at
+#: ``WPNAV_ACCEL_Z=60``: 2.9 -> 2.0 %).
+LED_OVER_ORDER_GAIN = 0.4
 
 
 class ModelIdentifier:
@@ -325,13 +332,15 @@ def _dipole_by_steps(
     if peaked and errors[zero.structure] < STEP_ORDER_GAIN * errors[chosen.structure]:
         chosen = zero
     fit = chosen
-    # Through a limiter, the order led by the steps (:mod:`.steps_led`), kept on the same
-    # margin; the order's own error stays under its name, the refit's as "steps_led".
-    led = refit_led(fit, data, sines, shaping)
+    # Through a limiter, the first order led by the steps (:mod:`.steps_led`): kept on the
+    # same margin where the first order was chosen, on LED_OVER_ORDER_GAIN where another
+    # was; the order's own error stays under its name, the refit's as "steps_led".
+    other = fit.structure != "first_order"
+    led = refit_led(full["first_order"] if other else fit, data, sines, shaping)
     fit_error = errors[fit.structure]
     if led is not None:
         errors["steps_led"] = step_error(led, data, shaping)
-        if errors["steps_led"] < STEP_ORDER_GAIN * fit_error:
+        if errors["steps_led"] < (LED_OVER_ORDER_GAIN if other else STEP_ORDER_GAIN) * fit_error:
             fit, fit_error = led, errors["steps_led"]
     # Fitted without the limiter (each simulation of it costs a Python step per sample), and
     # judged with it: where there is one, the steps' own pair must first beat the order.
