@@ -210,7 +210,11 @@ def test_the_autopilot_campaign_stays_well_inside_the_fence_and_speed_limits(qui
         limit = o.max_speed_z_mps if e.axis == "z" else o.max_speed_xy_mps
         t = np.arange(0.0, e.duration_s, 1e-3)
         u = e.command(t)
-        assert np.abs(u).max() <= 0.6 * limit
+        # below the backend's clip, with room for the off-axis hold (0.5 m/s at most):
+        # the x/y steps' largest 4.5 m/s with 0.5 m/s across is 4.53 m/s of 5
+        assert np.abs(u).max() <= (0.6 if e.axis == "z" else 0.9) * limit
+        if e.axis != "z":
+            assert np.hypot(np.abs(u).max(), 0.5) < limit
         # the path of a unit-gain vehicle, integrated from the run's start point
         path = e.start_m[e.axis_index] + np.concatenate([[0.0], np.cumsum(u[1:] * 1e-3)])
         if e.axis == "z":

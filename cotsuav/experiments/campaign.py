@@ -17,7 +17,7 @@ import numpy as np
 SAMPLE_RATE_HZ = 50.0
 #: Step heights of :meth:`Campaign.for_autopilot` (m/s), out and back: 0.6 of the backend's
 #: default speed limits at most, and the smallest large enough to stand above the noise.
-AUTOPILOT_STEPS_XY = (2.0, 2.5, 3.0)
+AUTOPILOT_STEPS_XY = (2.0, 3.0, 4.5)
 AUTOPILOT_STEPS_Z = (1.0, 1.125, 1.25)
 
 
@@ -98,6 +98,9 @@ class Campaign:
     step_hold_s: float = 10.0
     #: Hold of the z steps (s); None: ``step_hold_s``.
     step_hold_z_s: float | None = None
+    #: Longest travel (m) of an x/y step each way: a larger step holds for less than
+    #: ``step_hold_s``. None: every x/y step holds ``step_hold_s``.
+    step_travel_m: float | None = None
     sample_rate_hz: float = SAMPLE_RATE_HZ
     #: Steps go out and back: ``+h`` for ``step_hold_s``, then ``-h`` for as long.
     step_out_and_back: bool = False
@@ -117,19 +120,22 @@ class Campaign:
         nothing linear to measure). Sines of 0.5 and 1 m/s on x/y, 0.3 and 0.6 m/s on z (two
         amplitudes, so the LTI gate can see a limiter lower the larger one's gain), each
         resting ``settle_s`` = 10 s before its analysed periods. Steps out and back of
-        :data:`AUTOPILOT_STEPS_XY` (2-3 m/s) and :data:`AUTOPILOT_STEPS_Z` (1-1.25 m/s): the
+        :data:`AUTOPILOT_STEPS_XY` (2-4.5 m/s) and :data:`AUTOPILOT_STEPS_Z` (1-1.25 m/s): the
         reversal asks for twice the height, so the acceleration limit shows, and the largest
-        holds it about 2 s, which tells it from the jerk limit. x/y steps hold 10 s each way,
-        because a velocity loop with an integrator creeps for seconds after its fast rise
-        (PX4's PID on SIH's drag: a pole-zero pair near 6.5 and 4.5 s); z steps 4 s (its pair
-        is near 2.3 and 2 s). The steps are no smaller because an autopilot's velocity
-        estimate wanders by a few hundredths of a m/s for seconds, which no model follows:
-        the smaller the step, the larger its share (the README's "x steps of 2-3 m/s" and "z
-        steps as large as the height allows" give the flights).
+        holds it long enough to tell it from the jerk limit (the 4.5 m/s step's 9 m/s
+        reversal holds ArduCopter's 6 m/s^2 with 6 m/s^3 for 0.5 s; a 3 m/s step left
+        ``WPNAV_ACCEL`` 400-600 barely reached, read 9-22 % low). x/y steps hold 10 s each way,
+        or 30 m of travel (the 4.5 m/s step: 6.6 s), because a velocity loop with an
+        integrator creeps for seconds after its fast rise (PX4's PID on SIH's drag: a
+        pole-zero pair near 6.5 and 4.5 s); z steps 4 s (its pair is near 2.3 and 2 s). The
+        steps are no smaller because an autopilot's velocity estimate wanders by a few
+        hundredths of a m/s for seconds, which no model follows: the smaller the step, the
+        larger its share (the README's "x steps of 2-3 m/s", "z steps as large as the height
+        allows" and "A larger x/y step" give the flights).
 
         Every run is centred on a point 5 m above the take-off point: nothing goes further than
         15 m from it horizontally (default geofence +-20 m) or outside 2.5-7.5 m of height
-        (fence 0.5-10 m), and no command exceeds 3 m/s (limits 5 m/s horizontal, 3 m/s
+        (fence 0.5-10 m), and no command exceeds 4.5 m/s (limits 5 m/s horizontal, 3 m/s
         vertical). Flight time: :meth:`flight_time_s`, plus the return to the start point and
         the rest there before each run.
         """
@@ -141,6 +147,7 @@ class Campaign:
             settle_s=10.0,
             step_hold_s=10.0,
             step_hold_z_s=4.0,
+            step_travel_m=30.0,
         )
         if quick:
             return cls(
@@ -199,12 +206,14 @@ class Campaign:
                     )
         for axis in self.axes:
             heights = self.step_heights_z if axis == "z" else self.step_heights_xy
-            hold = self.step_hold_s
-            if axis == "z" and self.step_hold_z_s is not None:
-                hold = self.step_hold_z_s
-            back = self.step_at_s + hold
-            end = back + (hold if self.step_out_and_back else 0.0)
             for h in heights:
+                hold = self.step_hold_s
+                if axis == "z" and self.step_hold_z_s is not None:
+                    hold = self.step_hold_z_s
+                if axis != "z" and self.step_travel_m is not None:
+                    hold = min(hold, np.floor(10.0 * self.step_travel_m / h) / 10.0)  # 0.1 s
+                back = self.step_at_s + hold
+                end = back + (hold if self.step_out_and_back else 0.0)
                 e = Experiment(
                     f"{axis}-step-{h:g}",
                     "step",
