@@ -239,3 +239,16 @@ def test_arducopter_sitl_led_first_order_replaces_the_second_order_it_beats_by_f
     assert e["jerk_limit_mps3"] == pytest.approx(5.0, rel=0.2)  # PSC_JERK_XY
     for axis in ("x", "y"):
         assert scores[axis]["mean_mapd_pct"] <= 2.0 and scores[axis]["max_mapd_pct"] <= 2.0
+
+
+def test_arducopter_sitl_z_limit_barely_reached_is_still_searched_for():
+    # Recorded by `acquire` on ArduCopter SITL with WPNAV_ACCEL_Z=350 (PSC_JERK_Z 5, so the
+    # 2.5 m/s reversal of the 1.25 m/s step barely reaches the limit; WPNAV_ACCEL=600, 3 m/s
+    # wind from 80 deg, turbulence 0.3), its shipped z steps and sines. The steps' peaks are
+    # 0.91-0.92 of the linear model's: under a search threshold of 0.9 no limit was fitted, and
+    # without one z came out a first-order dipole of K 1.21 that validated at 12.3 %.
+    e, v = _identified("arducopter_sitl_z_high_accel", "z")
+    assert e["accel_limit_mps2"] == pytest.approx(3.5, rel=0.2)  # WPNAV_ACCEL_Z 350 cm/s^2
+    assert e["jerk_limit_mps3"] == pytest.approx(5.0, rel=0.2)  # PSC_JERK_Z
+    assert e["gain"] == pytest.approx(1.0, abs=0.05)
+    assert v["mean_mapd_pct"] <= 3.0 and v["max_mapd_pct"] <= 4.0

@@ -87,9 +87,11 @@ from .hammerstein import SMALL_SIGNAL, hold, simulate_runs, uniform_grid
 LIMITED_FRACTION = 0.8
 #: The limits are fitted where any run's peak is below this fraction of the linear model's
 #: (a jerk limit whose acceleration limit is barely reached lowers them less than
-#: :data:`LIMITED_FRACTION`: ArduCopter SITL's z at ``WPNAV_ACCEL_Z=300``, 0.81-0.84); above it
-#: everywhere (the built-in vehicle without limits: 0.97 and up), nothing is fitted.
-SEARCH_FRACTION = 0.9
+#: :data:`LIMITED_FRACTION`: ArduCopter SITL's z at ``WPNAV_ACCEL_Z=300``, 0.81-0.84; at
+#: ``WPNAV_ACCEL_Z=350``, 0.91-0.92, where at 0.9 no limit was fitted and z validated at 12.3 %
+#: MAPD); above it everywhere (the built-in vehicle without limits: 0.97 and up), nothing is
+#: fitted.
+SEARCH_FRACTION = 0.95
 #: Savitzky-Golay window of the acceleration estimate (s) and its polynomial order.
 SG_WINDOW_S = 0.4
 SG_ORDER = 2
