@@ -15,8 +15,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 SAMPLE_RATE_HZ = 50.0
-#: Step heights of :meth:`Campaign.for_autopilot` (m/s), out and back: 0.6 of the backend's
-#: default speed limits at most, and the smallest large enough to stand above the noise.
+#: Step heights of :meth:`Campaign.for_autopilot` (m/s), out and back: 0.9 of the backend's
+#: default horizontal speed limit and 0.6 of its vertical one at most (room for the off-axis
+#: hold), and the smallest large enough to stand above the noise.
 AUTOPILOT_STEPS_XY = (2.0, 3.0, 4.5)
 AUTOPILOT_STEPS_Z = (1.0, 1.125, 1.25)
 

@@ -54,7 +54,8 @@ summed error by more than :data:`RATE_ONLY_GAIN` against the band's best: it tra
 higher limit (``WPNAV_ACCEL=500``: 6.29 m/s^2 without a jerk, 4.19 with 4.8 m/s^3 in the
 band, for 5.0 and 5). Where a shaper is much faster than the vehicle behind it the band is
 wrong, and the jerk with it: the shaped built-in vehicle (``a / j`` 0.5 s, ``T`` 1.42 s)
-reads 2.45 m/s^2 for 2.5, and 2.3 m/s^3 for 5. A linear part given as the dynamics after
+reads 2.45 m/s^2 for 2.85 (its 2.5 on the command, times its gain 1.14), and 2.3 m/s^3
+for 5.7. A linear part given as the dynamics after
 the limiter (``after_limiter``) holds none of its lag: there the jerk itself is searched,
 over :data:`JERK_GRID`.
 
@@ -118,7 +119,8 @@ LAG_POINTS = 7
 #: Least ``T`` (s) the band uses (a linear part with a lead at DC leaves the limiter no lag).
 MIN_LAG_S = 0.02
 #: The rate limit alone (no jerk limit, no lag) is taken only where it lowers the summed
-#: squared error by more than this fraction against the best jerk in the band.
+#: squared error by more than this fraction against the best jerk in the band (its errors
+#: are weighed up by ``1 / (1 - RATE_ONLY_GAIN)``, also in ``jerk_error_reduction``).
 RATE_ONLY_GAIN = 0.2
 #: Sample period (s) the candidates are simulated and scored at, at most (decimated to it).
 FIT_DT_S = 0.04
