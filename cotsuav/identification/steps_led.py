@@ -1,14 +1,15 @@
-"""The chosen order refitted led by the steps, through the limiter (beyond the paper).
+"""The first order refitted led by the steps, through the limiter (beyond the paper).
 
 Through an autopilot's command shaping the linear part is fitted on the sines and the limits
 on the steps holding it (:mod:`.limits`), one after the other, and along the limits' valley
 the linear part's lag trades with the jerk limiter's. The steps see both. So where the axis
-has a limiter, the chosen order's parameters are fitted again on the sines and the steps
+has a limiter, the first order's parameters are fitted again on the sines and the steps
 together, the steps' residuals weighed :data:`~.slow_pair.STEP_LEAD` times (as the dipole's
 led fit), through the limits as estimated; :func:`~.identify._dipole_by_steps` keeps the refit
 where its step error, simulated through the limiter, is below ``STEP_ORDER_GAIN`` times the
-order's (ArduCopter SITL's x at ``WPNAV_ACCEL=500``: K 0.95 -> 0.99, d 0.15 -> 0.11 s, its
-steps 4.3 -> 2.0 % MAPD, the sines' rms log error 0.10 -> 0.15).
+chosen first order's, or ``LED_OVER_ORDER_GAIN`` times another order's the steps chose
+(ArduCopter SITL's x at ``WPNAV_ACCEL=500``: K 0.95 -> 0.99, d 0.15 -> 0.11 s, its steps
+4.3 -> 2.0 % MAPD, the sines' rms log error 0.10 -> 0.15).
 
 Each step's command is shaped once, at the sines' gain ``K0``: the shaper is homogeneous
 (shaping ``K u`` with ``(a, j)`` is ``K`` times shaping ``u`` with ``(a/K, j/K)``), so while
