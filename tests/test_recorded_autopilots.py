@@ -10,6 +10,7 @@ import pytest
 
 from cotsuav.dataset import read_dataset
 from cotsuav.identification import ModelIdentifier
+from cotsuav.identification.identify import LED_OVER_ORDER_GAIN
 from cotsuav.identification.limits import linear_lag
 from cotsuav.validation import validate
 
@@ -28,21 +29,26 @@ def _identified(name: str, axis: str) -> tuple[dict, dict]:
     return model["axes"][axis], validate(model, df)[0]["axes"][axis]
 
 
-def test_arducopter_sitl_z_the_steps_choose_the_second_order_and_it_validates():
+def test_arducopter_sitl_z_the_steps_choose_the_second_order_then_the_led_first_order():
     # Recorded by `acquire` on ArduCopter SITL at its defaults (Campaign.for_autopilot quick,
     # z only). Its sines peak at 1.09 near 2 rad/s with little phase lag below: neither order
     # fits them closely, and held out they prefer the second order by less than the margin.
+    # The steps choose the second order; the first order they lead, fitted with the limits
+    # (steps_led), cuts its step error by more than LED_OVER_ORDER_GAIN and is kept. With the
+    # limits held it cut it 2.0 x, was not kept, and the second order validated at 3.9 / 4.2 %.
     path = DATA / "arducopter_sitl_z_quick.parquet"
     df = read_dataset(path)
     model = _model(df)
     e = model["axes"]["z"]
     cv, err = e["held_out_error"], e["step_error"]
     assert cv["second_order"] > 0.8 * cv["first_order"]  # the sines alone would keep the first
-    assert e["structure"] == "second_order"
-    assert err["second_order"] < 0.9 * err["first_order"]
+    assert err["second_order"] < 0.9 * err["first_order"]  # the steps choose the second
+    assert err["steps_led"] < LED_OVER_ORDER_GAIN * err["second_order"]
+    assert e["structure"] == "first_order"
     v = validate(model, df)[0]["axes"]["z"]
-    assert v["mean_mapd_pct"] <= 5.0 and v["max_mapd_pct"] <= 10.0
+    assert v["mean_mapd_pct"] <= 3.6 and v["max_mapd_pct"] <= 4.2  # second order: 3.9 / 4.2
     assert e["gain"] == pytest.approx(0.99, rel=0.05)  # its steps settle at 0.99
+    assert e["accel_limit_mps2"] == pytest.approx(1.0, rel=0.06)  # WPNAV_ACCEL_Z (was 1.08)
 
 
 def test_arducopter_sitl_slow_tune_z_takes_the_zero_and_validates():
@@ -169,8 +175,8 @@ def test_through_arducopters_limiter_the_pair_is_judged_before_its_joint_fits(mo
     monkeypatch.setattr(identify, "fit_slow_pair", lambda *a: fit_pair(*a[:4]))
     unjudged = _model(df)["axes"]["z"]
     assert len(calls) >= 2  # the joint fits ran
-    assert unjudged["structure"] == judged["structure"] == "second_order"
-    for key in ("gain", "natural_frequency_rad_s", "damping", "accel_limit_mps2"):
+    assert unjudged["structure"] == judged["structure"]
+    for key in ("num", "den", "delay_s", "accel_limit_mps2", "jerk_limit_mps3"):
         assert unjudged[key] == pytest.approx(judged[key], rel=1e-9), key
 
 
@@ -198,7 +204,8 @@ def test_arducopter_sitl_x_through_its_limiter_is_led_by_its_steps():
     assert e["structure"] == "first_order"
     assert e["step_error"]["steps_led"] < 0.5 * e["step_error"]["first_order"]
     assert e["gain"] == pytest.approx(1.0, abs=0.02)
-    assert e["accel_limit_mps2"] == pytest.approx(5.0, rel=0.2)  # WPNAV_ACCEL 500 cm/s^2
+    # fitted with the linear part (steps_led): 4.66; held while it was refitted, 4.19
+    assert e["accel_limit_mps2"] == pytest.approx(5.0, rel=0.1)  # WPNAV_ACCEL 500 cm/s^2
     assert e["jerk_limit_mps3"] == pytest.approx(5.0, rel=0.2)  # PSC_JERK_XY (was 0.5)
     assert v["mean_mapd_pct"] <= 2.5 and v["max_mapd_pct"] <= 3.0
 
@@ -252,3 +259,17 @@ def test_arducopter_sitl_z_limit_barely_reached_is_still_searched_for():
     assert e["jerk_limit_mps3"] == pytest.approx(5.0, rel=0.2)  # PSC_JERK_Z
     assert e["gain"] == pytest.approx(1.0, abs=0.05)
     assert v["mean_mapd_pct"] <= 3.0 and v["max_mapd_pct"] <= 4.0
+
+
+def test_arducopter_sitl_x_limits_fitted_with_the_linear_part_read_the_configured_ones():
+    # Recorded by `acquire` on ArduCopter SITL with WPNAV_ACCEL=600, PSC_JERK_XY=6 (mass 2.0 kg,
+    # 3 m/s wind from 80 deg, turbulence 0.3), quick, its x runs with the campaign's 2, 3 and
+    # 4.5 m/s steps. The limits fitted holding the linear part, and the linear part refitted
+    # holding them, stopped at tau 0.945 s, 5.29 m/s^2 and 5.3 m/s^3 (-12 %); fitted together
+    # (steps_led), tau 1.02 s, 6.14 and 6.1.
+    e, v = _identified("arducopter_sitl_x_high_accel", "x")
+    assert e["structure"] == "first_order"
+    assert e["accel_limit_mps2"] == pytest.approx(6.0, rel=0.06)  # WPNAV_ACCEL 600 cm/s^2
+    assert e["jerk_limit_mps3"] == pytest.approx(6.0, rel=0.1)  # PSC_JERK_XY
+    assert e["time_constant_s"] == pytest.approx(1.02, abs=0.04)
+    assert v["mean_mapd_pct"] <= 1.5 and v["max_mapd_pct"] <= 2.0

@@ -338,8 +338,9 @@ def _dipole_by_steps(
     other = fit.structure != "first_order"
     led = refit_led(full["first_order"] if other else fit, data, sines, shaping)
     fit_error = errors[fit.structure]
-    if led is not None:
-        errors["steps_led"] = step_error(led, data, shaping)
+    if led is not None:  # judged through the limits it was fitted through
+        led, led_limits = led
+        errors["steps_led"] = step_error(led, data, led_limits)
         if errors["steps_led"] < (LED_OVER_ORDER_GAIN if other else STEP_ORDER_GAIN) * fit_error:
             fit, fit_error = led, errors["steps_led"]
     # Fitted without the limiter (each simulation of it costs a Python step per sample), and
