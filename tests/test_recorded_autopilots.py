@@ -273,3 +273,29 @@ def test_arducopter_sitl_x_limits_fitted_with_the_linear_part_read_the_configure
     assert e["jerk_limit_mps3"] == pytest.approx(6.0, rel=0.1)  # PSC_JERK_XY
     assert e["time_constant_s"] == pytest.approx(1.02, abs=0.04)
     assert v["mean_mapd_pct"] <= 1.5 and v["max_mapd_pct"] <= 2.0
+
+
+def test_arducopter_sitl_xy_fast_jerk_limits_are_not_read_as_a_rate_limit():
+    # Recorded by `acquire` on ArduCopter SITL with WPNAV_ACCEL=550, PSC_JERK_XY=7
+    # (WPNAV_ACCEL_Z=220, PSC_JERK_Z=4, mass 3.2 kg, 5 m/s wind from 300 deg, turbulence
+    # 0.6), quick x/y/z, its x and y runs. With the limits held while the led first order was
+    # refitted, a rate limit alone explained the steps best: 7.11 m/s^2 (+29 %), no jerk.
+    e, v = _identified("arducopter_sitl_xy_fast_jerk", "x")
+    assert e["structure"] == "first_order"
+    assert e["accel_limit_mps2"] == pytest.approx(5.5, rel=0.08)  # WPNAV_ACCEL 550 cm/s^2
+    assert e["jerk_limit_mps3"] == pytest.approx(7.0, rel=0.2)  # PSC_JERK_XY
+    assert v["mean_mapd_pct"] <= 1.5 and v["max_mapd_pct"] <= 2.0
+
+
+def test_unshared_x_and_y_are_each_refitted_with_their_limits():
+    # x and y alone are first fitted with the led first order's limits held (to decide the
+    # sharing: 4.59 m/s^2 for x's 5.5 on this flight); told not to share, each is fitted again
+    # with them.
+    df = read_dataset(DATA / "arducopter_sitl_xy_fast_jerk.parquet")
+    model = ModelIdentifier(n_bootstrap=0, share_xy=False).fit(df).model_
+    assert model["xy_shared"] is False
+    for axis in ("x", "y"):
+        e = model["axes"][axis]
+        assert e["accel_limit_mps2"] == pytest.approx(5.5, rel=0.08), axis  # WPNAV_ACCEL
+        assert e["jerk_limit_mps3"] == pytest.approx(7.0, rel=0.2), axis  # PSC_JERK_XY
+        assert "lti" in e and "paper" in e and "separate_fit" not in e

@@ -165,7 +165,11 @@ class ModelIdentifier:
             if self.method == "paper":
                 axes[axis] = paper
             else:
-                axes[axis] = self._fit_default(df, fr, [axis], source)
+                # x and y alone are fitted first to decide whether they share, the led first
+                # order's limits held (fitting them with it is the costly part of a fit), and
+                # fitted again with them where they do not share
+                pair = axis in "xy" and {"x", "y"} <= set(fr["axis"])
+                axes[axis] = self._fit_default(df, fr, [axis], source, with_limits=not pair)
                 axes[axis]["paper"] = _paper_summary(paper)
                 axes[axis]["slopes_db_per_decade"] = paper["slopes_db_per_decade"]
             axes[axis]["lti"] = self.lti_[axis]
@@ -178,6 +182,10 @@ class ModelIdentifier:
                 if self.share_xy is None
                 else bool(self.share_xy)
             )
+        if "x" in axes and "y" in axes and not shared and self.method == "default":
+            for axis in ("x", "y"):
+                kept = {k: axes[axis][k] for k in ("paper", "slopes_db_per_decade", "lti")}
+                axes[axis] = {**self._fit_default(df, fr, [axis], source), **kept}
         if shared:
             if self.method == "paper":
                 pooled = fit_axis_paper(fr[fr["axis"].isin(["x", "y"])], self.gain_method)
@@ -226,6 +234,7 @@ class ModelIdentifier:
         axes: list[str],
         source: str,
         known_limits: dict[str, dict] | None = None,
+        with_limits: bool = True,
     ) -> dict:
         """The default method on the pooled sine runs of ``axes`` (module docstring).
 
@@ -254,7 +263,7 @@ class ModelIdentifier:
         step_errors = None
         if steps:
             shaping = limits or (known_limits or {}).get(axes[0]) or {}
-            fit, step_errors = _dipole_by_steps(fit, full, _arrays(g), steps, shaping)
+            fit, step_errors = _dipole_by_steps(fit, full, _arrays(g), steps, shaping, with_limits)
         entry = axis_entry(fit, cv, g)
         if step_errors is not None:
             entry["step_error"] = step_errors
@@ -300,7 +309,12 @@ class ModelIdentifier:
 
 
 def _dipole_by_steps(
-    fit: Fit, full: dict[str, Fit], sines: tuple, steps: list, limits: dict
+    fit: Fit,
+    full: dict[str, Fit],
+    sines: tuple,
+    steps: list,
+    limits: dict,
+    with_limits: bool = True,
 ) -> tuple[Fit, dict]:
     """The order the step runs in the linear range prefer (``fit``, the sines' choice, or the
     other order of ``full``, also fitted on the sines alone), then it or the slow dipole they show,
@@ -336,7 +350,7 @@ def _dipole_by_steps(
     # same margin where the first order was chosen, on LED_OVER_ORDER_GAIN where another
     # was; the order's own error stays under its name, the refit's as "steps_led".
     other = fit.structure != "first_order"
-    led = refit_led(full["first_order"] if other else fit, data, sines, shaping)
+    led = refit_led(full["first_order"] if other else fit, data, sines, shaping, with_limits)
     fit_error = errors[fit.structure]
     if led is not None:  # judged through the limits it was fitted through
         led, led_limits = led

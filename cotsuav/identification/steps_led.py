@@ -71,6 +71,7 @@ def refit_led(
     data: list[StepData],
     sines: tuple[np.ndarray, np.ndarray, np.ndarray],
     limits: dict,
+    with_limits: bool = True,
 ) -> tuple[Fit, dict] | None:
     """``fit``'s parameters fitted again on the sines ``(omega, log_h, weight)`` and the step
     runs ``data`` through ``limits`` (``accel_limit_mps2``, ``jerk_limit_mps3``; module
@@ -86,7 +87,8 @@ def refit_led(
     held = {"accel_limit_mps2": accel, "jerk_limit_mps3": jerk}
     x_held = _refit_held(fit, x0, data, sine_f, held)
     tries = [(x_held, held)]
-    if jerk is not None and shaper_lag(limits, np.array([accel]), np.array([jerk])) is not None:
+    lag = None if jerk is None else shaper_lag(limits, np.array([accel]), np.array([jerk]))
+    if with_limits and lag is not None:
         # a jerk limit whose lag the linear part holds: fitted together, from the held refit
         tries.insert(0, _refit_with_limits(fit.structure, x_held, data, sine_f, accel, jerk))
     for x, used in tries:
