@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from cotsuav.dataset import iter_runs
+from cotsuav.errors import SafetyStop
 from cotsuav.logs import import_log, read_series
 from cotsuav.logs.segmentation import segment
 from cotsuav.vehicles import make_vehicle
@@ -52,8 +53,33 @@ class Flight(NamedTuple):
     pulse_s: float
 
 
+#: A flight is flown again, once, where the host stalled it: a safety stop, or the longest
+#: gap between two setpoints sent above this (s, vehicle time; 0.1-0.2 s when undisturbed).
+#: One clean-clone CI run lost both log flights at once: PX4 SIH sank to the fence's 0.5 m
+#: floor from 2 m (its offboard-loss failsafe), and ArduCopter's log held no sine.
+STALL_S = 1.0
+
+
 def fly(name: str, folder: Path) -> Flight:
-    """Fly the schedule on vehicle ``name``, keep its logs in ``folder``."""
+    """Fly the schedule on vehicle ``name``, keep its logs in ``folder`` (module docstring);
+    flown again once where the host stalled the first flight (:data:`STALL_S`)."""
+    for attempt in (1, 2):
+        sub = folder / f"flight{attempt}"
+        try:
+            flight, gap = _fly_once(name, sub)
+        except SafetyStop as exc:
+            if attempt == 2:
+                raise
+            print(f"flown again: {exc}")
+            continue
+        if gap <= STALL_S or attempt == 2:
+            return flight
+        print(f"flown again: {gap:.2f} s between two setpoints sent")
+    raise AssertionError("unreachable")
+
+
+def _fly_once(name: str, folder: Path) -> tuple[Flight, float]:
+    """One flight of the schedule, and the longest gap between two setpoints sent (s)."""
     started = time.monotonic()
     sent: list[tuple[float, float]] = []
     with make_vehicle(name, keep_logs=str(folder)) as v:
@@ -67,7 +93,9 @@ def fly(name: str, folder: Path) -> Flight:
     assert len(logs) == 1, logs
     t, cmd = np.array(sent).T
     on = np.flatnonzero(cmd == PULSE)
-    return Flight(logs[0], time.monotonic() - started, float(t[on[-1] + 1] - t[on[0]]))
+    flight = Flight(logs[0], time.monotonic() - started, float(t[on[-1] + 1] - t[on[0]]))
+    print(f"{name}: longest gap between setpoints {np.max(np.diff(t)):.2f} s")
+    return flight, float(np.max(np.diff(t)))
 
 
 @pytest.fixture(scope="module")
@@ -121,7 +149,9 @@ def _check_runs(
     release = runs[f"x-step-{STEP1:g}-to-0"]
     assert release.amplitude == pytest.approx(STEP1)
     assert release.cmd[0] == pytest.approx(STEP1, abs=1e-6)  # float32 in the log
-    (sine,) = (r for r in runs.values() if r.kind == "sine")
+    sines = [r for r in runs.values() if r.kind == "sine"]
+    assert len(sines) == 1, (sorted(runs), notes)
+    (sine,) = sines
     assert sine.omega == pytest.approx(SINE_W, rel=0.01 if not staircase else 0.02)
     assert sine.amplitude == pytest.approx(SINE_A, rel=amp_tol)
     assert sine.t[-1] >= 2 * 2 * np.pi / sine.omega  # two whole periods
