@@ -34,7 +34,7 @@ def test_arducopter_sitl_z_the_steps_choose_the_second_order_then_the_led_first_
     # z only). Its sines peak at 1.09 near 2 rad/s with little phase lag below: neither order
     # fits them closely, and held out they prefer the second order by less than the margin.
     # The steps choose the second order; the first order they lead, fitted with the limits
-    # (steps_led), cuts its step error by more than LED_OVER_ORDER_GAIN and is kept. With the
+    # (steps_led), has a step error below LED_OVER_ORDER_GAIN times its and is kept. With the
     # limits held it cut it 2.0 x, was not kept, and the second order validated at 3.9 / 4.2 %.
     path = DATA / "arducopter_sitl_z_quick.parquet"
     df = read_dataset(path)
