@@ -26,7 +26,7 @@ in the model file are then estimated again on the linear part kept, as before. A
 SITL's x, every recording on hand (README, "The limits fitted with the linear part"): with
 the limits held, ``WPNAV_ACCEL`` 3.5-6 m/s^2 read 5-16 % low (at ``WPNAV_ACCEL=600``,
 ``PSC_JERK_XY=6``: ``tau`` 0.945 s, 5.29 m/s^2 and 5.3 m/s^3); fitted together, 7 % low to
-3 % high (there 1.02 s, 6.14 and 6.1). The joint refit is kept where it costs the sines no
+4 % high (there 1.02 s, 6.14 and 6.1). The joint refit is kept where it costs the sines no
 more than :data:`SINE_COST`; else the refit with the limits held (ArduCopter SITL's z at
 ``WPNAV_ACCEL_Z=60``, whose first order the joint refit bends 2.7 x off the sines).
 """
