@@ -202,6 +202,30 @@ def test_saturated_steps_are_named_and_kept_out_of_the_dipole():
     assert e["gain"] == pytest.approx(1.0, rel=0.02)
 
 
+def test_a_step_still_ramping_at_its_acceleration_limit_is_kept_a_clipped_one_is_not():
+    from scipy.signal import lfilter
+
+    from cotsuav.dataset import Run
+    from cotsuav.identification.slow_pair import step_gate
+    from cotsuav.kinematics import shape_series
+
+    dt, tau = 0.02, 0.3
+    t = np.arange(0.0, 4.0, dt)
+    k = dt / (tau + dt)
+
+    def run(name: str, height: float, ref: np.ndarray) -> Run:
+        cmd = np.where(t >= 1.0, height, 0.0)
+        return Run(name, "step", "z", height, np.nan, t, cmd, lfilter([k], [1.0, k - 1.0], ref))
+
+    small = run("small", 1.0, np.where(t >= 1.0, 1.0, 0.0))
+    clipped = run("clipped", 2.5, np.where(t >= 1.0, 1.5, 0.0))  # flat at 0.6 of its step
+    cmd = np.where(t >= 1.0, 2.5, 0.0)
+    ramping = run("ramping", 2.5, shape_series(cmd, dt, np.array(0.5)))  # 0.5 m/s^2: 1.5 of 2.5
+    kept, out = step_gate([small, clipped, ramping])
+    assert [r.run for r in kept] == ["small", "ramping"]
+    assert list(out) == ["clipped"] and "40% below" in out["clipped"]
+
+
 def test_paper_method_reads_the_gain_low_and_both_are_reported():
     k, tau = 1.16, 0.75
     df = tf_dataset({a: first_order(k, tau) for a in "xyz"}, noise=0.03)

@@ -20,6 +20,17 @@ SAMPLE_RATE_HZ = 50.0
 #: hold), and the smallest large enough to stand above the noise.
 AUTOPILOT_STEPS_XY = (2.0, 3.0, 4.5)
 AUTOPILOT_STEPS_Z = (1.0, 1.125, 1.25)
+#: The z reversal of :meth:`Campaign.for_autopilot` (m/s): up at the first, then down at the
+#: second. A reversal is the largest change of velocity a run can ask for, and z's is bounded
+#: by the climb and descent speed limits (PX4's ``MPC_Z_VEL_MAX_UP`` 3 and ``_DN`` 1.5 m/s,
+#: ArduCopter's ``WPNAV_SPEED_UP`` 2.5 and ``_DN`` 1.5): 4 m/s of change. Behind a jerk limit
+#: ``j`` the acceleration reaches at most ``sqrt(dv j)``, so with ``PSC_JERK_Z`` at its
+#: default and floor of 5 m/s^3 the symmetric 1.25 m/s step's 2.5 m/s reversal peaks at
+#: 3.5 m/s^2 and this one at 4.5.
+AUTOPILOT_REVERSAL_Z = (2.5, 1.5)
+#: Hold (s) of the reversal's way up: 0.7 s of the level after its jerk-limited rise (1.4 s
+#: at 5 m/s^3) and ArduCopter's z lag; the way down holds as long as it takes to come back.
+AUTOPILOT_REVERSAL_Z_HOLD_S = 2.4
 
 
 @dataclass(frozen=True)
@@ -41,7 +52,9 @@ class Experiment:
     step_at_s : float
         Time of the step (s), steps only.
     back_at_s : float
-        Time the step reverses to ``-amplitude`` (s), steps only; infinite: a plain step.
+        Time the step reverses to ``-back_amplitude`` (s), steps only; infinite: a plain step.
+    back_amplitude : float, optional
+        Height (m/s) of the way back, opposite the step; None: the step's own ``amplitude``.
     start_m : tuple of float, optional
         Start point of the run (ENU, m, from the vehicle's origin); None: the vehicle's
         default (session vehicles only: batched simulations always start at the origin).
@@ -55,6 +68,7 @@ class Experiment:
     duration_s: float
     step_at_s: float = 0.0
     back_at_s: float = float("inf")
+    back_amplitude: float | None = None
     start_m: tuple[float, float, float] | None = None
 
     @property
@@ -67,7 +81,8 @@ class Experiment:
         if self.kind == "sine":
             return self.amplitude * np.sin(self.omega * t)
         a = self.amplitude
-        return np.where(t >= self.back_at_s, -a, np.where(t >= self.step_at_s, a, 0.0))
+        back = a if self.back_amplitude is None else self.back_amplitude
+        return np.where(t >= self.back_at_s, -back, np.where(t >= self.step_at_s, a, 0.0))
 
     def travel_m(self) -> float:
         """Nominal travel (m) along the axis from the start point, for a unit-gain vehicle:
@@ -105,6 +120,11 @@ class Campaign:
     sample_rate_hz: float = SAMPLE_RATE_HZ
     #: Steps go out and back: ``+h`` for ``step_hold_s``, then ``-h`` for as long.
     step_out_and_back: bool = False
+    #: A z step out at the first height (m/s) and back at the second, which holds until the
+    #: vehicle is back at its start; None: no such run.
+    step_reversal_z: tuple[float, float] | None = None
+    #: Hold (s) of ``step_reversal_z``'s way out.
+    step_reversal_z_hold_s: float = AUTOPILOT_REVERSAL_Z_HOLD_S
     #: Height (m) of the centre of the flight volume; when set, every run starts offset from
     #: ``(0, 0, start_height_m)`` along its axis by half its travel, so that it swings about
     #: that centre (session vehicles). None: every run starts at the vehicle's default.
@@ -125,7 +145,11 @@ class Campaign:
         reversal asks for twice the height, so the acceleration limit shows, and the largest
         holds it long enough to tell it from the jerk limit (the 4.5 m/s step's 9 m/s
         reversal holds ArduCopter's 6 m/s^2 with 6 m/s^3 for 0.5 s; a 3 m/s step left
-        ``WPNAV_ACCEL`` 400-600 barely reached, read 9-22 % low). x/y steps hold 10 s each way,
+        ``WPNAV_ACCEL`` 400-600 barely reached, read 9-22 % low). On z the climb and descent
+        speed limits bound a symmetric reversal (2.5 m/s, whose peak behind ``PSC_JERK_Z`` 5
+        is 3.5 m/s^2), so z also flies :data:`AUTOPILOT_REVERSAL_Z`, up at 2.5 m/s for
+        :data:`AUTOPILOT_REVERSAL_Z_HOLD_S` then down at 1.5 m/s back to its start (4 m/s of
+        change; without it ``WPNAV_ACCEL_Z=450`` went unfound). x/y steps hold 10 s each way,
         or 30 m of travel (the 4.5 m/s step: 6.6 s), because a velocity loop with an
         integrator creeps for seconds after its fast rise (PX4's PID on SIH's drag: a
         pole-zero pair near 6.5 and 4.5 s); z steps 4 s (its pair is near 2.3 and 2 s). The
@@ -136,8 +160,9 @@ class Campaign:
 
         Every run is centred on a point 5 m above the take-off point: nothing goes further than
         15 m from it horizontally (default geofence +-20 m) or outside 2.5-7.5 m of height
-        (fence 0.5-10 m), and no command exceeds 4.5 m/s (limits 5 m/s horizontal, 3 m/s
-        vertical). Flight time: :meth:`flight_time_s`, plus the return to the start point and
+        (fence 0.5-10 m; the z reversal, 2-8 m for a vehicle without lag), and no command
+        exceeds 4.5 m/s (limits 5 m/s horizontal, 3 m/s vertical). Flight time:
+        :meth:`flight_time_s`, plus the return to the start point and
         the rest there before each run.
         """
         common = dict(
@@ -149,6 +174,7 @@ class Campaign:
             step_hold_s=10.0,
             step_hold_z_s=4.0,
             step_travel_m=30.0,
+            step_reversal_z=AUTOPILOT_REVERSAL_Z,
         )
         if quick:
             return cls(
@@ -226,7 +252,27 @@ class Campaign:
                     back_at_s=back if self.step_out_and_back else float("inf"),
                 )
                 out.append(self._centred(e))
+            if axis == "z" and self.step_reversal_z is not None:
+                out.append(self._centred(self._reversal_z()))
         return out
+
+    def _reversal_z(self) -> Experiment:
+        """The z run of ``step_reversal_z``: out for ``step_reversal_z_hold_s``, back as long
+        as it takes to return to the start (nominally)."""
+        up, down = self.step_reversal_z
+        hold = self.step_reversal_z_hold_s
+        back = self.step_at_s + hold
+        return Experiment(
+            f"z-step-{up:g}-back-{down:g}",
+            "step",
+            "z",
+            up,
+            float("nan"),
+            round(back + up * hold / down, 2),
+            step_at_s=self.step_at_s,
+            back_at_s=back,
+            back_amplitude=down,
+        )
 
     def _centred(self, e: Experiment) -> Experiment:
         """``e`` started half its travel before the centre of the flight volume (if any)."""

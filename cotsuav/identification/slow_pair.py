@@ -51,6 +51,10 @@ STEP_LEAD = 32.0
 LEVEL_WINDOW_S = 1.0
 #: A step run whose level falls more than this below the smallest step's is not linear.
 STEP_GAIN_DROP = 0.2
+#: A level whose velocity still moves by more than this fraction of its step over its window
+#: is no level: an acceleration limit is still ramping it (the z reversal of an autopilot
+#: campaign at ``WPNAV_ACCEL_Z`` 50-100), which says nothing of saturation.
+LEVEL_MOVING = 0.1
 #: Relative tolerance of the step fits: a step's error is noise below this.
 FIT_TOL = 1e-5
 #: Within this (log) of both upper bounds (slowest pole, zero on its pole) the steps' pair
@@ -105,9 +109,11 @@ def step_gate(runs: list[Run]) -> tuple[list[Run], dict[str, str]]:
     A step's level is its mean response over the :data:`LEVEL_WINDOW_S` before its command
     next changes (or before its end), per unit of the step; a saturation or a limit only lowers
     it, and the more the larger the step. A run whose level is more than
-    :data:`STEP_GAIN_DROP` below the smallest step's is out of the linear range.
+    :data:`STEP_GAIN_DROP` below the smallest step's is out of the linear range; one still
+    moving at the end of its window (:data:`LEVEL_MOVING`) is kept, unjudged.
     """
     levels = {}
+    ramping = set()
     for r in runs:
         onset, exp_start, start_cmd = step_levels(r, 1.0)
         held = r.cmd[onset]
@@ -117,9 +123,14 @@ def step_gate(runs: list[Run]) -> tuple[list[Run], dict[str, str]]:
         window[:onset] = False
         if held == start_cmd or not window.any():
             continue
+        if window.sum() >= 3:
+            slope = np.polyfit(r.t[window], r.vel[window], 1)[0]
+            if abs(slope) * LEVEL_WINDOW_S > LEVEL_MOVING * abs(held - start_cmd):
+                ramping.add(r.run)
+                continue
         levels[r.run] = float(np.mean(r.vel[window]) - exp_start) / (held - start_cmd)
     if not levels:
-        return [], {}
+        return [r for r in runs if r.run in ramping], {}
     smallest = min((r for r in runs if r.run in levels), key=lambda r: r.amplitude)
     ref = levels[smallest.run]
     out = {
@@ -127,7 +138,7 @@ def step_gate(runs: list[Run]) -> tuple[list[Run], dict[str, str]]:
         for run, lv in levels.items()
         if lv < (1 - STEP_GAIN_DROP) * ref
     }
-    return [r for r in runs if r.run in levels and r.run not in out], out
+    return [r for r in runs if r.run in ramping or (r.run in levels and r.run not in out)], out
 
 
 def step_residuals(entry: dict, data: list[StepData]) -> np.ndarray:
