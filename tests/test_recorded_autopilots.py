@@ -295,6 +295,31 @@ def test_arducopter_sitl_x_limits_fitted_with_the_linear_part_read_the_configure
     assert v["mean_mapd_pct"] <= 1.5 and v["max_mapd_pct"] <= 2.0
 
 
+def test_the_led_first_orders_intervals_are_its_own_and_hold_it():
+    # The led first order's intervals were the sines' bootstrap, centred on their own first
+    # order: K 1.013 against 0.90-0.99, tau 0.99 s against 0.80-0.94 s on this flight. Now
+    # its own least squares is resampled over the sine and the step runs.
+    import numpy as np
+
+    from cotsuav.identification.fit import log_response
+
+    df = read_dataset(DATA / "arducopter_sitl_x_high_accel.parquet")
+    e = ModelIdentifier(n_bootstrap=100).fit(df).model_["axes"]["x"]
+    assert e["structure"] == "first_order" and e["bootstrap_draws"] == 100
+    for key in ("gain", "time_constant_s", "delay_s"):
+        lo, hi = e["ci95"][key]
+        assert lo <= e[key] <= hi and hi - lo > 1e-3 * abs(e[key]), key
+    assert e["ci95"]["gain"][1] - e["ci95"]["gain"][0] < 0.03  # the steps pin K to 1-2 %
+    band = e["bode_band_95"]
+    w = np.array(band["omega"])
+    p = {"gain": e["gain"], "tau": e["time_constant_s"], "delay": e["delay_s"]}
+    h = log_response("first_order", p, w)
+    mag, phase = 20 / np.log(10) * h.real, np.degrees(h.imag)
+    for key, value in (("gain_db", mag), ("phase_deg", phase)):
+        low, high = np.array(band[key])
+        assert np.all(low <= value + 1e-6) and np.all(value <= high + 1e-6), key
+
+
 def test_arducopter_sitl_xy_fast_jerk_limits_are_not_read_as_a_rate_limit():
     # Recorded by `acquire` on ArduCopter SITL with WPNAV_ACCEL=550, PSC_JERK_XY=7
     # (WPNAV_ACCEL_Z=220, PSC_JERK_Z=4, mass 3.2 kg, 5 m/s wind from 300 deg, turbulence

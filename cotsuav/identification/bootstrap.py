@@ -4,14 +4,42 @@ Each draw refits the chosen structure from the point estimate (one start), so a 
 small least-squares problem. Percentile intervals (2.5 %, 97.5 %) are reported for every
 parameter and for the model's magnitude (dB) and phase (deg) on a frequency grid (the band the
 Bode figure shades).
+
+A fit on the sines and the steps together (the first order led by the steps through the
+limiter, :mod:`.steps_led`) is resampled over both, the sine runs among the sine runs and the
+step runs among the step runs, each draw one Gauss-Newton step from the estimate on the
+least squares linearized there (:class:`Linearized`): a refit from the estimate simulates the
+limiter on every step run at each of its iterations. Before, its intervals were the sines'
+alone, centred on their own first order: on ArduCopter SITL at ``WPNAV_ACCEL=600`` they
+missed the estimate (K 1.013 against 0.90-0.99, tau 0.99 s against 0.80-0.94 s).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from .entry import named
-from .fit import Fit, fit_structure, log_response
+from .fit import Fit, fit_structure, log_response, unpack
+
+
+@dataclass(frozen=True)
+class Linearized:
+    """A least squares at its solution: the packed parameters ``x`` (the structure's first
+    ``n``, then any others fitted with them, such as the limits), the residuals ``fun`` and
+    their Jacobian ``jac`` there, the run each residual belongs to (``groups``, 0-based; the
+    first ``sine_runs`` groups are sine runs, the others step runs) and the bounds."""
+
+    x: np.ndarray
+    n: int
+    fun: np.ndarray
+    jac: np.ndarray
+    groups: np.ndarray
+    sine_runs: int
+    lo: np.ndarray
+    hi: np.ndarray
+
 
 DEFAULT_DRAWS = 100
 BAND_POINTS = 40
@@ -41,13 +69,17 @@ def bootstrap(
     grid = np.geomspace(float(np.min(omega)), float(np.max(omega)), BAND_POINTS)
     samples: dict[str, list[float]] = {}
     curves = []
+    lin = fit.linearized if isinstance(fit.linearized, Linearized) else None
     for _ in range(draws):
-        pick = rng.integers(0, n, n)
-        if np.unique(omega[pick]).size < 3:  # a degenerate draw cannot fit a curve
-            continue
-        f = fit_structure(
-            fit.structure, omega[pick], log_h[pick], weight[pick], fit.params, fit.fixed
-        )
+        if lin is not None:
+            f = _one_step(fit, lin, rng)
+        else:
+            pick = rng.integers(0, n, n)
+            if np.unique(omega[pick]).size < 3:  # a degenerate draw cannot fit a curve
+                continue
+            f = fit_structure(
+                fit.structure, omega[pick], log_h[pick], weight[pick], fit.params, fit.fixed
+            )
         for k, v in named(f).items():
             samples.setdefault(k, []).append(v)
         curves.append(log_response(f.structure, f.params, grid))
@@ -66,3 +98,23 @@ def bootstrap(
         for k, v in band.items()
     }
     return {"ci95": ci, "band": band, "draws": len(curves)}
+
+
+def _one_step(fit: Fit, lin: Linearized, rng: np.random.Generator) -> Fit:
+    """One draw of a linearized fit: the sine runs and the step runs resampled each among
+    their own, and one Gauss-Newton step from the estimate with the residuals weighed by how
+    often their run was drawn, less the step on all the runs as drawn once (nought at the
+    least squares' own solution; a fit found another way, :mod:`.slow_pair`'s alternated
+    one, is so resampled about itself), kept inside the bounds."""
+    groups = int(lin.groups.max()) + 1
+    sines, steps = lin.sine_runs, groups - lin.sine_runs
+    pick = np.concatenate([rng.integers(0, sines, sines), sines + rng.integers(0, steps, steps)])
+    w = np.bincount(pick, minlength=groups)[lin.groups].astype(float)
+    x = np.clip(lin.x + _gauss_newton(lin, w) - _gauss_newton(lin, 1.0), lin.lo, lin.hi)
+    return Fit(fit.structure, unpack(fit.structure, x[: lin.n]), fit.mse, fit.fixed)
+
+
+def _gauss_newton(lin: Linearized, w: np.ndarray | float) -> np.ndarray:
+    """The Gauss-Newton step of ``lin``'s least squares with its residuals weighed ``w``."""
+    wj = lin.jac * np.broadcast_to(w, lin.fun.shape)[:, None]
+    return np.linalg.lstsq(lin.jac.T @ wj, -(wj.T @ lin.fun), rcond=None)[0]

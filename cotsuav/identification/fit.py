@@ -39,7 +39,7 @@ can still be overruled by the steps, which no sine fit sees
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -94,6 +94,9 @@ class Fit:
     params: dict[str, float]
     mse: float
     fixed: tuple[str, ...] = ()
+    #: A fit on the sines and the steps together: its least squares linearized at the
+    #: solution, for a bootstrap over both (:class:`~.bootstrap.Linearized`); None: the sines'.
+    linearized: object | None = field(default=None, compare=False, repr=False)
 
     def response(self, omega: np.ndarray) -> np.ndarray:
         """``G(j omega)`` of this fit, delay included."""

@@ -31,6 +31,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ..dataset import Run, step_changes, step_levels
+from .bootstrap import Linearized
 from .entry import linear_entry
 from .fit import Fit, bounds, pack, significant_dipole, sine_residual, unpack
 from .hammerstein import hold, simulate_runs, uniform_grid
@@ -154,6 +155,15 @@ def step_residuals(entry: dict, data: list[StepData]) -> np.ndarray:
     return np.concatenate(parts)
 
 
+def run_groups(sine_runs: int, data: list[StepData]) -> np.ndarray:
+    """The run of each residual of a least squares on ``sine_runs`` sine runs (their real
+    parts, then their imaginary parts: :func:`~.fit.sine_residual`) and the step runs
+    ``data`` (:func:`step_residuals`), numbered sine runs first."""
+    sines = np.tile(np.arange(sine_runs), 2)
+    steps = [np.full(len(d.rel) - d.onset, sine_runs + k) for k, d in enumerate(data)]
+    return np.concatenate([sines, *steps])
+
+
 def step_error(fit: Fit, data: list[StepData], limits: dict | None) -> float:
     """Mean squared velocity error of the fit on the step runs from their onsets, per unit of
     step height squared (each run weighed alike)."""
@@ -239,7 +249,27 @@ def fit_slow_pair(
     if not found:
         return None
     significant = [f for f in found if significant_dipole(f.params)]
-    return min(significant or found, key=lambda f: step_error(f, data, limits))
+    chosen = min(significant or found, key=lambda f: step_error(f, data, limits))
+    return _linearized(chosen, sine_f, data, limits, box, len(sines[0]))
+
+
+def _linearized(fit: Fit, sine_f, data: list[StepData], limits, box, sine_runs: int) -> Fit:
+    """``fit`` with the least squares led by the steps linearized at it, for its bootstrap
+    over the sine and the step runs (:class:`~.bootstrap.Linearized`; whichever way it was
+    found, its intervals are those of the fit led by the steps, about it)."""
+    lo, hi = box
+    x = np.clip(pack("first_order_dipole", fit.params), lo, hi)
+
+    def f(z: np.ndarray) -> np.ndarray:
+        dip = linear_entry(Fit("first_order_dipole", unpack("first_order_dipole", z), 0.0), limits)
+        return np.concatenate([sine_f(z), STEP_LEAD * step_residuals(dip, data)])
+
+    base = f(x)
+    h = 1e-3 * np.maximum(1.0, np.abs(x))
+    h = np.where(x + h > hi, -h, h)
+    jac = np.stack([(f(x + np.eye(len(x))[i] * h[i]) - base) / h[i] for i in range(len(x))], 1)
+    groups = run_groups(sine_runs, data)
+    return replace(fit, linearized=Linearized(x, len(x), base, jac, groups, sine_runs, lo, hi))
 
 
 def _steps_led(x0, sine_f, data: list[StepData], limits, box) -> Fit | None:

@@ -39,11 +39,12 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ..kinematics import shape_series
+from .bootstrap import Linearized
 from .entry import linear_entry
 from .fit import Fit, bounds, pack, sine_residual, unpack
 from .hammerstein import shaper_lag
 from .limits import LAG_BAND, linear_lag
-from .slow_pair import FIT_TOL, STEP_LEAD, StepData, step_residuals
+from .slow_pair import FIT_TOL, STEP_LEAD, StepData, run_groups, step_residuals
 
 #: The orders refitted so (the dipole has its own led fit, :mod:`.slow_pair`). The second
 #: order was tried too: on ArduCopter SITL's z it cut the steps' error and validated worse
@@ -85,23 +86,33 @@ def refit_led(
     lo, hi = (np.array(b, dtype=float) for b in bounds(fit.structure))
     x0 = np.clip(pack(fit.structure, fit.params), lo + 1e-9, hi - 1e-9)
     held = {"accel_limit_mps2": accel, "jerk_limit_mps3": jerk}
-    x_held = _refit_held(fit, x0, data, sine_f, held)
-    tries = [(x_held, held)]
+    groups = run_groups(len(sines[0]), data)
+    held_res = _refit_held(fit, x0, data, sine_f, held)
+    x_held = held_res.x
+    tries = [(x_held, held, _linearized(held_res, len(x0), groups, len(sines[0]), lo, hi))]
     lag = None if jerk is None else shaper_lag(limits, np.array([accel]), np.array([jerk]))
     if with_limits and lag is not None:
         # a jerk limit whose lag the linear part holds: fitted together, from the held refit
-        tries.insert(0, _refit_with_limits(fit.structure, x_held, data, sine_f, accel, jerk))
-    for x, used in tries:
+        x, used, res, (jlo, jhi) = _refit_with_limits(
+            fit.structure, x_held, data, sine_f, accel, jerk
+        )
+        tries.insert(0, (x, used, _linearized(res, len(x0), groups, len(sines[0]), jlo, jhi)))
+    for x, used, lin in tries:
         sine_mse = float(np.mean(sine_f(x) ** 2) * 2)  # real and imaginary parts
         if sine_mse <= SINE_COST**2 * fit.mse:
             params = {k: float(v) for k, v in unpack(fit.structure, x).items()}
-            return Fit(fit.structure, params, sine_mse, fit.fixed), used
+            return Fit(fit.structure, params, sine_mse, fit.fixed, lin), used
     return None
 
 
+def _linearized(res, n: int, groups: np.ndarray, sine_runs: int, lo, hi) -> Linearized:
+    """A least-squares result at its solution, for the bootstrap (:class:`Linearized`)."""
+    return Linearized(res.x, n, res.fun, np.asarray(res.jac), groups, sine_runs, lo, hi)
+
+
 def _refit_held(fit: Fit, x0: np.ndarray, data: list[StepData], sine_f, limits: dict):
-    """The packed parameters refitted from ``x0`` with ``limits`` held: each step's command
-    shaped once, at the sines' gain (module docstring)."""
+    """The least squares of the packed parameters refitted from ``x0`` with ``limits`` held:
+    each step's command shaped once, at the sines' gain (module docstring)."""
     accel, jerk = limits["accel_limit_mps2"], limits["jerk_limit_mps3"]
     k0 = float(fit.params["gain"])
     lag = shaper_lag(limits, np.array([accel]), None if jerk is None else np.array([jerk]))
@@ -121,8 +132,7 @@ def _refit_held(fit: Fit, x0: np.ndarray, data: list[StepData], sine_f, limits: 
     def f(x: np.ndarray) -> np.ndarray:
         return np.concatenate([sine_f(x), STEP_LEAD * step_residuals(entry(x), shaped)])
 
-    res = least_squares(f, x0, bounds=(lo, hi), diff_step=1e-3, ftol=FIT_TOL, xtol=FIT_TOL)
-    return res.x
+    return least_squares(f, x0, bounds=(lo, hi), diff_step=1e-3, ftol=FIT_TOL, xtol=FIT_TOL)
 
 
 def _refit_with_limits(
@@ -132,9 +142,10 @@ def _refit_with_limits(
     sine_f,
     accel: float,
     jerk: float,
-) -> tuple[np.ndarray, dict]:
+) -> tuple[np.ndarray, dict, object, tuple[np.ndarray, np.ndarray]]:
     """The packed parameters and the limits fitted together from ``x0`` and ``(accel,
-    jerk)`` (module docstring, "With the limits"); the limits in the axis entry's keys.
+    jerk)`` (module docstring, "With the limits"): the parameters, the limits in the axis
+    entry's keys, the least-squares result and its bounds.
 
     The search's vector is ``x``, then ``ln`` of the acceleration limit in command units
     (``a / K``: the shaper is homogeneous, so the shaped commands do not move with ``K``) and
@@ -186,7 +197,8 @@ def _refit_with_limits(
     res = least_squares(f, start, jac=jac, bounds=(lo, hi), ftol=JOINT_TOL, xtol=JOINT_TOL)
     gain, a_cmd, rate = float(unpack(structure, res.x[:n])["gain"]), *np.exp(res.x[n:])
     accel_fit = gain * float(a_cmd)
-    return res.x[:n], {"accel_limit_mps2": accel_fit, "jerk_limit_mps3": accel_fit * float(rate)}
+    used = {"accel_limit_mps2": accel_fit, "jerk_limit_mps3": accel_fit * float(rate)}
+    return res.x[:n], used, res, (lo, hi)
 
 
 class _Shaper:
