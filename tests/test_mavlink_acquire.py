@@ -216,14 +216,14 @@ def test_the_autopilot_campaign_stays_well_inside_the_fence_and_speed_limits(qui
         # below the backend's clip, with room for the off-axis hold (0.5 m/s at most):
         # the x/y steps' largest 4.5 m/s with 0.5 m/s across is 4.53 m/s of 5; z's reversal
         # climbs at 2.5 m/s of 3 (the off-axis hold is horizontal)
-        reversal = e.back_amplitude is not None
+        reversal = bool(e.stairs)
         top = 0.6 if e.axis == "z" and not reversal else 0.9
         assert np.abs(u).max() <= top * limit
         if e.axis != "z":
             assert np.hypot(np.abs(u).max(), 0.5) < limit
         # the path of a unit-gain vehicle, integrated from the run's start point
         path = e.start_m[e.axis_index] + np.concatenate([[0.0], np.cumsum(u[1:] * 1e-3)])
-        if e.axis == "z":  # the reversal's 6 m up: 1.5 m of margin below, 2 above
+        if e.axis == "z":  # the reversal's 5.85 m up: 1.5 m of margin below, 2 above
             margin = (1.5, 2.0) if reversal else (2.0, 2.5)
             assert path.min() >= o.min_height_m + margin[0] - 1e-9  # (rounding of the sum)
             assert path.max() <= o.fence_height_m - margin[1] + 1e-9
@@ -247,21 +247,24 @@ def test_the_autopilot_campaigns_z_reversal_asks_for_the_largest_change_and_sett
     from cotsuav.kinematics import shape_series
 
     exps = Campaign.for_autopilot(quick=quick).experiments()
-    (rev,) = [e for e in exps if e.back_amplitude is not None]
-    assert rev.run == "z-step-2.5-back-1.5" and rev.axis == "z"
+    (rev,) = [e for e in exps if e.stairs]
+    assert rev.run == "z-stairs-2.5-back-1.5" and rev.axis == "z"
     dt = 0.02
     t = np.arange(0.0, rev.duration_s, dt)
     u = rev.command(t)
     assert u.max() == 2.5 and u.min() == -1.5
     steps_z = [e for e in exps if e.axis == "z" and e.kind == "step" and e is not rev]
     assert np.ptp(u) / max(2 * e.amplitude for e in steps_z) == pytest.approx(1.6)  # 4 vs 2.5
+    # its climb in stairs: no jump up asks a vehicle without a shaper for more thrust than the
+    # campaign's largest z step (about: 1.1 x) does
+    assert np.diff(u).max() <= 1.1 * max(e.amplitude for e in steps_z) + 1e-9
     # Through the z shaping of ArduCopter at its PSC_JERK_Z floor of 5 m/s^3 and WPNAV_ACCEL_Z
     # 50-500 (the limiter the model fits), and a 0.3 s lag, acquire keeps it: at 50-100 its way
     # up does not reach 2.5 m/s in its hold and its way down only just settles. Where the
     # symmetric steps leave a limit unreached (3.5 and above) it reaches it, or asks 1.35 x as
     # much.
     (largest,) = [e for e in exps if e.axis == "z" and e.kind == "step" and e.amplitude == 1.25]
-    for accel in (0.5, 1.0, 2.0, 3.5, 4.5, 5.0):
+    for accel in (0.5, 0.8, 1.0, 2.0, 3.5, 4.5, 5.0):
         peaks = []
         for e in (rev, largest):
             ref = shape_series(e.command(t), dt, np.array(accel), np.array(5.0))

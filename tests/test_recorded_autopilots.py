@@ -264,21 +264,23 @@ def test_arducopter_sitl_z_limit_barely_reached_is_still_searched_for():
 def test_arducopter_sitl_z_reversal_reaches_a_high_limit_the_symmetric_steps_cannot():
     # Recorded by `acquire` on ArduCopter SITL with WPNAV_ACCEL_Z=450, PSC_JERK_Z=5 (3 m/s
     # wind from 200 deg, turbulence 0.3), quick z: its sines, the 1-1.25 m/s steps out and
-    # back and the reversal up at 2.5 m/s, down at 1.5. Behind the 5 m/s^3 jerk limit the
-    # 1.25 m/s step's 2.5 m/s reversal peaks at sqrt(2.5 * 5) = 3.5 m/s^2: without the
-    # reversal run no limit is found and z validates at 7.4 / 8.4 %.
+    # back and the reversal, up at 2.5 m/s and down at 1.5, each way in two stairs. Behind the
+    # 5 m/s^3 jerk limit the 1.25 m/s step's 2.5 m/s reversal peaks near sqrt(2.5 * 5) =
+    # 3.5 m/s^2: without the reversal run no limit is found, and z validates at 7.3 / 8.5 %.
     df = read_dataset(DATA / "arducopter_sitl_z_reversal.parquet")
+    run = "z-stairs-2.5-back-1.5"
     model = _model(df)
     e, v = model["axes"]["z"], validate(model, df)[0]["axes"]["z"]
-    assert "z-step-2.5-back-1.5" not in e["step_error"].get("steps_out_of_linear_range", {})
-    assert e["accel_limit_mps2"] == pytest.approx(4.5, rel=0.1)  # WPNAV_ACCEL_Z 450 cm/s^2
+    assert run not in e["step_error"].get("steps_out_of_linear_range", {})
+    assert e["accel_limit_mps2"] == pytest.approx(4.5, rel=0.12)  # WPNAV_ACCEL_Z 450 cm/s^2
     assert e["jerk_limit_mps3"] == pytest.approx(5.0, rel=0.3)  # PSC_JERK_Z
-    assert v["mean_mapd_pct"] <= 2.0 and v["max_mapd_pct"] <= 2.5
-    symmetric = df[df["run"] != "z-step-2.5-back-1.5"]
+    assert v["mean_mapd_pct"] <= 2.5 and v["max_mapd_pct"] <= 3.0
+    symmetric = df[df["run"] != run]
     without = _model(symmetric)
     limit = without["axes"]["z"]["accel_limit_mps2"]
     assert limit is None or limit < 0.8 * 4.5
-    assert validate(without, symmetric)[0]["axes"]["z"]["mean_mapd_pct"] > 5.0
+    scores = validate(without, symmetric)[0]["axes"]["z"]
+    assert scores["mean_mapd_pct"] > 5.0 > 2.0 * v["mean_mapd_pct"]
 
 
 def test_arducopter_sitl_x_limits_fitted_with_the_linear_part_read_the_configured_ones():

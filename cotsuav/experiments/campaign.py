@@ -28,9 +28,18 @@ AUTOPILOT_STEPS_Z = (1.0, 1.125, 1.25)
 #: default and floor of 5 m/s^3 the symmetric 1.25 m/s step's 2.5 m/s reversal peaks at
 #: 3.5 m/s^2 and this one at 4.5.
 AUTOPILOT_REVERSAL_Z = (2.5, 1.5)
-#: Hold (s) of the reversal's way up: 0.7 s of the level after its jerk-limited rise (1.4 s
-#: at 5 m/s^3) and ArduCopter's z lag; the way down holds as long as it takes to come back.
-AUTOPILOT_REVERSAL_Z_HOLD_S = 2.4
+#: Its way up climbs in two stairs, held 1.2 and 1.6 s, and its way down passes a stair
+#: halfway for :data:`REVERSAL_STAIR_S`: one step each way asked more thrust than a heavy
+#: vehicle without a shaper has (PX4 SIH at 1.5 kg rose at 2.2 m/s^2 where its model asked for
+#: far more, and braked late: 21.9 % MAPD on that run; 11.4 % with the stairs up), each jump
+#: up about the campaign's largest z step; the second stair ends 0.6 s after its jerk-limited
+#: rise at 5 m/s^3 and ArduCopter's z lag. A shaper still ramping sees one reversal. The way
+#: down holds until it is back at its start.
+AUTOPILOT_REVERSAL_Z_HOLDS_S = (1.2, 1.6)
+#: The first stair's share of the reversal's climb, and the hold (s) of the stair halfway
+#: down.
+STAIR_FRACTION = 0.55
+REVERSAL_STAIR_S = 0.4
 
 
 @dataclass(frozen=True)
@@ -52,9 +61,11 @@ class Experiment:
     step_at_s : float
         Time of the step (s), steps only.
     back_at_s : float
-        Time the step reverses to ``-back_amplitude`` (s), steps only; infinite: a plain step.
-    back_amplitude : float, optional
-        Height (m/s) of the way back, opposite the step; None: the step's own ``amplitude``.
+        Time the step reverses to ``-amplitude`` (s), steps only; infinite: a plain step.
+    stairs : tuple of (float, float)
+        A step run's command as ``(time s, command m/s)`` pairs in time order, each held from
+        its time on (zero before the first); empty: the step of ``step_at_s`` and
+        ``back_at_s``. ``amplitude`` is then the largest command's size.
     start_m : tuple of float, optional
         Start point of the run (ENU, m, from the vehicle's origin); None: the vehicle's
         default (session vehicles only: batched simulations always start at the origin).
@@ -68,7 +79,7 @@ class Experiment:
     duration_s: float
     step_at_s: float = 0.0
     back_at_s: float = float("inf")
-    back_amplitude: float | None = None
+    stairs: tuple[tuple[float, float], ...] = ()
     start_m: tuple[float, float, float] | None = None
 
     @property
@@ -81,8 +92,12 @@ class Experiment:
         if self.kind == "sine":
             return self.amplitude * np.sin(self.omega * t)
         a = self.amplitude
-        back = a if self.back_amplitude is None else self.back_amplitude
-        return np.where(t >= self.back_at_s, -back, np.where(t >= self.step_at_s, a, 0.0))
+        if not self.stairs:
+            return np.where(t >= self.back_at_s, -a, np.where(t >= self.step_at_s, a, 0.0))
+        out = np.zeros_like(t)
+        for at, level in self.stairs:
+            out = np.where(t >= at, level, out)
+        return out
 
     def travel_m(self) -> float:
         """Nominal travel (m) along the axis from the start point, for a unit-gain vehicle:
@@ -90,6 +105,10 @@ class Experiment:
         height times the hold for a step (out and back, or out only)."""
         if self.kind == "sine":
             return 2.0 * self.amplitude / self.omega
+        if self.stairs:  # the farthest it gets from its start
+            times = [at for at, _ in self.stairs] + [self.duration_s]
+            moves = [v * (b - a) for (a, v), b in zip(self.stairs, times[1:], strict=True)]
+            return float(np.max(np.abs(np.cumsum(moves))))
         hold = min(self.back_at_s, self.duration_s) - self.step_at_s
         return self.amplitude * hold
 
@@ -120,11 +139,11 @@ class Campaign:
     sample_rate_hz: float = SAMPLE_RATE_HZ
     #: Steps go out and back: ``+h`` for ``step_hold_s``, then ``-h`` for as long.
     step_out_and_back: bool = False
-    #: A z step out at the first height (m/s) and back at the second, which holds until the
-    #: vehicle is back at its start; None: no such run.
+    #: A z run up at the first speed (m/s) and back down at the second until it is back at
+    #: its start, each way in two stairs; None: no such run.
     step_reversal_z: tuple[float, float] | None = None
-    #: Hold (s) of ``step_reversal_z``'s way out.
-    step_reversal_z_hold_s: float = AUTOPILOT_REVERSAL_Z_HOLD_S
+    #: Holds (s) of ``step_reversal_z``'s two stairs up.
+    step_reversal_z_holds_s: tuple[float, float] = AUTOPILOT_REVERSAL_Z_HOLDS_S
     #: Height (m) of the centre of the flight volume; when set, every run starts offset from
     #: ``(0, 0, start_height_m)`` along its axis by half its travel, so that it swings about
     #: that centre (session vehicles). None: every run starts at the vehicle's default.
@@ -147,10 +166,11 @@ class Campaign:
         reversal holds ArduCopter's 6 m/s^2 with 6 m/s^3 for 0.5 s; a 3 m/s step left
         ``WPNAV_ACCEL`` 400-600 barely reached, read 9-22 % low). On z the climb and descent
         speed limits bound a symmetric reversal (2.5 m/s, whose peak behind ``PSC_JERK_Z`` 5
-        is 3.5 m/s^2), so z also flies :data:`AUTOPILOT_REVERSAL_Z`, up at 2.5 m/s for
-        :data:`AUTOPILOT_REVERSAL_Z_HOLD_S` then down at 1.5 m/s back to its start (4 m/s of
-        change; without it ``WPNAV_ACCEL_Z=450`` went unfound). x/y steps hold 10 s each way,
-        or 30 m of travel (the 4.5 m/s step: 6.6 s), because a velocity loop with an
+        is 3.5 m/s^2), so z also flies :data:`AUTOPILOT_REVERSAL_Z`, up at 2.5 m/s then down
+        at 1.5 m/s back to its start, each way in two stairs
+        (:data:`AUTOPILOT_REVERSAL_Z_HOLDS_S`; 4 m/s of change: without it
+        ``WPNAV_ACCEL_Z=450`` went unfound). x/y steps hold 10 s
+        each way, or 30 m of travel (the 4.5 m/s step: 6.6 s), because a velocity loop with an
         integrator creeps for seconds after its fast rise (PX4's PID on SIH's drag: a
         pole-zero pair near 6.5 and 4.5 s); z steps 4 s (its pair is near 2.3 and 2 s). The
         steps are no smaller because an autopilot's velocity estimate wanders by a few
@@ -160,7 +180,7 @@ class Campaign:
 
         Every run is centred on a point 5 m above the take-off point: nothing goes further than
         15 m from it horizontally (default geofence +-20 m) or outside 2.5-7.5 m of height
-        (fence 0.5-10 m; the z reversal, 2-8 m for a vehicle without lag), and no command
+        (fence 0.5-10 m; the z reversal, 2.1-7.9 m for a vehicle without lag), and no command
         exceeds 4.5 m/s (limits 5 m/s horizontal, 3 m/s vertical). Flight time:
         :meth:`flight_time_s`, plus the return to the start point and
         the rest there before each run.
@@ -257,21 +277,31 @@ class Campaign:
         return out
 
     def _reversal_z(self) -> Experiment:
-        """The z run of ``step_reversal_z``: out for ``step_reversal_z_hold_s``, back as long
-        as it takes to return to the start (nominally)."""
+        """The z run of ``step_reversal_z``: up in two stairs, held
+        ``step_reversal_z_holds_s``, then down through a stair halfway until back at its
+        start (nominally)."""
         up, down = self.step_reversal_z
-        hold = self.step_reversal_z_hold_s
-        back = self.step_at_s + hold
+        first, second = self.step_reversal_z_holds_s
+        mid = round(self.step_at_s + first, 3)
+        back = round(mid + second, 3)
+        # the first stair a little over half the height, so that it is the run's onset
+        # (dataset.step_onset: half the height from the start) whatever the rounding
+        low = STAIR_FRACTION * up
+        # down through a stair halfway, briefly: a shaper still ramping sees one reversal, a
+        # vehicle without one two jumps of half the change
+        half = 0.5 * (up - down)
+        down_at = round(back + REVERSAL_STAIR_S, 3)
+        climb = low * first + up * second + half * REVERSAL_STAIR_S
         return Experiment(
-            f"z-step-{up:g}-back-{down:g}",
+            f"z-stairs-{up:g}-back-{down:g}",
             "step",
             "z",
             up,
             float("nan"),
-            round(back + up * hold / down, 2),
+            round(down_at + climb / down, 2),
             step_at_s=self.step_at_s,
             back_at_s=back,
-            back_amplitude=down,
+            stairs=((self.step_at_s, low), (mid, up), (back, half), (down_at, -down)),
         )
 
     def _centred(self, e: Experiment) -> Experiment:

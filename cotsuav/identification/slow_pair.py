@@ -124,12 +124,14 @@ def step_gate(runs: list[Run]) -> tuple[list[Run], dict[str, str]]:
         window[:onset] = False
         if held == start_cmd or not window.any():
             continue
+        # the command the level answers: the step's, or a later stair's within half its height
+        height = float(np.mean(r.cmd[window])) - start_cmd
         if window.sum() >= 3:
             slope = np.polyfit(r.t[window], r.vel[window], 1)[0]
-            if abs(slope) * LEVEL_WINDOW_S > LEVEL_MOVING * abs(held - start_cmd):
+            if abs(slope) * LEVEL_WINDOW_S > LEVEL_MOVING * abs(height):
                 ramping.add(r.run)
                 continue
-        levels[r.run] = float(np.mean(r.vel[window]) - exp_start) / (held - start_cmd)
+        levels[r.run] = float(np.mean(r.vel[window]) - exp_start) / height
     if not levels:
         return [r for r in runs if r.run in ramping], {}
     smallest = min((r for r in runs if r.run in levels), key=lambda r: r.amplitude)
