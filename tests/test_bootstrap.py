@@ -35,6 +35,18 @@ def test_one_gauss_newton_step_is_the_refit_of_a_linear_least_squares_on_the_dra
     assert np.ptp(np.array(spread), axis=0).min() > 1e-3  # the draws differ
 
 
+def test_a_linearized_fit_without_step_runs_draws_its_sine_runs_alone():
+    groups = np.tile(np.arange(5), 2)
+    rng = np.random.default_rng(0)
+    jac, y = rng.normal(size=(10, 3)), rng.normal(size=10)
+    x_hat = np.linalg.lstsq(jac, y, rcond=None)[0]
+    inf = np.full(3, np.inf)
+    lin = Linearized(x_hat, 3, jac @ x_hat - y, jac, groups, 5, -inf, inf)
+    fit = Fit("first_order", unpack("first_order", x_hat), 0.0)
+    draws = [_one_step(fit, lin, np.random.default_rng(s)).params["delay"] for s in range(5)]
+    assert np.all(np.isfinite(draws)) and np.ptp(draws) > 1e-3
+
+
 def test_a_linearized_draw_stays_inside_the_bounds():
     groups = np.array([0, 1, 0, 1, 2, 2, 3, 3])
     jac = np.eye(8, 3)

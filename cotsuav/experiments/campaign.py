@@ -32,9 +32,9 @@ AUTOPILOT_REVERSAL_Z = (2.5, 1.5)
 #: halfway for :data:`REVERSAL_STAIR_S`: one step each way asked more thrust than a heavy
 #: vehicle without a shaper has (PX4 SIH at 1.5 kg rose at 2.2 m/s^2 where its model asked for
 #: far more, and braked late: 21.9 % MAPD on that run; 11.4 % with the stairs up), each jump
-#: up about the campaign's largest z step; the second stair ends 0.6 s after its jerk-limited
-#: rise at 5 m/s^3 and ArduCopter's z lag. A shaper still ramping sees one reversal. The way
-#: down holds until it is back at its start.
+#: up about the campaign's largest z step; the second stair outlasts its jerk-limited rise
+#: at 5 m/s^3 (0.95 s for its 1.125 m/s) and ArduCopter's z lag (about 0.3 s). A shaper
+#: still ramping sees one reversal. The way down holds until it is back at its start.
 AUTOPILOT_REVERSAL_Z_HOLDS_S = (1.2, 1.6)
 #: The first stair's share of the reversal's climb, and the hold (s) of the stair halfway
 #: down.

@@ -70,9 +70,10 @@ def bootstrap(
     samples: dict[str, list[float]] = {}
     curves = []
     lin = fit.linearized if isinstance(fit.linearized, Linearized) else None
+    centre = None if lin is None else _gauss_newton(lin, 1.0)
     for _ in range(draws):
         if lin is not None:
-            f = _one_step(fit, lin, rng)
+            f = _one_step(fit, lin, rng, centre)
         else:
             pick = rng.integers(0, n, n)
             if np.unique(omega[pick]).size < 3:  # a degenerate draw cannot fit a curve
@@ -100,17 +101,26 @@ def bootstrap(
     return {"ci95": ci, "band": band, "draws": len(curves)}
 
 
-def _one_step(fit: Fit, lin: Linearized, rng: np.random.Generator) -> Fit:
+def _one_step(
+    fit: Fit, lin: Linearized, rng: np.random.Generator, centre: np.ndarray | None = None
+) -> Fit:
     """One draw of a linearized fit: the sine runs and the step runs resampled each among
     their own, and one Gauss-Newton step from the estimate with the residuals weighed by how
-    often their run was drawn, less the step on all the runs as drawn once (nought at the
-    least squares' own solution; a fit found another way, :mod:`.slow_pair`'s alternated
-    one, is so resampled about itself), kept inside the bounds."""
+    often their run was drawn, less ``centre``, the step on all the runs as drawn once
+    (nought at the least squares' own solution; a fit found another way, :mod:`.slow_pair`'s
+    alternated one, is so resampled about itself), kept inside the bounds."""
     groups = int(lin.groups.max()) + 1
-    sines, steps = lin.sine_runs, groups - lin.sine_runs
-    pick = np.concatenate([rng.integers(0, sines, sines), sines + rng.integers(0, steps, steps)])
+    pick = np.concatenate(
+        [
+            first + rng.integers(0, end - first, end - first)
+            for first, end in ((0, lin.sine_runs), (lin.sine_runs, groups))
+            if end > first
+        ]
+    )
     w = np.bincount(pick, minlength=groups)[lin.groups].astype(float)
-    x = np.clip(lin.x + _gauss_newton(lin, w) - _gauss_newton(lin, 1.0), lin.lo, lin.hi)
+    if centre is None:
+        centre = _gauss_newton(lin, 1.0)
+    x = np.clip(lin.x + _gauss_newton(lin, w) - centre, lin.lo, lin.hi)
     return Fit(fit.structure, unpack(fit.structure, x[: lin.n]), fit.mse, fit.fixed)
 
 
