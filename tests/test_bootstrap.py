@@ -24,7 +24,7 @@ def test_one_gauss_newton_step_is_the_refit_of_a_linear_least_squares_on_the_dra
     spread = []
     for seed in range(20):  # the same draw twice: one for the step, one for the refit
         mirror = np.random.default_rng(seed)
-        got = pack("first_order", _one_step(fit, lin, np.random.default_rng(seed)).params)
+        got = pack("first_order", _one_step(fit, lin, np.random.default_rng(seed))[0].params)
         pick = np.concatenate(
             [mirror.integers(0, sines, sines), sines + mirror.integers(0, steps, steps)]
         )
@@ -43,7 +43,7 @@ def test_a_linearized_fit_without_step_runs_draws_its_sine_runs_alone():
     inf = np.full(3, np.inf)
     lin = Linearized(x_hat, 3, jac @ x_hat - y, jac, groups, 5, -inf, inf)
     fit = Fit("first_order", unpack("first_order", x_hat), 0.0)
-    draws = [_one_step(fit, lin, np.random.default_rng(s)).params["delay"] for s in range(5)]
+    draws = [_one_step(fit, lin, np.random.default_rng(s))[0].params["delay"] for s in range(5)]
     assert np.all(np.isfinite(draws)) and np.ptp(draws) > 1e-3
 
 
@@ -56,4 +56,4 @@ def test_a_linearized_draw_stays_inside_the_bounds():
     )  # fmt: skip
     fit = Fit("first_order", unpack("first_order", lin.x), 0.0)
     for seed in range(5):
-        assert _one_step(fit, lin, np.random.default_rng(seed)).params["delay"] == 0.0
+        assert _one_step(fit, lin, np.random.default_rng(seed))[0].params["delay"] == 0.0

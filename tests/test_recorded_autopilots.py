@@ -266,7 +266,8 @@ def test_arducopter_sitl_z_reversal_reaches_a_high_limit_the_symmetric_steps_can
     # wind from 200 deg, turbulence 0.3), quick z: its sines, the 1-1.25 m/s steps out and
     # back and the reversal, up at 2.5 m/s and down at 1.5, each way in two stairs. Behind the
     # 5 m/s^3 jerk limit the 1.25 m/s step's 2.5 m/s reversal peaks near sqrt(2.5 * 5) =
-    # 3.5 m/s^2: without the reversal run no limit is found, and z validates at 7.3 / 8.5 %.
+    # 3.5 m/s^2: without the reversal run no limit is found (and before the vehicle's
+    # authority, below, z validated at 7.3 / 8.5 %).
     df = read_dataset(DATA / "arducopter_sitl_z_reversal.parquet")
     run = "z-stairs-2.5-back-1.5"
     model = _model(df)
@@ -279,8 +280,11 @@ def test_arducopter_sitl_z_reversal_reaches_a_high_limit_the_symmetric_steps_can
     without = _model(symmetric)
     limit = without["axes"]["z"]["accel_limit_mps2"]
     assert limit is None or limit < 0.8 * 4.5
-    scores = validate(without, symmetric)[0]["axes"]["z"]
-    assert scores["mean_mapd_pct"] > 5.0 > 2.0 * v["mean_mapd_pct"]
+    # Without the run no shaping is found and the vehicle's authority stands in (1.05 m/s^2
+    # up, 1.65 down: its small steps' ramps, not the shaper's 4.5), which the reversal shows
+    # up: the whole flight validates at 4.1 / 9.6 % on it.
+    scores = validate(without, df)[0]["axes"]["z"]
+    assert scores["max_mapd_pct"] > 2.5 * v["max_mapd_pct"]
 
 
 def test_arducopter_sitl_x_limits_fitted_with_the_linear_part_read_the_configured_ones():

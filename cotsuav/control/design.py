@@ -22,10 +22,12 @@ model identified elsewhere. ``DesignSpec(delay_s=...)`` sets ``d`` outright.
   disturbance ``|d| < k_s`` leaves ``|s| <= k_s / G`` and a steady position error
   ``|e| <= k_s / (G lambda)``. The vehicle's own integrator removes constant disturbances in
   practice; this bound is what the SMC guarantees alone.
-* **a_brake** from the acceleration limit ``a_lim`` (the model's ``accel_limit_mps2`` if it
-  has one, else :data:`DEFAULT_ACCEL_LIMIT`): ``a_brake = f_brake * a_lim``. Far from the
-  target the surface brakes at ``a_brake`` instead of asking for ``lambda |e'|`` (see
-  :mod:`cotsuav.control.smc`), so the reaching law never fights the autopilot's own limiter.
+* **a_brake** from the acceleration limit ``a_lim`` (the least of the model's
+  ``accel_limit_mps2`` and its authority up and down where it has them,
+  :func:`~cotsuav.identification.model_file.accel_bound`, else :data:`DEFAULT_ACCEL_LIMIT`):
+  ``a_brake = f_brake * a_lim``. Far from the target the surface brakes at ``a_brake``
+  instead of asking for ``lambda |e'|`` (see :mod:`cotsuav.control.smc`), so the reaching law
+  never fights the autopilot's own limiter nor asks for thrust the vehicle does not have.
 
 Profiles (``f_lambda``, ``f_q``, ``f_brake``, command-rate bound ``a_max``):
 
@@ -43,6 +45,7 @@ import warnings
 from dataclasses import dataclass, field
 
 from ..errors import ModelError
+from ..identification.model_file import accel_bound
 
 AXES = ("x", "y", "z")
 DEFAULT_DELAY_S = 0.1
@@ -172,7 +175,7 @@ def design_smc(model: dict, spec: DesignSpec | None = None) -> dict:
         entry = model["axes"][axis]
         gain, tau = dominant_first_order(entry, axis)
         delay = loop_delay(entry, spec)
-        accel = entry.get("accel_limit_mps2")
+        accel = accel_bound(entry)
         for name, prof in PROFILES.items():
             profiles[name][axis] = smc_axis_gains(gain, tau, delay, prof, axis, spec, accel)
     return {"default_profile": "unladen", "profiles": profiles}

@@ -29,7 +29,9 @@ class Linearized:
     """A least squares at its solution: the packed parameters ``x`` (the structure's first
     ``n``, then any others fitted with them, such as the limits), the residuals ``fun`` and
     their Jacobian ``jac`` there, the run each residual belongs to (``groups``, 0-based; the
-    first ``sine_runs`` groups are sine runs, the others step runs) and the bounds."""
+    first ``sine_runs`` groups are sine runs, the others step runs) and the bounds. ``extra``
+    names the model-file fields of the parameters after the first ``n`` that are logs of
+    what the bootstrap reports an interval for (:mod:`.authority`'s bounds)."""
 
     x: np.ndarray
     n: int
@@ -39,6 +41,7 @@ class Linearized:
     sine_runs: int
     lo: np.ndarray
     hi: np.ndarray
+    extra: tuple[str, ...] = ()
 
 
 DEFAULT_DRAWS = 100
@@ -60,7 +63,8 @@ def bootstrap(
     dict
         ``ci95``: ``{name: [lo, hi]}`` for ``gain``, ``time_constant_s``, ``delay_s`` (and
         ``natural_frequency_rad_s``, ``damping`` for the second order, ``fast_time_constant_s``,
-        ``dipole_pole_s``, ``dipole_zero_s`` for the dipole); ``band``: the 95 % band
+        ``dipole_pole_s``, ``dipole_zero_s`` for the dipole; the linearization's ``extra``
+        fields, such as the authority); ``band``: the 95 % band
         of the model response, ``omega`` (rad/s), ``gain_db`` and ``phase_deg`` as
         ``[low, high]`` lists; ``draws``.
     """
@@ -73,7 +77,9 @@ def bootstrap(
     centre = None if lin is None else _gauss_newton(lin, 1.0)
     for _ in range(draws):
         if lin is not None:
-            f = _one_step(fit, lin, rng, centre)
+            f, x = _one_step(fit, lin, rng, centre)
+            for i, name in enumerate(lin.extra):
+                samples.setdefault(name, []).append(float(np.exp(x[lin.n + i])))
         else:
             pick = rng.integers(0, n, n)
             if np.unique(omega[pick]).size < 3:  # a degenerate draw cannot fit a curve
@@ -103,12 +109,13 @@ def bootstrap(
 
 def _one_step(
     fit: Fit, lin: Linearized, rng: np.random.Generator, centre: np.ndarray | None = None
-) -> Fit:
+) -> tuple[Fit, np.ndarray]:
     """One draw of a linearized fit: the sine runs and the step runs resampled each among
     their own, and one Gauss-Newton step from the estimate with the residuals weighed by how
     often their run was drawn, less ``centre``, the step on all the runs as drawn once
     (nought at the least squares' own solution; a fit found another way, :mod:`.slow_pair`'s
-    alternated one, is so resampled about itself), kept inside the bounds."""
+    alternated one, is so resampled about itself), kept inside the bounds; and its whole
+    parameter vector."""
     groups = int(lin.groups.max()) + 1
     pick = np.concatenate(
         [
@@ -121,7 +128,7 @@ def _one_step(
     if centre is None:
         centre = _gauss_newton(lin, 1.0)
     x = np.clip(lin.x + _gauss_newton(lin, w) - centre, lin.lo, lin.hi)
-    return Fit(fit.structure, unpack(fit.structure, x[: lin.n]), fit.mse, fit.fixed)
+    return Fit(fit.structure, unpack(fit.structure, x[: lin.n]), fit.mse, fit.fixed), x
 
 
 def _gauss_newton(lin: Linearized, w: np.ndarray | float) -> np.ndarray:

@@ -18,6 +18,16 @@ and the whole model's small-signal response stays ``G(s)``; ``linear_part``
 :data:`AFTER_LIMITER` says ``num/den`` is already the dynamics after the limiter (a
 hand-made or known model). A rate limit alone is transparent to small signals.
 
+**The vehicle's own authority.** A stabilizer can ask no more acceleration than its
+actuators give: a heavy vehicle's climb is bound by its thrust, its descent by gravity less
+its least thrust. The entry's ``authority_up_mps2`` and ``authority_down_mps2`` (m/s^2, each
+None or absent: none that way) clip the rate of change of a first-order linear part's own
+state, ``x' = clip((g r - x) / tau, -down, up)``, as a velocity loop saturating its thrust
+does: a large step rises as a ramp at the authority and ends on the first order's
+exponential. It is a property of the vehicle behind the shaper, so it follows the limiter
+and it acts on rising and falling velocity apart (thrust up, gravity down). A linear part
+other than a first order ``g / (tau s + 1)`` takes none (:class:`~cotsuav.errors.ModelError`).
+
 The LTI part is the exact zero-order-hold discretisation of ``G(s)/K`` on the sample grid,
 the dead time a shift by ``d`` (linear interpolation between samples). A run whose time base
 is not uniform is simulated on a uniform grid of its median sample period (the command held
@@ -41,6 +51,20 @@ UNIFORM_RTOL = 1e-6
 #: after the limiter.
 SMALL_SIGNAL = "small_signal"
 AFTER_LIMITER = "after_limiter"
+#: Entry keys of the vehicle's own acceleration authority (m/s^2): velocity rising, falling.
+AUTHORITY_KEYS = ("authority_up_mps2", "authority_down_mps2")
+
+
+def _positive_or_none(entry: dict, key: str) -> float | None:
+    """``entry[key]`` as a float, None where absent or null; a ModelError for anything but a
+    finite positive number."""
+    value = entry.get(key)
+    ok = value is None or (
+        isinstance(value, int | float) and not isinstance(value, bool) and value > 0
+    )
+    if not ok or (value is not None and not np.isfinite(value)):
+        raise ModelError(f"axis entry: {key} must be a positive number or null, got {value!r}")
+    return None if value is None else float(value)
 
 
 def axis_limits(entry: dict) -> tuple[float | None, float | None]:
@@ -51,15 +75,7 @@ def axis_limits(entry: dict) -> tuple[float | None, float | None]:
     ModelError
         If a limit is not a positive number, or ``linear_part`` is not a known value.
     """
-    out = []
-    for key in ("accel_limit_mps2", "jerk_limit_mps3"):
-        value = entry.get(key)
-        ok = value is None or (
-            isinstance(value, int | float) and not isinstance(value, bool) and value > 0
-        )
-        if not ok or (value is not None and not np.isfinite(value)):
-            raise ModelError(f"axis entry: {key} must be a positive number or null, got {value!r}")
-        out.append(None if value is None else float(value))
+    out = [_positive_or_none(entry, key) for key in ("accel_limit_mps2", "jerk_limit_mps3")]
     if entry.get("linear_part", SMALL_SIGNAL) not in (SMALL_SIGNAL, AFTER_LIMITER):
         raise ModelError(
             f"axis entry: linear_part must be {SMALL_SIGNAL!r} or {AFTER_LIMITER!r}, "
@@ -67,6 +83,38 @@ def axis_limits(entry: dict) -> tuple[float | None, float | None]:
         )
     accel, jerk = out
     return accel, (jerk if accel is not None else None)
+
+
+def axis_authority(entry: dict) -> tuple[float | None, float | None]:
+    """The entry's acceleration authority up and down (m/s^2); None where it has none.
+
+    Raises
+    ------
+    ModelError
+        If a value is not a positive number, or the entry has one and its linear part is not
+        a first order (or holds the limiter's lag: a jerk limit, ``linear_part``
+        ``small_signal``).
+    """
+    out = [_positive_or_none(entry, key) for key in AUTHORITY_KEYS]
+    if out != [None, None]:
+        num = np.trim_zeros(np.asarray(entry["num"], dtype=float), "f")
+        den = np.trim_zeros(np.asarray(entry["den"], dtype=float), "f")
+        if len(num) != 1 or len(den) != 2 or den[0] <= 0 or den[1] <= 0:
+            raise ModelError(
+                "axis entry: an authority (authority_up_mps2, authority_down_mps2) needs a "
+                "first-order linear part num = [g], den = [tau, 1]"
+            )
+        if shaper_lag(entry, *_limit_arrays(entry)) is not None:
+            raise ModelError(
+                "axis entry: an authority takes no jerk limit whose lag its linear part "
+                "holds (linear_part small_signal)"
+            )
+    return out[0], out[1]
+
+
+def _limit_arrays(entry: dict) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The entry's limits as :func:`shaper_lag` takes them (one-element arrays or None)."""
+    return tuple(None if v is None else np.array([v]) for v in axis_limits(entry))
 
 
 def uniform_grid(t: np.ndarray) -> tuple[np.ndarray, float, bool]:
@@ -109,7 +157,8 @@ def simulate_axis(
         ``y0 / K`` held since long before ``t[0]``. 0 is the zero initial state; pass
         ``K * u[0]`` to start in steady state at the first command.
     limits : bool
-        False leaves the limiter out (the linear model with its dead time).
+        False leaves the limiter out (the command's; the vehicle's authority stays: it is
+        part of its dynamics).
 
     Returns
     -------
@@ -185,6 +234,10 @@ def _simulate_grid(
     ref = target if a_arr is None else shape_series(target, dt, a_arr, j_arr, ref0=y0)
     num = np.asarray(entry["num"], dtype=float) / gain
     den = np.asarray(entry["den"], dtype=float)
+    up, down = axis_authority(entry)
+    if up is not None or down is not None:
+        y = _saturated_first_order(num, den, dt, ref, y0, up, down)
+        return _delay(y, float(entry.get("delay_s") or 0.0) / dt, y0)
     y = _lti(num, den, dt, ref, y0)
     lag = shaper_lag(entry, a_arr, j_arr)
     if lag is not None:  # G (1 + lag s): the shaper's own small-signal lag divided out
@@ -212,6 +265,32 @@ def _lti(num: np.ndarray, den: np.ndarray, dt: float, u: np.ndarray, y0: np.ndar
         return b[0] / a[0] * u
     zi = lfilter_zi(b, a)[:, None] * y0[None, :]
     return lfilter(b, a, u, axis=0, zi=zi)[0]
+
+
+def _saturated_first_order(
+    num: np.ndarray,
+    den: np.ndarray,
+    dt: float,
+    u: np.ndarray,
+    y0: np.ndarray,
+    up: float | None,
+    down: float | None,
+) -> np.ndarray:
+    """The first order ``num/den`` (ZOH on ``dt``, as :func:`_lti`) driven by ``u`` (T, n),
+    its state moving by at most ``up * dt`` up and ``down * dt`` down a sample."""
+    num = np.trim_zeros(num, "f")
+    den = np.trim_zeros(den, "f")
+    g, tau = num[0] / den[1], den[0] / den[1]
+    pole = np.exp(-dt / tau)
+    rise = np.inf if up is None else up * dt
+    fall = -np.inf if down is None else -down * dt
+    y = np.empty_like(u)
+    x = g * np.array(y0, dtype=float)  # steady state for the input y0, as _lti starts
+    drive = (1.0 - pole) * g * u
+    for k in range(len(u)):  # the state before sample k's input acts, as lfilter has it
+        y[k] = x
+        x = x + np.clip(drive[k] - (1.0 - pole) * x, fall, rise)
+    return y
 
 
 def _delay(y: np.ndarray, shift: float, y0: np.ndarray) -> np.ndarray:

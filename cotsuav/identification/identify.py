@@ -34,6 +34,7 @@ import pandas as pd
 
 from ..dataset import iter_runs
 from ..errors import DataError
+from .authority import fit_authority
 from .bootstrap import DEFAULT_DRAWS, bootstrap
 from .entry import named
 from .fit import (
@@ -151,6 +152,7 @@ class ModelIdentifier:
         self.lti_ = lti_check(fr, self.lti_thresholds)
         self.excluded_runs_ = lti_gate(fr, self.lti_thresholds) if self.method == "default" else {}
         self._to_bootstrap: dict[str, tuple] = {}
+        self._authority: dict[str, dict] = {}  # per fitted group: the vehicle's own bounds
         axes: dict[str, dict] = {}
         for axis in ("x", "y", "z"):
             g = fr[fr["axis"] == axis]
@@ -260,11 +262,15 @@ class ModelIdentifier:
             g = self._good(fr, axes, source)
             full = fit_candidates(*_arrays(g), dipole=not steps)
             fit, cv = choose_structure(*_arrays(g), full=full)
-        step_errors = None
+        step_errors, authority = None, {}
         if steps:
             shaping = limits or (known_limits or {}).get(axes[0]) or {}
-            fit, step_errors = _dipole_by_steps(fit, full, _arrays(g), steps, shaping, with_limits)
+            fit, step_errors, authority = _dipole_by_steps(
+                fit, full, _arrays(g), steps, shaping, with_limits
+            )
         entry = axis_entry(fit, cv, g)
+        entry.update(authority)
+        self._authority[name] = authority
         if step_errors is not None:
             entry["step_error"] = step_errors
         if limits is not None:
@@ -305,7 +311,9 @@ class ModelIdentifier:
         sines = [r for r in runs if r.kind == "sine" and r.run in self.excluded_runs_]
         if not steps and not sines:
             return None
-        return estimate_limits(steps, axis_entry(fit, {}, None), sines, rng=self.seed)
+        # the vehicle's own authority, where fitted, is part of the dynamics the shaper feeds
+        entry = {**axis_entry(fit, {}, None), **self._authority.get(axis, {})}
+        return estimate_limits(steps, entry, sines, rng=self.seed)
 
 
 def _dipole_by_steps(
@@ -315,15 +323,17 @@ def _dipole_by_steps(
     steps: list,
     limits: dict,
     with_limits: bool = True,
-) -> tuple[Fit, dict]:
+) -> tuple[Fit, dict, dict]:
     """The order the step runs in the linear range prefer (``fit``, the sines' choice, or the
     other order of ``full``, also fitted on the sines alone), then it or the slow dipole they show,
-    whichever their error prefers (:mod:`.slow_pair`); and the step errors (with the runs set
-    aside)."""
+    whichever their error prefers (:mod:`.slow_pair`); where no shaping is found, the first
+    order behind its own authority in its place when the steps prefer it by
+    :data:`STEP_ORDER_GAIN` (:mod:`.authority`). Returns the fit, the step errors (with the runs
+    set aside) and the authority's entry fields ({} without one)."""
     shaping = {k: limits.get(k) for k in ("accel_limit_mps2", "jerk_limit_mps3")}
     steps, nonlinear = step_gate(steps)
     if not steps:
-        return fit, {"steps_out_of_linear_range": nonlinear}
+        return fit, {"steps_out_of_linear_range": nonlinear}, {}
     data = step_data(steps)
     errors = {fit.structure: step_error(fit, data, shaping)}
     # Both orders are fitted on the sines alone, so the steps are held out of both: the one
@@ -365,16 +375,26 @@ def _dipole_by_steps(
         errors["first_order_dipole"] = step_error(pair, data, shaping)
     if nonlinear:
         errors["steps_out_of_linear_range"] = nonlinear
-    if pair is None:
-        return fit, errors
-    # A pair closer than DIPOLE_MIN_RATIO is kept too when it cuts the steps' error by the
-    # richer structure's margin: its creep is then what the steps show (PX4 SIH, mass 1.3 kg
-    # and MPC_XY_VEL_I_ACC 0.8: x's pair of 1/1.07 cut it by 46 %, and the first order in its
-    # place, K 0.90, validated at 7.0 / 7.9 %).
-    cut = errors["first_order_dipole"] / fit_error
-    significant = significant_dipole(pair.params)
-    better = cut < (DIPOLE_STEP_GAIN if significant else ORDER_GAIN)
-    return (pair if better else fit), errors
+    if pair is not None:
+        # A pair closer than DIPOLE_MIN_RATIO is kept too when it cuts the steps' error by the
+        # richer structure's margin: its creep is then what the steps show (PX4 SIH, mass
+        # 1.3 kg and MPC_XY_VEL_I_ACC 0.8: x's pair of 1/1.07 cut it by 46 %, and the first
+        # order in its place, K 0.90, validated at 7.0 / 7.9 %).
+        cut = errors["first_order_dipole"] / fit_error
+        significant = significant_dipole(pair.params)
+        if cut < (DIPOLE_STEP_GAIN if significant else ORDER_GAIN):
+            fit, fit_error = pair, errors["first_order_dipole"]
+    if shaping["accel_limit_mps2"]:  # the shaper found explains the steps' slowness
+        return fit, errors, {}
+    # No shaping found: a first order saturating its own acceleration (:mod:`.authority`)
+    first = fit if fit.structure == "first_order" else full["first_order"]
+    sat = fit_authority(first, data, sines)
+    if sat is None:
+        return fit, errors, {}
+    errors["authority"] = step_error(sat[0], data, sat[1])
+    if errors["authority"] < STEP_ORDER_GAIN * fit_error:
+        return sat[0], errors, sat[1]
+    return fit, errors, {}
 
 
 def _zero_starts(second: Fit) -> list[dict[str, float]]:

@@ -17,6 +17,16 @@ from ..errors import ModelError
 from ..fileio import read_json, write_json
 
 REQUIRED_AXIS_KEYS = ("gain", "time_constant_s", "num", "den")
+#: The keys of an entry that bound the vehicle's acceleration (m/s^2): the command shaping's
+#: limit and the vehicle's own authority up and down.
+ACCEL_BOUND_KEYS = ("accel_limit_mps2", "authority_up_mps2", "authority_down_mps2")
+
+
+def accel_bound(entry: dict) -> float | None:
+    """The least acceleration (m/s^2) an axis entry allows either way: the smallest of its
+    command shaping's limit and its authority up and down; None where it has none."""
+    values = [float(entry[k]) for k in ACCEL_BOUND_KEYS if entry.get(k) is not None]
+    return min(values) if values else None
 
 
 def write_model(model: dict, path: str | os.PathLike[str]) -> Path:
@@ -114,12 +124,17 @@ class AxisModel:
         Dead time on the command (s).
     accel_limit_mps2, jerk_limit_mps3 : float or None
         The command shaping's limits in vehicle-velocity units (None: none identified).
+    authority_up_mps2, authority_down_mps2 : float or None
+        The vehicle's own acceleration authority, velocity rising and falling (m/s^2; None:
+        none identified).
     """
 
     tf: ct.TransferFunction
     delay_s: float
     accel_limit_mps2: float | None
     jerk_limit_mps3: float | None
+    authority_up_mps2: float | None = None
+    authority_down_mps2: float | None = None
 
 
 def load_axes(path: str | os.PathLike[str]) -> dict[str, AxisModel]:
@@ -132,6 +147,8 @@ def load_axes(path: str | os.PathLike[str]) -> dict[str, AxisModel]:
             delay_s=float(entry.get("delay_s", 0.0)),
             accel_limit_mps2=entry.get("accel_limit_mps2"),
             jerk_limit_mps3=entry.get("jerk_limit_mps3"),
+            authority_up_mps2=entry.get("authority_up_mps2"),
+            authority_down_mps2=entry.get("authority_down_mps2"),
         )
         for axis, entry in model["axes"].items()
     }

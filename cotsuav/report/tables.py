@@ -27,6 +27,14 @@ def with_ci(e: dict, key: str, fmt: str = ".3f") -> str:
     return f"{value:{fmt}}" + (f" [{ci[0]:{fmt}}, {ci[1]:{fmt}}]" if ci else "")
 
 
+def authority_cell(e: dict) -> str:
+    """``up [lo, hi] / down [lo, hi]`` of an entry's authority; ``-`` without one."""
+    keys = ("authority_up_mps2", "authority_down_mps2")
+    if all(e.get(k) is None for k in keys):
+        return "-"
+    return " / ".join(with_ci(e, k, ".2f") for k in keys)
+
+
 def model_table(model: dict) -> Table:
     t = Table(title="Identified model")
     for col in (
@@ -37,6 +45,7 @@ def model_table(model: dict) -> Table:
         "delay (s) [95 %]",
         "wn (rad/s) / zeta",
         "accel limit (m/s^2)",
+        "authority up / down (m/s^2)",
         "paper's steps K / tau",
         "LTI",
     ):
@@ -52,6 +61,7 @@ def model_table(model: dict) -> Table:
             with_ci(e, "delay_s"),
             f"{second:.2f} / {e['damping']:.2f}" if second else "-",
             with_ci(e, "accel_limit_mps2", ".2f"),
+            authority_cell(e),
             f"{paper['gain']:.3f} / {paper['time_constant_s']:.3f}" if paper else "-",
             "pass" if e["lti"]["passed"] else "[yellow]gated[/]",
         )

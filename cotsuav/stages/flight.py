@@ -19,7 +19,7 @@ from ..control.design import AXES
 from ..errors import ConfigError
 from ..fileio import write_atomic, write_json
 from ..identification import read_model
-from ..identification.model_file import require_all_axes
+from ..identification.model_file import accel_bound, require_all_axes
 from ..simulation.bounds import move_bound
 from ..simulation.fly import Environment, FlightPlan, fly_batch
 from ..vehicles import check_vehicle_name, is_sitl_name, keeps_session, log_options, make_vehicle
@@ -29,7 +29,8 @@ from .design import design_controller
 def accel_limits(model: dict, vehicle: object = None) -> np.ndarray:
     """Per-axis acceleration limits (m/s^2, NaN where unknown) for the time-optimal bound:
     what the vehicle reports (an autopilot's configured limits, read back from it), else the
-    model's ``accel_limit_mps2``, else none.
+    least of the model's ``accel_limit_mps2`` and authority up and down
+    (:func:`~cotsuav.identification.model_file.accel_bound`), else none.
 
     The vehicle's own limits come first: the bound is the vehicle's, and an owner may have
     re-tuned the autopilot since the model was identified.
@@ -40,7 +41,7 @@ def accel_limits(model: dict, vehicle: object = None) -> np.ndarray:
         reported = reported[0] if reported.ndim == 2 else reported  # one vehicle of a batch
     out = np.full(3, np.nan)
     for i, a in enumerate(AXES):
-        value = model["axes"][a].get("accel_limit_mps2")
+        value = accel_bound(model["axes"][a])
         if reported is not None and np.isfinite(reported[i]):
             value = reported[i]
         if value is not None:

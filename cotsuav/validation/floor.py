@@ -4,7 +4,8 @@ A model scored on a step run it was not fitted on leaves an error that has two p
 model's (its structure or its parameters are wrong for this run) and the run's own (noise,
 turbulence, an estimator's wander, a vehicle that did not repeat what it did on the other
 runs). The **floor** separates them: every parameter of the axis's chain (gain, the linear
-part of its structure, dead time, acceleration and jerk limits where it has them) is fitted by
+part of its structure, dead time, acceleration and jerk limits and the vehicle's authority
+where it has them) is fitted by
 least squares to the one run, on the responses the MAPD compares (every step from its own
 start level, :func:`~.mapd.step_responses`), from the model's values. The floor is the lower
 of that fit's MAPD and the model's own (the model is itself a candidate fit, and least squares
@@ -24,7 +25,7 @@ from scipy.optimize import least_squares
 from ..dataset import Run, step_levels
 from ..identification.entry import FIELDS, fit_params, linear_entry, named
 from ..identification.fit import MAX_DELAY_S, Fit, bounds, pack, unpack
-from ..identification.hammerstein import simulate_runs
+from ..identification.hammerstein import AUTHORITY_KEYS, simulate_runs
 from .mapd import NEAR_ZERO_FRACTION, step_mapd, step_responses
 
 #: Ranges (m/s^2, m/s^3) the limits are fitted in.
@@ -46,11 +47,13 @@ class _Chain:
         else:  # a hand-made linear part: its gain and dead time only
             x = np.array([np.log(float(entry["gain"])), float(entry.get("delay_s") or 0.0)])
             lo, hi = [-np.inf, 0.0], [np.inf, MAX_DELAY_S]
-        self.limits = [k for k in ("accel_limit_mps2", "jerk_limit_mps3") if entry.get(k)]
-        ranges = {"accel_limit_mps2": ACCEL_RANGE, "jerk_limit_mps3": JERK_RANGE}
+        keys = ("accel_limit_mps2", "jerk_limit_mps3", *AUTHORITY_KEYS)
+        self.limits = [k for k in keys if entry.get(k)]
+        ranges = {"jerk_limit_mps3": JERK_RANGE}
         for key in self.limits:
             x = np.append(x, np.log(float(entry[key])))
-            lo, hi = [*lo, np.log(ranges[key][0])], [*hi, np.log(ranges[key][1])]
+            low, high = ranges.get(key, ACCEL_RANGE)
+            lo, hi = [*lo, np.log(low)], [*hi, np.log(high)]
         self.lo, self.hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
         self.x0 = np.clip(x, self.lo + 1e-9, self.hi - 1e-9)
 
@@ -91,8 +94,8 @@ def run_floor(entry: dict, run: Run, near_zero: float = NEAR_ZERO_FRACTION) -> d
     -------
     dict
         ``floor_mapd_pct`` (%), and ``floor_fit``: the gain, dead time (s), the structure's
-        own fields (:data:`~cotsuav.identification.entry.FIELDS`) and limits (m/s^2, m/s^3) of
-        the run's own fit (what the run says it is).
+        own fields (:data:`~cotsuav.identification.entry.FIELDS`), limits (m/s^2, m/s^3) and
+        authority (m/s^2) of the run's own fit (what the run says it is).
     """
     chain = _Chain(entry)
     # Searched as u = x - x0 + 1: least_squares' relative steps are then about 1e-3 of each
@@ -117,7 +120,7 @@ def run_floor(entry: dict, run: Run, near_zero: float = NEAR_ZERO_FRACTION) -> d
     fitted = _run_mapd(own, run, near_zero)
     floor = min(fitted, _run_mapd(entry, run, near_zero))
     keys = ("gain", "delay_s", *FIELDS.get(entry.get("structure"), {}).values())
-    keys += ("accel_limit_mps2", "jerk_limit_mps3")
+    keys += ("accel_limit_mps2", "jerk_limit_mps3", *AUTHORITY_KEYS)
     return {
         "floor_mapd_pct": float(floor),
         "floor_fit": {k: float(own[k]) for k in keys if own.get(k) is not None},

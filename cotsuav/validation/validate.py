@@ -30,7 +30,7 @@ import pandas as pd
 
 from ..dataset import START_WINDOW_S, Run, iter_runs, step_levels  # noqa: F401 (documented here)
 from ..errors import DataError, ModelError
-from ..identification.hammerstein import axis_limits, simulate_runs
+from ..identification.hammerstein import AUTHORITY_KEYS, axis_authority, axis_limits, simulate_runs
 from .floor import run_floor
 from .mapd import NEAR_ZERO_FRACTION, mapd, nrmse_fit, step_mapd
 
@@ -64,7 +64,9 @@ def validate_runs(
     gain = float(entry["gain"])
     levels = [step_levels(r, gain) for r in runs]
     sims = simulate_runs(
-        entry, [(r.t, r.cmd, lv[2]) for r, lv in zip(runs, levels, strict=True)], limits=limits
+        entry if limits else _linear(entry),
+        [(r.t, r.cmd, lv[2]) for r, lv in zip(runs, levels, strict=True)],
+        limits=limits,
     )
     rows = []
     for run, (onset, exp_start, sim_start), sim in zip(runs, levels, sims, strict=True):
@@ -111,7 +113,8 @@ def validate(
     near_zero : float
         Near-zero cut of the MAPD, as a fraction of the step height (module docstring).
     limits : bool
-        False leaves the models' acceleration and jerk limits out (the linear models).
+        False leaves the models' acceleration and jerk limits and authority out (the linear
+        models).
     floor : bool
         Also fit each run's own chain (:mod:`~cotsuav.validation.floor`): per run
         ``floor_mapd_pct`` and ``floor_fit``, per axis ``mean_floor_mapd_pct`` and
@@ -149,6 +152,7 @@ def validate(
     axes = {}
     for a, g in table.groupby("axis"):
         accel, jerk = axis_limits(entries[str(a)]) if limits else (None, None)
+        up, down = axis_authority(entries[str(a)]) if limits else (None, None)
         axes[str(a)] = {
             "mean_mapd_pct": float(g["mapd_pct"].mean()),
             "max_mapd_pct": float(g["mapd_pct"].max()),
@@ -157,6 +161,8 @@ def validate(
             "runs": int(len(g)),
             "accel_limit_mps2": accel,
             "jerk_limit_mps3": jerk,
+            "authority_up_mps2": up,
+            "authority_down_mps2": down,
             "delay_s": float(entries[str(a)].get("delay_s") or 0.0),
         }
         if floor:
@@ -179,5 +185,6 @@ def validate(
 
 
 def _linear(entry: dict) -> dict:
-    """The entry without its limits (what ``limits=False`` simulates)."""
-    return {k: v for k, v in entry.items() if k not in ("accel_limit_mps2", "jerk_limit_mps3")}
+    """The entry without its limits and authority (what ``limits=False`` simulates)."""
+    drop = ("accel_limit_mps2", "jerk_limit_mps3", *AUTHORITY_KEYS)
+    return {k: v for k, v in entry.items() if k not in drop}

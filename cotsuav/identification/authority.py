@@ -1,0 +1,150 @@
+"""The first order behind the vehicle's own acceleration authority, led by the steps.
+
+Beyond the paper. Where no command shaping is found (:mod:`.limits`), a large step can still
+be slower than the linear part: the stabilizer saturates its actuators. A heavy vehicle
+climbs no faster than its spare thrust allows and descends no faster than gravity less its
+least thrust, so the bound differs up and down (PX4 SIH at 1.5 kg, ``MPC_Z_VEL_P_ACC=6``:
+climbs at about 2.3 m/s^2 where its first order asks 7.5, brakes at 7-9 m/s^2 where it
+asks 15-20). :mod:`.hammerstein` simulates it as the first order's own state rate clipped
+(``authority_up_mps2``, ``authority_down_mps2``).
+
+:func:`fit_authority` fits the first order and both bounds together on the sines and the
+steps, the steps' residuals weighed :data:`~.slow_pair.STEP_LEAD` times (as the led fits of
+:mod:`.steps_led` and :mod:`.slow_pair`), the bounds as logs, from the steps' own peak
+accelerations. A bound is searched only in a direction the steps' commands jump in (by at
+least :data:`DIRECTION_SHARE` of their largest jump): a campaign of steps up from rest says
+nothing of how fast the vehicle can slow down, and the built-in vehicle's, without one,
+was explained by a "bound" of 0.76 m/s^2 down shaping its small overshoot. A bound is kept
+only where the steps ride on it: their peak acceleration that way at least :data:`REACHED`
+times it (a saturated first order's acceleration is its bound while saturated); one the
+fit runs to the top of its search (:data:`UNREACHED_PEAKS` times the peak) is not reached.
+The bounds must also explain the steps: with them the steps' squared error is below
+:data:`BOUND_GAIN` times that of the same first order led by the steps without them (on the
+built-in vehicle, linear, the led first order alone cut its x steps' error 7 x and a bound
+of 8.9 m/s^2 rode on it); the identification then keeps the fit where its step error is
+below :data:`~.identify.STEP_ORDER_GAIN` times the chosen structure's.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from .bootstrap import Linearized
+from .entry import linear_entry
+from .fit import Fit, bounds, pack, sine_residual, unpack
+from .hammerstein import AUTHORITY_KEYS
+from .slow_pair import FIT_TOL, STEP_LEAD, StepData, run_groups, step_residuals
+
+#: The bounds are searched from this many times the steps' peak acceleration (each way) ...
+LOWEST_PEAKS = 0.3
+#: ... up to this many: a bound fitted within :data:`AT_TOP` of it (in log) is not reached.
+UNREACHED_PEAKS = 6.0
+AT_TOP = 0.05
+#: A direction's bound is searched where the commands jump that way by this share of the
+#: largest jump, and kept where the steps' peak that way is at least REACHED times it.
+DIRECTION_SHARE = 0.25
+REACHED = 0.75
+#: The bounds kept must bring the steps' squared error below this share of the same first
+#: order's led by the steps without them (one bound or two: what the saturation explains).
+BOUND_GAIN = 0.9
+#: The starting bounds, as multiples of the peaks (a saturated first order's output peaks
+#: at its bound; a little above it the fit starts on the right side of a flat valley).
+START_PEAKS = 1.2
+
+
+def step_peaks(data: list[StepData]) -> tuple[float, float]:
+    """The steps' largest rising and falling accelerations (m/s^2), from their velocities
+    on the coarse grid (central differences of a 3-point mean: the peak of a ramp, not of
+    its noise)."""
+    up = down = 0.0
+    for d in data:
+        v = np.convolve(d.rel, np.ones(3) / 3, mode="valid")
+        if len(v) < 3:
+            continue
+        a = np.gradient(v, float(d.t[1] - d.t[0]))
+        up, down = max(up, float(a.max())), max(down, float(-a.min()))
+    return up, down
+
+
+def step_jumps(data: list[StepData]) -> tuple[float, float]:
+    """The steps' largest command jumps up and down (m/s, both positive)."""
+    jumps = np.concatenate([np.diff(d.cmd) for d in data])
+    return float(max(jumps.max(initial=0.0), 0.0)), float(max(-jumps.min(initial=0.0), 0.0))
+
+
+def fit_authority(
+    fit: Fit,
+    data: list[StepData],
+    sines: tuple[np.ndarray, np.ndarray, np.ndarray],
+    limits: dict | None = None,
+) -> tuple[Fit, dict] | None:
+    """``fit`` (a first order) fitted again with the authority up and down on the sines
+    ``(omega, log_h, weight)`` and the step runs ``data`` (module docstring), through the
+    command ``limits`` if any (``accel_limit_mps2`` alone: a rate limit).
+
+    Returns
+    -------
+    (Fit, dict) or None
+        The refit (its ``linearized`` carrying the bounds, for the bootstrap) and the axis
+        entry's ``authority_up_mps2`` / ``authority_down_mps2`` (m/s^2, None: not searched
+        or not reached); None for another structure, for steps that show no acceleration, or
+        where neither bound is reached.
+    """
+    if fit.structure != "first_order" or not data:
+        return None
+    limits = {k: v for k, v in (limits or {}).items() if v is not None}
+    if limits.get("jerk_limit_mps3") is not None:
+        return None  # its lag lives in the linear part, which is then no first order
+    peaks = np.array(step_peaks(data))
+    jumps = np.array(step_jumps(data))
+    ways = np.flatnonzero((jumps >= DIRECTION_SHARE * jumps.max()) & (peaks > 0))
+    if not len(ways):
+        return None
+    keys = tuple(AUTHORITY_KEYS[i] for i in ways)
+    sine_f = sine_residual(fit.structure, *sines)
+    lo, hi = (np.array(b, dtype=float) for b in bounds(fit.structure))
+    n = len(lo)
+    x0 = np.clip(pack(fit.structure, fit.params), lo + 1e-9, hi - 1e-9)
+    top = np.log(UNREACHED_PEAKS * peaks[ways])
+    lo = np.append(lo, np.log(LOWEST_PEAKS * peaks[ways]))
+    hi = np.append(hi, top)
+    start = np.append(x0, np.log(START_PEAKS * peaks[ways]))
+
+    def entry(x: np.ndarray) -> dict:
+        e = linear_entry(Fit(fit.structure, unpack(fit.structure, x[:n]), 0.0), limits)
+        e.update(zip(keys, np.exp(x[n:]).tolist(), strict=True))
+        return e
+
+    def f(x: np.ndarray) -> np.ndarray:
+        return np.concatenate([sine_f(x[:n]), STEP_LEAD * step_residuals(entry(x), data)])
+
+    # The same first order led by the steps without bounds: what the bounds must beat.
+    led = least_squares(
+        lambda x: f(np.append(x, top)),
+        x0,
+        bounds=(lo[:n], hi[:n]),
+        diff_step=1e-3,
+        ftol=FIT_TOL,
+        xtol=FIT_TOL,
+    )
+    start[:n] = led.x
+    res = least_squares(f, start, bounds=(lo, hi), diff_step=1e-3, ftol=FIT_TOL, xtol=FIT_TOL)
+    fitted = np.exp(res.x[n:])
+    reached = (res.x[n:] < top - AT_TOP) & (peaks[ways] >= REACHED * fitted)
+    if not reached.any():
+        return None
+    values = dict.fromkeys(AUTHORITY_KEYS)
+    values.update({k: float(v) for k, v, r in zip(keys, fitted, reached, strict=True) if r})
+    kept = {k: v for k, v in values.items() if v is not None}
+    res.x[n:] = np.where(reached, res.x[n:], top)
+    steps_with = step_residuals(entry(res.x) | kept, data)
+    steps_without = step_residuals(entry(np.append(led.x, top)), data)
+    if np.sum(steps_with**2) >= BOUND_GAIN * np.sum(steps_without**2):
+        return None  # the bounds do not explain the steps: the lead alone does as well
+    groups = run_groups(len(sines[0]), data)
+    lin = Linearized(res.x, n, res.fun, np.asarray(res.jac), groups, len(sines[0]), lo, hi, keys)
+    sine_mse = float(np.mean(sine_f(res.x[:n]) ** 2) * 2)  # real and imaginary parts
+    params = {k: float(v) for k, v in unpack(fit.structure, res.x[:n]).items()}
+    refit = Fit(fit.structure, params, sine_mse, fit.fixed, lin)
+    return refit, values

@@ -1,0 +1,131 @@
+"""The vehicle's own acceleration authority: simulated in the whole-axis chain, fitted where
+no command shaping is found (cotsuav.identification.authority)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cotsuav.dataset import iter_runs, read_dataset
+from cotsuav.errors import ModelError
+from cotsuav.experiments import Campaign, acquire
+from cotsuav.identification import ModelIdentifier
+from cotsuav.identification.hammerstein import simulate_axis
+from cotsuav.validation import validate
+
+DATA = Path(__file__).parent / "data"
+FIRST = {"num": [0.95], "den": [0.15, 1.0], "gain": 0.95, "delay_s": 0.05}
+
+
+def test_a_saturated_first_order_rises_and_falls_at_its_bounds_then_is_the_first_order():
+    dt = 0.01
+    t = np.arange(0.0, 6.0, dt)
+    u = np.where(t >= 1.0, 2.0, 0.0) - np.where(t >= 3.5, 3.0, 0.0)  # 0 -> 2 -> -1 m/s
+    free = simulate_axis(FIRST, t, u)
+    assert np.array_equal(simulate_axis({**FIRST, "authority_up_mps2": None}, t, u), free)
+    y = simulate_axis({**FIRST, "authority_up_mps2": 2.5, "authority_down_mps2": 8.0}, t, u)
+    a = np.diff(y) / dt
+    assert a.max() == pytest.approx(2.5, rel=1e-9) and a.min() == pytest.approx(-8.0, rel=1e-9)
+    # the climb rides its bound until the first order asks less, (1.9 - x) / 0.15 s < 2.5:
+    # (1.9 - 2.5 * 0.15) / 2.5 = 0.61 s ...
+    rising = (t > 1.0) & (t < 3.5)
+    assert np.sum(np.isclose(a[rising[:-1]], 2.5)) * dt == pytest.approx(0.61, abs=0.015)
+    # ... then ends on the first order's exponential: the same decay, later
+    late = (t > 2.5) & (t < 3.5)
+    gap = 1.9 - y[late]
+    assert np.allclose(np.diff(np.log(gap)) / dt, -1 / 0.15, rtol=1e-6)
+    assert np.all(np.abs(free - y) <= 1.9 + 1e-9) and np.max(np.abs(free - y)) > 0.5
+
+
+def test_an_authority_needs_a_first_order_and_positive_bounds():
+    t = np.arange(0.0, 2.0, 0.02)
+    u = np.ones_like(t)
+    second = {"num": [1.0], "den": [0.1, 0.6, 1.0], "gain": 1.0, "authority_up_mps2": 2.0}
+    with pytest.raises(ModelError, match="first-order"):
+        simulate_axis(second, t, u)
+    with pytest.raises(ModelError, match="positive"):
+        simulate_axis({**FIRST, "authority_down_mps2": -1.0}, t, u)
+    lagged = {**FIRST, "accel_limit_mps2": 2.0, "jerk_limit_mps3": 5.0, "authority_up_mps2": 3.0}
+    with pytest.raises(ModelError, match="jerk"):
+        simulate_axis(lagged, t, u)
+
+
+def _thrust_bound_campaign(seed: int = 3):
+    """The autopilot campaign's commands flown by a saturating first order (K 0.95, tau
+    0.15 s, dead time 0.05 s, up 2.5 and down 8 m/s^2) with 2 cm/s of noise."""
+    truth = {**FIRST, "authority_up_mps2": 2.5, "authority_down_mps2": 8.0}
+    df = acquire(Campaign.for_autopilot(axes=("z",)), vehicle="builtin", seed=0)
+    rng = np.random.default_rng(seed)
+    for r in iter_runs(df):
+        rows = df["run"] == r.run
+        y = simulate_axis(truth, r.t, r.cmd, y0=0.95 * r.cmd[0])
+        df.loc[rows, "vel"] = y + 0.02 * rng.standard_normal(len(y))
+    return df
+
+
+def test_a_thrust_bound_vehicle_gets_its_bounds_and_its_first_order_back():
+    df = _thrust_bound_campaign()
+    model = ModelIdentifier(n_bootstrap=0).fit(df).model_
+    e = model["axes"]["z"]
+    assert e["structure"] == "first_order" and e["accel_limit_mps2"] is None
+    assert e["authority_up_mps2"] == pytest.approx(2.5, rel=0.05)
+    assert e["authority_down_mps2"] == pytest.approx(8.0, rel=0.1)
+    assert e["gain"] == pytest.approx(0.95, rel=0.02)
+    assert e["time_constant_s"] == pytest.approx(0.15, rel=0.1)
+    v = validate(model, df)[0]["axes"]["z"]
+    assert v["mean_mapd_pct"] <= 1.5
+    linear = {**e, "authority_up_mps2": None, "authority_down_mps2": None}
+    assert validate({"axes": {"z": linear}}, df)[0]["axes"]["z"]["mean_mapd_pct"] > 3.0
+
+
+def test_the_linear_built_in_vehicle_takes_no_authority():
+    # Steps of 1-5 m/s on a linear vehicle: the first order led by its steps explains them
+    # and a bound riding on it (8.9 m/s^2 on x) explains nothing more.
+    model = ModelIdentifier(n_bootstrap=0).fit(acquire(Campaign(), seed=0)).model_
+    for axis, e in model["axes"].items():
+        assert e.get("authority_up_mps2") is None and e.get("authority_down_mps2") is None, axis
+
+
+def test_px4_sih_thrust_bound_z_validates_with_its_authority_and_its_intervals_hold():
+    # Recorded by `acquire` on PX4 SIH with mass_kg=1.5, MPC_Z_VEL_P_ACC=6, quick z (its
+    # sines, the 1-1.25 m/s steps out and back and the reversal): it climbs at about 2.5 m/s^2
+    # and brakes at 8-9 where its first order asks 7.5 and 15-20; no command shaping is found.
+    # Without the authority z validated at 7.2 / 11.4 % (the reversal run 11.4 %).
+    df = read_dataset(DATA / "px4_sih_z_thrust_bound.parquet")
+    model = ModelIdentifier(n_bootstrap=100).fit(df).model_
+    e = model["axes"]["z"]
+    assert e["accel_limit_mps2"] is None
+    assert 2.0 <= e["authority_up_mps2"] <= 3.3  # its climbs' peaks: 3.2 m/s^2
+    assert 6.5 <= e["authority_down_mps2"] <= 10.0  # its brakes' peaks: 9.0 m/s^2
+    v = validate(model, df)[0]["axes"]["z"]
+    assert v["mean_mapd_pct"] <= 4.0 and v["max_mapd_pct"] <= 5.0
+    for key in ("authority_up_mps2", "authority_down_mps2", "gain", "time_constant_s"):
+        lo, hi = e["ci95"][key]
+        assert lo <= e[key] <= hi and hi - lo < 0.5 * e[key], key
+
+
+def test_the_design_brakes_within_the_authority_and_the_floor_fits_it():
+    from cotsuav.control.design import PROFILES, design_smc
+    from cotsuav.identification.model_file import paper_model
+    from cotsuav.report.tables import authority_cell
+    from cotsuav.validation.floor import run_floor
+
+    model = paper_model()
+    plain = design_smc(model)["profiles"]["unladen"]["z"]["a_brake"]
+    model["axes"]["z"].update(accel_limit_mps2=4.0, authority_up_mps2=2.5)
+    braked = design_smc(model)["profiles"]["unladen"]["z"]["a_brake"]
+    assert braked == pytest.approx(PROFILES["unladen"].f_brake * 2.5) and braked != plain
+    assert authority_cell(model["axes"]["z"]) == "2.50 / -"
+    # a run's own chain fits the authority too: a run flown with a lower climb bound
+    df = _thrust_bound_campaign()
+    run = next(r for r in iter_runs(df) if r.run == "z-step-1.25")
+    slower = {**FIRST, "authority_up_mps2": 2.0, "authority_down_mps2": 8.0}
+    run = replace(run, vel=simulate_axis(slower, run.t, run.cmd, y0=0.95 * run.cmd[0]))
+    given = {**FIRST, "structure": "first_order", "time_constant_s": 0.15}
+    given.update(authority_up_mps2=2.5, authority_down_mps2=8.0)
+    floor = run_floor(given, run)
+    assert floor["floor_fit"]["authority_up_mps2"] == pytest.approx(2.0, rel=0.02)
+    assert floor["floor_mapd_pct"] < 0.2
