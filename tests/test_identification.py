@@ -78,9 +78,7 @@ def test_the_steps_overrule_the_sines_order_when_they_prefer_the_other():
     g = g[g["axis"] == "z"]
     steps = [r for r in iter_runs(df) if r.axis == "z" and r.kind == "step"]
     full = fit_candidates(*_arrays(g), dipole=False)
-    chosen, errors, authority = _dipole_by_steps(
-        full["first_order"], full, _arrays(g), steps, {}
-    )
+    chosen, errors, authority = _dipole_by_steps(full["first_order"], full, _arrays(g), steps, {})
     assert authority == {}  # linear: no bound explains its steps better than their lead
     assert chosen.structure == "second_order"
     assert errors["second_order"] < STEP_ORDER_GAIN * errors["first_order"]
@@ -92,9 +90,7 @@ def test_the_steps_overrule_the_sines_order_when_they_prefer_the_other():
     g = g[g["axis"] == "z"]
     steps = [r for r in iter_runs(df) if r.axis == "z" and r.kind == "step"]
     full = fit_candidates(*_arrays(g), dipole=False)
-    chosen, errors, authority = _dipole_by_steps(
-        full["first_order"], full, _arrays(g), steps, {}
-    )
+    chosen, errors, authority = _dipole_by_steps(full["first_order"], full, _arrays(g), steps, {})
     assert authority == {}  # linear: no bound explains its steps better than their lead
     assert chosen.structure == "first_order"
     assert errors["second_order"] >= STEP_ORDER_GAIN * errors["first_order"]

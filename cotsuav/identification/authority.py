@@ -18,7 +18,9 @@ was explained by a "bound" of 0.76 m/s^2 down shaping its small overshoot. A bou
 only where the steps ride on it: their peak acceleration that way at least :data:`REACHED`
 times it (a saturated first order's acceleration is its bound while saturated); one the
 fit runs to the top of its search (:data:`UNREACHED_PEAKS` times the peak) is not reached.
-The bounds must also explain the steps: with them the steps' squared error is below
+The bounded fit is tried only where some step is slower than the first order led by the
+steps without bounds asks, its peak acceleration that way below :data:`SATURATED` of the
+lead's. The bounds must also explain the steps: with them the steps' squared error is below
 :data:`BOUND_GAIN` times that of the same first order led by the steps without them (on the
 built-in vehicle, linear, the led first order alone cut its x steps' error 7 x and a bound
 of 8.9 m/s^2 rode on it); the identification then keeps the fit where its step error is
@@ -33,7 +35,7 @@ from scipy.optimize import least_squares
 from .bootstrap import Linearized
 from .entry import linear_entry
 from .fit import Fit, bounds, pack, sine_residual, unpack
-from .hammerstein import AUTHORITY_KEYS
+from .hammerstein import AUTHORITY_KEYS, simulate_runs
 from .slow_pair import FIT_TOL, STEP_LEAD, StepData, run_groups, step_residuals
 
 #: The bounds are searched from this many times the steps' peak acceleration (each way) ...
@@ -45,6 +47,9 @@ AT_TOP = 0.05
 #: largest jump, and kept where the steps' peak that way is at least REACHED times it.
 DIRECTION_SHARE = 0.25
 REACHED = 0.75
+#: The bounds are fitted only where the steps' peak acceleration some way is below this share
+#: of what the first order led by the steps asks there (the built-in vehicle: 0.9 and up).
+SATURATED = 0.8
 #: The bounds kept must bring the steps' squared error below this share of the same first
 #: order's led by the steps without them (one bound or two: what the saturation explains).
 BOUND_GAIN = 0.9
@@ -53,13 +58,13 @@ BOUND_GAIN = 0.9
 START_PEAKS = 1.2
 
 
-def step_peaks(data: list[StepData]) -> tuple[float, float]:
+def step_peaks(data: list[StepData], rels: list[np.ndarray] | None = None) -> tuple[float, float]:
     """The steps' largest rising and falling accelerations (m/s^2), from their velocities
     on the coarse grid (central differences of a 3-point mean: the peak of a ramp, not of
-    its noise)."""
+    its noise); ``rels``: other velocities on the same grids (a model's)."""
     up = down = 0.0
-    for d in data:
-        v = np.convolve(d.rel, np.ones(3) / 3, mode="valid")
+    for i, d in enumerate(data):
+        v = np.convolve(d.rel if rels is None else rels[i], np.ones(3) / 3, mode="valid")
         if len(v) < 3:
             continue
         a = np.gradient(v, float(d.t[1] - d.t[0]))
@@ -129,6 +134,14 @@ def fit_authority(
         xtol=FIT_TOL,
     )
     start[:n] = led.x
+    # No step slower than the lead asks, by SATURATED: nothing for a bound to explain (and
+    # the bounded fit, a Python step per sample, is the costly part)
+    e_led = entry(np.append(led.x, top))
+    sims = simulate_runs(e_led, [(d.t, d.cmd, e_led["gain"] * d.start_cmd) for d in data])
+    rels = [sim - e_led["gain"] * d.start_cmd for d, sim in zip(data, sims, strict=True)]
+    asked = np.array(step_peaks(data, rels))[ways]
+    if np.all(peaks[ways] >= SATURATED * asked):
+        return None
     res = least_squares(f, start, bounds=(lo, hi), diff_step=1e-3, ftol=FIT_TOL, xtol=FIT_TOL)
     fitted = np.exp(res.x[n:])
     reached = (res.x[n:] < top - AT_TOP) & (peaks[ways] >= REACHED * fitted)
