@@ -206,7 +206,11 @@ class ModelIdentifier:
         if self.method == "default":
             groups = {("x+y" if shared and a in "xy" else a) for a in axes}
             for name in sorted(groups):
-                final = self._limits(df, name, self._to_bootstrap[name][0]) if self.limits else None
+                # where the vehicle's authority stands in for a shaper none was found for, the
+                # limits stay the first estimate's (a jerk limit would hold a lag the first
+                # order behind the authority does not have)
+                again = self.limits and not self._authority.get(name)
+                final = self._limits(df, name, self._to_bootstrap[name][0]) if again else None
                 bs = self._bootstrap(name)  # once per group: x and y share one when pooled
                 for axis in name.split("+"):
                     if final is not None:
@@ -407,7 +411,7 @@ def _zero_starts(second: Fit) -> list[dict[str, float]]:
 
 def _limit_keys(entry: dict) -> dict:
     """The limit fields of an entry."""
-    prefixes = ("accel_limit", "jerk_limit", "limits_")
+    prefixes = ("accel_limit", "jerk_limit", "limits_", "authority_")
     return {k: v for k, v in entry.items() if k.startswith(prefixes)}
 
 
