@@ -13,7 +13,7 @@ from cotsuav.dataset import iter_runs, read_dataset
 from cotsuav.errors import ModelError
 from cotsuav.experiments import Campaign, acquire
 from cotsuav.identification import ModelIdentifier
-from cotsuav.identification.hammerstein import simulate_axis
+from cotsuav.identification.hammerstein import simulate_axis, simulate_runs
 from cotsuav.validation import validate
 
 DATA = Path(__file__).parent / "data"
@@ -51,6 +51,15 @@ def test_an_authority_needs_a_first_order_and_positive_bounds():
     lagged = {**FIRST, "accel_limit_mps2": 2.0, "jerk_limit_mps3": 5.0, "authority_up_mps2": 3.0}
     with pytest.raises(ModelError, match="jerk"):
         simulate_axis(lagged, t, u)
+    up3 = {**FIRST, "authority_up_mps2": 3.0}
+    with pytest.raises(ModelError, match="jerk"):  # the same limits given per run
+        simulate_runs(up3, [(t, u, 0.0)], accel=np.array([2.0]), jerk=np.array([5.0]))
+    # behind a 2 m/s^2 rate limit the first order never asks 3: the bound is idle
+    behind = [simulate_runs(e, [(t, u, 0.0)], accel=np.array([2.0]))[0] for e in (up3, FIRST)]
+    assert np.allclose(behind[0], behind[1], rtol=0, atol=1e-12)
+    # ... and a bound below the limiter's rate is what the velocity rises at
+    slow = simulate_runs({**FIRST, "authority_up_mps2": 1.5}, [(t, u, 0.0)], accel=np.array([2.0]))
+    assert np.max(np.diff(slow[0])) / 0.02 == pytest.approx(1.5, rel=1e-9)
 
 
 def _thrust_bound_campaign(seed: int = 3):

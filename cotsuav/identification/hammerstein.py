@@ -235,11 +235,13 @@ def _simulate_grid(
     num = np.asarray(entry["num"], dtype=float) / gain
     den = np.asarray(entry["den"], dtype=float)
     up, down = axis_authority(entry)
+    lag = shaper_lag(entry, a_arr, j_arr)
     if up is not None or down is not None:
+        if lag is not None:  # limits given per run (a limit fit's candidates) with a jerk
+            raise ModelError("an authority takes no jerk limit whose lag its linear part holds")
         y = _saturated_first_order(num, den, dt, ref, y0, up, down)
         return _delay(y, float(entry.get("delay_s") or 0.0) / dt, y0)
     y = _lti(num, den, dt, ref, y0)
-    lag = shaper_lag(entry, a_arr, j_arr)
     if lag is not None:  # G (1 + lag s): the shaper's own small-signal lag divided out
         if len(np.trim_zeros(num, "f")) >= len(np.trim_zeros(den, "f")):
             raise ModelError("the limiter's lag cannot be divided out of a biproper linear part")
