@@ -149,10 +149,14 @@ def fit_authority(
         return None
     values = dict.fromkeys(AUTHORITY_KEYS)
     values.update({k: float(v) for k, v, r in zip(keys, fitted, reached, strict=True) if r})
-    kept = {k: v for k, v in values.items() if v is not None}
-    res.x[n:] = np.where(reached, res.x[n:], top)
-    steps_with = step_residuals(entry(res.x) | kept, data)
-    steps_without = step_residuals(entry(np.append(led.x, top)), data)
+    # the step residuals of both least squares are their residuals after the sines'
+    m = len(sine_f(led.x))
+    steps_without = led.fun[m:] / STEP_LEAD
+    if reached.all():
+        steps_with = res.fun[m:] / STEP_LEAD
+    else:  # a bound not reached is none: simulated at the top of its search, as reported
+        res.x[n:] = np.where(reached, res.x[n:], top)
+        steps_with = step_residuals(entry(res.x), data)
     if np.sum(steps_with**2) >= BOUND_GAIN * np.sum(steps_without**2):
         return None  # the bounds do not explain the steps: the lead alone does as well
     groups = run_groups(len(sines[0]), data)
