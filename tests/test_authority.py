@@ -16,6 +16,8 @@ from cotsuav.identification import ModelIdentifier
 from cotsuav.identification.hammerstein import simulate_axis, simulate_runs
 from cotsuav.validation import validate
 
+from .flown import campaign_flown_by
+
 DATA = Path(__file__).parent / "data"
 FIRST = {"num": [0.95], "den": [0.15, 1.0], "gain": 0.95, "delay_s": 0.05}
 
@@ -66,13 +68,7 @@ def _thrust_bound_campaign(seed: int = 3):
     """The autopilot campaign's commands flown by a saturating first order (K 0.95, tau
     0.15 s, dead time 0.05 s, up 2.5 and down 8 m/s^2) with 2 cm/s of noise."""
     truth = {**FIRST, "authority_up_mps2": 2.5, "authority_down_mps2": 8.0}
-    df = acquire(Campaign.for_autopilot(axes=("z",)), vehicle="builtin", seed=0)
-    rng = np.random.default_rng(seed)
-    for r in iter_runs(df):
-        rows = df["run"] == r.run
-        y = simulate_axis(truth, r.t, r.cmd, y0=0.95 * r.cmd[0])
-        df.loc[rows, "vel"] = y + 0.02 * rng.standard_normal(len(y))
-    return df
+    return campaign_flown_by(truth, "z", noise_mps=0.02, seed=seed)
 
 
 def test_a_thrust_bound_vehicle_gets_its_bounds_and_its_first_order_back():

@@ -29,13 +29,16 @@ def _identified(name: str, axis: str) -> tuple[dict, dict]:
     return model["axes"][axis], validate(model, df)[0]["axes"][axis]
 
 
-def test_arducopter_sitl_z_the_steps_choose_the_second_order_then_the_led_first_order():
+def test_arducopter_sitl_z_the_steps_choose_the_second_order_the_led_first_order_the_loop():
     # Recorded by `acquire` on ArduCopter SITL at its defaults (Campaign.for_autopilot quick,
     # z only). Its sines peak at 1.09 near 2 rad/s with little phase lag below: neither order
     # fits them closely, and held out they prefer the second order by less than the margin.
     # The steps choose the second order; the first order they lead, fitted with the limits
-    # (steps_led), has a step error below LED_OVER_ORDER_GAIN times its and is kept. With the
-    # limits held it cut it 2.0 x, was not kept, and the second order validated at 3.9 / 4.2 %.
+    # (steps_led), has a step error below LED_OVER_ORDER_GAIN times its (with the limits held
+    # it cut it 2.0 x, and the second order validated at 3.9 / 4.2 %); the led first order
+    # validated at 3.3 / 4.0 %. The tracking loop led by the steps cuts the led first order's
+    # step error 14 x: ArduCopter's position controller (kp 1.03 1/s for PSC_POSZ_P 1) behind
+    # the shaper's lag (0.24 s, a / j 0.22 s).
     path = DATA / "arducopter_sitl_z_quick.parquet"
     df = read_dataset(path)
     model = _model(df)
@@ -44,30 +47,37 @@ def test_arducopter_sitl_z_the_steps_choose_the_second_order_then_the_led_first_
     assert cv["second_order"] > 0.8 * cv["first_order"]  # the sines alone would keep the first
     assert err["second_order"] < 0.9 * err["first_order"]  # the steps choose the second
     assert err["steps_led"] < LED_OVER_ORDER_GAIN * err["second_order"]
-    assert e["structure"] == "first_order"
+    assert err["tracking_loop"] < 0.2 * err["steps_led"]
+    assert e["structure"] == "tracking_loop"
+    assert e["position_gain_1_s"] == pytest.approx(1.0, rel=0.1)  # PSC_POSZ_P
+    lag = e["accel_limit_mps2"] / e["jerk_limit_mps3"]
+    assert e["reference_lag_s"] == pytest.approx(lag, rel=0.15)
     v = validate(model, df)[0]["axes"]["z"]
-    assert v["mean_mapd_pct"] <= 3.6 and v["max_mapd_pct"] <= 4.2  # second order: 3.9 / 4.2
+    assert v["mean_mapd_pct"] <= 1.6 and v["max_mapd_pct"] <= 2.0  # led first order 3.3 / 4.0
     assert e["gain"] == pytest.approx(0.99, rel=0.05)  # its steps settle at 0.99
     assert e["accel_limit_mps2"] == pytest.approx(1.0, rel=0.06)  # WPNAV_ACCEL_Z (was 1.08)
 
 
-def test_arducopter_sitl_slow_tune_z_takes_the_zero_and_validates():
+def test_arducopter_sitl_slow_tune_z_the_zero_then_the_tracking_loop_validate():
     # Recorded by `acquire` on ArduCopter SITL with WPNAV_ACCEL_Z=50 (and WPNAV_ACCEL=100,
     # PSC_JERK_XY=2, 3 m/s wind, turbulence 0.5, 4 kg), z only. The 0.5 m/s^2 limit gates the
     # sines above 1.33 rad/s; below, the response peaks at 1.12 with 9 deg of lag: the second
-    # order followed it with zeta 0.17 and its steps rang (7.1 / 8.7 % MAPD).
+    # order followed it with zeta 0.17 and its steps rang (7.1 / 8.7 % MAPD). The second order
+    # with a zero validated at 3.5 / 4.9 %; the tracking loop led by the steps at 1.7 / 2.45 %.
     df = read_dataset(DATA / "arducopter_sitl_z_slow_tune.parquet")
     model = _model(df)
     e = model["axes"]["z"]
-    assert e["structure"] == "second_order_zero"
     assert e["step_error"]["second_order_zero"] < 0.9 * e["step_error"]["second_order"]
+    assert e["step_error"]["tracking_loop"] < 0.2 * e["step_error"]["second_order_zero"]
+    assert e["structure"] == "tracking_loop"
     report = validate(model, df, floor=True)[0]
     v = report["axes"]["z"]
-    assert v["mean_mapd_pct"] <= 5.0 and v["max_mapd_pct"] <= 10.0
+    assert v["mean_mapd_pct"] <= 2.0 and v["max_mapd_pct"] <= 3.0
+    fields = {"accel_lag_s", "velocity_gain_1_s", "position_gain_1_s", "reference_lag_s"}
     for run in report["runs"]:  # the floor refits this structure's own fields, run by run
         own = run["floor_fit"]
-        assert {"damping", "natural_frequency_rad_s", "zero_time_constant_s"} <= set(own)
-        assert 0.05 < own["damping"] < 0.95 and 2.0 < own["natural_frequency_rad_s"] < 8.0
+        assert fields <= set(own) and own["accel_lag_s"] * own["position_gain_1_s"] < 1.0
+    assert v["mean_floor_mapd_pct"] < v["mean_mapd_pct"]
     assert e["accel_limit_mps2"] == pytest.approx(0.5, rel=0.2)  # WPNAV_ACCEL_Z / 100
 
 
@@ -199,15 +209,19 @@ def test_arducopter_sitl_x_through_its_limiter_is_led_by_its_steps():
     # wind from 45 deg), quick x/z, its x runs. The first order from the sines (K 0.953,
     # d 0.147 s) and the limits fitted holding it validated at 4.3 / 4.7 % where one first
     # order fitted to all three steps left 0.8 %: refitted led by the steps through the limiter,
-    # its gain is the position-holding loop's 1 and the steps validate at 1.6 %.
+    # its gain is the position-holding loop's 1 and the steps validate at 1.6 %. The tracking
+    # loop led by them (velocity gain 2.03 1/s for PSC_VELXY_P 2, the reference lag 1.0 s for
+    # a / j 0.95 s) halves that refit's step error: 0.95 / 1.1 -> 0.7 / 0.8 %.
     e, v = _identified("arducopter_sitl_x_fast_tune", "x")
-    assert e["structure"] == "first_order"
+    assert e["structure"] == "tracking_loop"
     assert e["step_error"]["steps_led"] < 0.5 * e["step_error"]["first_order"]
+    assert e["step_error"]["tracking_loop"] < 0.9 * e["step_error"]["steps_led"]
+    assert e["velocity_gain_1_s"] == pytest.approx(2.0, rel=0.1)  # PSC_VELXY_P
     assert e["gain"] == pytest.approx(1.0, abs=0.02)
     # fitted with the linear part (steps_led): 4.66; held while it was refitted, 4.19
     assert e["accel_limit_mps2"] == pytest.approx(5.0, rel=0.1)  # WPNAV_ACCEL 500 cm/s^2
     assert e["jerk_limit_mps3"] == pytest.approx(5.0, rel=0.2)  # PSC_JERK_XY (was 0.5)
-    assert v["mean_mapd_pct"] <= 2.5 and v["max_mapd_pct"] <= 3.0
+    assert v["mean_mapd_pct"] <= 0.85 and v["max_mapd_pct"] <= 1.0  # led first order 0.95 / 1.1
 
 
 def test_arducopter_sitl_limiter_lag_is_held_within_the_linear_parts():
@@ -234,18 +248,19 @@ def test_arducopter_sitl_led_first_order_replaces_the_second_order_it_beats_by_f
     # Recorded by `acquire` on ArduCopter SITL with WPNAV_ACCEL=450, PSC_JERK_XY=5, mass 2.5 kg,
     # 5 m/s wind from 30 deg, turbulence 0.8, quick x/y/z with the 2, 3 and 4.5 m/s x/y steps;
     # its x/y runs. The steps chose the second order (10 % under the first), which validated
-    # at 3.2-3.3 %; the first order led by the steps cuts that order's step error 3.5 x.
+    # at 3.2-3.3 %; the first order led by the steps cuts that order's step error 3.5 x
+    # (1.1 / 1.2 %, 0.9 / 1.05 %), and the tracking loop led by them a little more.
     df = read_dataset(DATA / "arducopter_sitl_xy_big_step.parquet")
     model = _model(df)
     scores = validate(model, df)[0]["axes"]
     e = model["axes"]["x"]
-    assert model["xy_shared"] and e["structure"] == "first_order"
+    assert model["xy_shared"] and e["structure"] == "tracking_loop"
     assert e["step_error"]["steps_led"] < 0.4 * e["step_error"]["second_order"]
     assert e["step_error"]["second_order"] < 0.9 * e["step_error"]["first_order"]
     assert e["accel_limit_mps2"] == pytest.approx(4.5, rel=0.1)  # WPNAV_ACCEL 450 cm/s^2
     assert e["jerk_limit_mps3"] == pytest.approx(5.0, rel=0.2)  # PSC_JERK_XY
     for axis in ("x", "y"):
-        assert scores[axis]["mean_mapd_pct"] <= 2.0 and scores[axis]["max_mapd_pct"] <= 2.0
+        assert scores[axis]["mean_mapd_pct"] <= 1.0 and scores[axis]["max_mapd_pct"] <= 1.2
 
 
 def test_arducopter_sitl_z_limit_barely_reached_is_still_searched_for():
@@ -292,34 +307,36 @@ def test_arducopter_sitl_x_limits_fitted_with_the_linear_part_read_the_configure
     # 3 m/s wind from 80 deg, turbulence 0.3), quick, its x runs with the campaign's 2, 3 and
     # 4.5 m/s steps. The limits fitted holding the linear part, and the linear part refitted
     # holding them, stopped at tau 0.945 s, 5.29 m/s^2 and 5.3 m/s^3 (-12 %); fitted together
-    # (steps_led), tau 1.02 s, 6.14 and 6.1.
+    # (steps_led), tau 1.02 s, 6.14 and 6.1. The tracking loop led by the steps keeps them
+    # (its reference lag, 1.02 s, is the first order's tau: the loop has no mean lag).
     e, v = _identified("arducopter_sitl_x_high_accel", "x")
-    assert e["structure"] == "first_order"
+    assert e["structure"] == "tracking_loop"
     assert e["accel_limit_mps2"] == pytest.approx(6.0, rel=0.06)  # WPNAV_ACCEL 600 cm/s^2
     assert e["jerk_limit_mps3"] == pytest.approx(6.0, rel=0.1)  # PSC_JERK_XY
     assert e["time_constant_s"] == pytest.approx(1.02, abs=0.04)
-    assert v["mean_mapd_pct"] <= 1.5 and v["max_mapd_pct"] <= 2.0
+    assert v["mean_mapd_pct"] <= 1.0 and v["max_mapd_pct"] <= 1.25  # led first order 1.15 / 1.5
 
 
-def test_the_led_first_orders_intervals_are_its_own_and_hold_it():
+def test_the_led_fits_intervals_are_their_own_and_hold_them():
     # The led first order's intervals were the sines' bootstrap, centred on their own first
     # order: K 1.013 against 0.90-0.99, tau 0.99 s against 0.80-0.94 s on this flight. Now
-    # its own least squares is resampled over the sine and the step runs.
+    # a led fit's own least squares is resampled over the sine and the step runs (here the
+    # tracking loop's, led as the first order is).
     import numpy as np
 
+    from cotsuav.identification.entry import fit_params
     from cotsuav.identification.fit import log_response
 
     df = read_dataset(DATA / "arducopter_sitl_x_high_accel.parquet")
     e = ModelIdentifier(n_bootstrap=100).fit(df).model_["axes"]["x"]
-    assert e["structure"] == "first_order" and e["bootstrap_draws"] == 100
+    assert e["structure"] == "tracking_loop" and e["bootstrap_draws"] == 100
     for key in ("gain", "time_constant_s", "delay_s"):
         lo, hi = e["ci95"][key]
         assert lo <= e[key] <= hi and hi - lo > 1e-3 * abs(e[key]), key
     assert e["ci95"]["gain"][1] - e["ci95"]["gain"][0] < 0.03  # the steps pin K to 1-2 %
     band = e["bode_band_95"]
     w = np.array(band["omega"])
-    p = {"gain": e["gain"], "tau": e["time_constant_s"], "delay": e["delay_s"]}
-    h = log_response("first_order", p, w)
+    h = log_response(*fit_params(e), w)
     mag, phase = 20 / np.log(10) * h.real, np.degrees(h.imag)
     for key, value in (("gain_db", mag), ("phase_deg", phase)):
         low, high = np.array(band[key])
@@ -332,10 +349,10 @@ def test_arducopter_sitl_xy_fast_jerk_limits_are_not_read_as_a_rate_limit():
     # 0.6), quick x/y/z, its x and y runs. With the limits held while the led first order was
     # refitted, a rate limit alone explained the steps best: 7.11 m/s^2 (+29 %), no jerk.
     e, v = _identified("arducopter_sitl_xy_fast_jerk", "x")
-    assert e["structure"] == "first_order"
+    assert e["structure"] == "tracking_loop"  # led first order 1.15 / 1.45 %
     assert e["accel_limit_mps2"] == pytest.approx(5.5, rel=0.08)  # WPNAV_ACCEL 550 cm/s^2
     assert e["jerk_limit_mps3"] == pytest.approx(7.0, rel=0.2)  # PSC_JERK_XY
-    assert v["mean_mapd_pct"] <= 1.5 and v["max_mapd_pct"] <= 2.0
+    assert v["mean_mapd_pct"] <= 1.0 and v["max_mapd_pct"] <= 1.0
 
 
 def test_unshared_x_and_y_are_each_refitted_with_their_limits():

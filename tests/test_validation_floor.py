@@ -116,7 +116,8 @@ def test_validate_floor_on_the_command_line(tmp_path):
 
 def test_on_arducopter_sitl_z_the_floor_is_below_the_model_and_above_the_noise():
     # Recorded by `acquire` on ArduCopter SITL at its defaults (z only, calm air): the steps
-    # overshoot and settle slowly, which the identified second order follows only in part.
+    # overshoot and settle slowly. The tracking loop follows them closely (1.1 %; the second
+    # order 3.9 %), each run's own fit closer still.
     from pathlib import Path
 
     from cotsuav.dataset import read_dataset
@@ -125,6 +126,6 @@ def test_on_arducopter_sitl_z_the_floor_is_below_the_model_and_above_the_noise()
     df = read_dataset(Path(__file__).parent / "data" / "arducopter_sitl_z_quick.parquet")
     model = ModelIdentifier(n_bootstrap=0).fit(df).model_
     z = validate(model, df, floor=True)[0]["axes"]["z"]
-    assert z["mean_floor_mapd_pct"] < z["mean_mapd_pct"] - 0.5
-    # The velocity's own wander (0.02-0.04 m/s on 0.5-1 m/s steps) stays: no chain reaches 0.
-    assert 1.5 < z["mean_floor_mapd_pct"] < 5.0
+    assert z["mean_floor_mapd_pct"] < 0.7 * z["mean_mapd_pct"]
+    # The velocity's own wander stays: no chain reaches 0.
+    assert 0.25 < z["mean_floor_mapd_pct"] < 1.5

@@ -91,6 +91,20 @@ class DesignSpec:
     u_max: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_U_MAX))
 
 
+#: The structures designed on their equivalent first order (the same first moment), and how
+#: the warning names them.
+EQUIVALENT_FIRST_ORDER = {
+    "second_order_zero": lambda e: (
+        f"second order with a zero (wn={e['natural_frequency_rad_s']:.3g} rad/s, "
+        f"zeta={e['damping']:.3g})"
+    ),
+    "tracking_loop": lambda e: (
+        f"tracking loop (kv={e['velocity_gain_1_s']:.3g}, kp={e['position_gain_1_s']:.3g} "
+        f"1/s, T={e['accel_lag_s']:.3g} s)"
+    ),
+}
+
+
 def dominant_first_order(entry: dict, axis: str = "?") -> tuple[float, float]:
     """``(K, tau)`` of a model-file axis; higher order or delay fall back to the dominant pole.
 
@@ -102,20 +116,20 @@ def dominant_first_order(entry: dict, axis: str = "?") -> tuple[float, float]:
     if entry.get("structure") == "first_order_dipole":
         gain *= float(entry["dipole_zero_s"]) / float(entry["dipole_pole_s"])
         tau = float(entry["fast_time_constant_s"])
+    elif entry.get("structure") in EQUIVALENT_FIRST_ORDER:
+        # Both lead with their zeros where their poles lag: the first moment can be far
+        # shorter than the rise (ArduCopter z, slow tune, second order with a zero: 0.087 s
+        # against a 0.4 s rise); a tracking loop's is its reference's lag, the shaper's own.
+        # Say what the SMC was designed on (flown on ArduCopter SITL, README).
+        warnings.warn(
+            f"axis {axis}: {EQUIVALENT_FIRST_ORDER[entry['structure']](entry)}; the SMC uses "
+            f"its equivalent first order K={gain:.3g}, tau={tau:.3g} s (same mean delay)",
+            stacklevel=2,
+        )
     elif entry.get("relative_order", 1) > 1 or len(entry.get("time_constants_s", [tau])) > 1:
         warnings.warn(
             f"axis {axis}: model of relative order {entry.get('relative_order')}; the SMC uses "
             f"its dominant pole K={gain:.3g}, tau={tau:.3g} s",
-            stacklevel=2,
-        )
-    elif entry.get("structure") == "second_order_zero":
-        # Its zero's lead takes from the pair's lag: the first moment can be far shorter than
-        # the rise (ArduCopter z, slow tune: 0.087 s against a 0.4 s rise). Flown once on that
-        # SITL, the SMC on it landed (README); say what it was designed on.
-        warnings.warn(
-            f"axis {axis}: second order with a zero (wn={entry['natural_frequency_rad_s']:.3g} "
-            f"rad/s, zeta={entry['damping']:.3g}); the SMC uses its equivalent first order "
-            f"K={gain:.3g}, tau={tau:.3g} s (same mean delay)",
             stacklevel=2,
         )
     return gain, tau

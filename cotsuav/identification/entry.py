@@ -21,6 +21,12 @@ FIELDS: dict[str, dict[str, str]] = {
         "zeta": "damping",
         "zero": "zero_time_constant_s",
     },
+    "tracking_loop": {
+        "accel_lag": "accel_lag_s",
+        "kv": "velocity_gain_1_s",
+        "kp": "position_gain_1_s",
+        "lag": "reference_lag_s",
+    },
     "first_order_dipole": {
         "tau": "fast_time_constant_s",
         "slow": "dipole_pole_s",

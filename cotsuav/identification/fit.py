@@ -16,6 +16,14 @@ Each structure is a linear model with a dead time ``d`` (s) on the command:
   which a second order follows only under-damped). Its relative order is 1. It is a candidate
   of the step runs only (:data:`STEP_CANDIDATES`): fitted on the sines, chosen when the steps
   prefer it (:func:`cotsuav.identification.identify._dipole_by_steps`).
+* ``tracking_loop``: ``K N(s) e^{-d s} / ((T s^3 + N(s)) (1 + L s))`` with
+  ``N(s) = s^2 + kv s + kv kp``, parameters ``(K, T, kv, kp, L, d)``: a position and velocity
+  loop (gains ``kp``, ``kv``, 1/s) that feeds the reference's own acceleration forward to an
+  acceleration loop of lag ``T`` (s), behind a reference lag ``L`` (s), the command shaper's
+  small-signal lag. The loop ``s (1 + T s) v = s r + (kv + kv kp / s)(r - v)`` is that
+  ``N / (T s^3 + N)``: it tracks its reference with no mean lag, and peaks where its
+  acceleration lag catches up (ArduCopter's z at a low ``PSC_VELZ_P``: 1.16 near 1.3 rad/s
+  with 11 deg of lag). Stable for ``T kp < 1``. A step candidate too.
 
 The fit minimises the **log-complex error** over the sine runs,
 ``sum_r |ln H_r - ln G(j w_r)|^2``: the real part is the log-magnitude ratio, the imaginary part
@@ -48,7 +56,7 @@ STRUCTURES = ("first_order", "second_order", "first_order_dipole")
 #: Structures the step runs may choose (fitted on the sines; not in the held-out choice, where
 #: their freedom fits a narrow gated band too well: ArduCopter's calm z validated at 7.2 %
 #: with it against 4.6 % with the second order).
-STEP_CANDIDATES = ("second_order_zero",)
+STEP_CANDIDATES = ("second_order_zero", "tracking_loop")
 ALL_STRUCTURES = STRUCTURES + STEP_CANDIDATES
 #: Range of the zero's time constant ``c`` (s).
 ZERO_RANGE_S = (1e-3, 10.0)
@@ -82,7 +90,11 @@ PACKED = {
     "second_order": ("gain", "wn", "zeta", "delay"),
     "first_order_dipole": ("gain", "tau", "slow", "ratio", "delay"),
     "second_order_zero": ("gain", "wn", "zeta", "zero", "delay"),
+    "tracking_loop": ("gain", "accel_lag", "kv", "kp", "lag", "delay"),
 }
+#: Range of the tracking loop's lags ``T`` and ``L`` (s) and gains ``kv``, ``kp`` (1/s).
+TRACK_LAG_S = (1e-3, 5.0)
+TRACK_GAIN_1_S = (0.05, 50.0)
 
 
 @dataclass(frozen=True)
@@ -110,12 +122,20 @@ def response(structure: str, p: dict[str, float], omega: np.ndarray) -> np.ndarr
         g = p["gain"] / (1.0 + p["tau"] * s)
     elif structure == "first_order_dipole":
         g = p["gain"] * (1.0 + p["zero"] * s) / ((1.0 + p["tau"] * s) * (1.0 + p["slow"] * s))
+    elif structure == "tracking_loop":
+        g = p["gain"] * _tracking(p, s) / (1.0 + p["lag"] * s)
     else:
         wn, z = p["wn"], p["zeta"]
         g = p["gain"] * wn**2 / (s**2 + 2 * z * wn * s + wn**2)
         if structure == "second_order_zero":
             g = g * (1.0 + p["zero"] * s)
     return g * np.exp(-s * p["delay"])
+
+
+def _tracking(p: dict[str, float], s: np.ndarray) -> np.ndarray:
+    """The tracking loop's ``N / (T s^3 + N)`` at ``s`` (module docstring)."""
+    n = s**2 + p["kv"] * s + p["kv"] * p["kp"]
+    return n / (p["accel_lag"] * s**3 + n)
 
 
 def log_response(structure: str, p: dict[str, float], omega: np.ndarray) -> np.ndarray:
@@ -130,6 +150,10 @@ def log_response(structure: str, p: dict[str, float], omega: np.ndarray) -> np.n
             np.log1p((w * a) ** 2) - np.log1p((w * tau) ** 2) - np.log1p((w * b) ** 2)
         )
         ph = np.arctan(w * a) - np.arctan(w * tau) - np.arctan(w * b)
+    elif structure == "tracking_loop":  # the loop's own phase stays within (-180, 180) deg
+        h = _tracking(p, 1j * w)
+        mag = np.log(p["gain"]) + np.log(np.abs(h)) - 0.5 * np.log1p((w * p["lag"]) ** 2)
+        ph = np.angle(h) - np.arctan(w * p["lag"])
     else:
         wn, z = p["wn"], p["zeta"]
         re, im = wn**2 - w**2, 2 * z * wn * w
@@ -155,6 +179,9 @@ def unpack(structure: str, x: np.ndarray) -> dict[str, float]:
             "zero": b * np.exp(x[3]),
             "delay": x[4],
         }
+    if structure == "tracking_loop":
+        names = PACKED[structure][:-1]
+        return {**{k: np.exp(v) for k, v in zip(names, x[:-1], strict=True)}, "delay": x[-1]}
     if structure == "second_order_zero":
         return {
             "gain": np.exp(x[0]),
@@ -180,6 +207,8 @@ def pack(structure: str, p: dict[str, float]) -> np.ndarray:
                 p["delay"],
             ]
         )
+    if structure == "tracking_loop":
+        return np.array([*np.log([p[k] for k in PACKED[structure][:-1]]), p["delay"]])
     if structure == "second_order_zero":
         return np.array(
             [np.log(p["gain"]), np.log(p["wn"]), np.log(p["zeta"]), np.log(p["zero"]), p["delay"]]
@@ -196,6 +225,12 @@ def bounds(structure: str) -> tuple[list[float], list[float]]:
         return (
             [-np.inf, np.log(1e-3), np.log(1e-2), lo_r, 0.0],
             [np.inf, np.log(100.0), np.log(100.0), hi_r, MAX_DELAY_S],
+        )
+    if structure == "tracking_loop":
+        lag, k = np.log(TRACK_LAG_S), np.log(TRACK_GAIN_1_S)
+        return (
+            [-np.inf, lag[0], k[0], k[0], lag[0], 0.0],
+            [np.inf, lag[1], k[1], k[1], lag[1], MAX_DELAY_S],
         )
     lo_z, hi_z = np.log(ZETA_RANGE[0]), np.log(ZETA_RANGE[1])
     if structure == "second_order_zero":  # complex poles only: with real ones it is a dipole
@@ -232,6 +267,20 @@ def _jacobian(structure: str, omega: np.ndarray, weight: np.ndarray):
             a = b * np.exp(x[3])
             da = s * a / (1.0 + s * a)
             d = [np.ones_like(s), -s * tau / (1.0 + s * tau), da - s * b / (1.0 + s * b), da, -s]
+        elif structure == "tracking_loop":
+            p = unpack(structure, x)
+            kv, kvkp = p["kv"], p["kv"] * p["kp"]
+            n = s**2 + kv * s + kvkp
+            d3 = p["accel_lag"] * s**3 + n
+            lag = p["lag"]
+            d = [
+                np.ones_like(s),
+                -p["accel_lag"] * s**3 / d3,
+                (kv * s + kvkp) * (1.0 / n - 1.0 / d3),
+                kvkp * (1.0 / n - 1.0 / d3),
+                -s * lag / (1.0 + s * lag),
+                -s,
+            ]
         else:
             wn, z = np.exp(x[1]), np.exp(x[2])
             den = wn**2 + 2 * z * wn * s + s**2  # s^2 + 2 zeta wn s + wn^2
@@ -264,6 +313,13 @@ def _starts(structure: str, omega: np.ndarray, log_h: np.ndarray) -> list[dict[s
             {"gain": k0, "tau": tau0, "slow": b / w[0], "zero": r * b / w[0], "delay": 0.1}
             for b in (0.5, 2.0)
             for r in (0.5, 0.8)
+        ]
+    if structure == "tracking_loop":  # a loop of a few rad/s behind a short and a long lag
+        return [
+            {"gain": k0, "accel_lag": t, "kv": kv, "kp": 1.0, "lag": lag, "delay": 0.0}
+            for t in (0.1, 0.3)
+            for kv in (1.0, 4.0)
+            for lag in (0.05, 0.5)
         ]
     if structure == "second_order_zero":  # a peak with little lag: the zero near the peak
         return [
@@ -405,6 +461,11 @@ def significant_dipole(p: dict[str, float]) -> bool:
     return abs(np.log(p["zero"] / p["slow"])) > np.log(DIPOLE_MIN_RATIO)
 
 
+def tracking_stable(p: dict[str, float]) -> bool:
+    """Whether a tracking loop's ``T s^3 + s^2 + kv s + kv kp`` is stable (Routh: ``T kp < 1``)."""
+    return bool(p["accel_lag"] * p["kp"] < 1.0)
+
+
 def equivalent_time_constant(structure: str, p: dict[str, float]) -> float:
     """The first-order time constant with the same first moment (mean delay of the impulse
     response): ``tau``, ``2 zeta / wn``, or ``tau + b - a`` for the dipole."""
@@ -414,6 +475,8 @@ def equivalent_time_constant(structure: str, p: dict[str, float]) -> float:
         return max(p["tau"] + p["slow"] - p["zero"], 1e-3)
     if structure == "second_order_zero":
         return max(2 * p["zeta"] / p["wn"] - p["zero"], 1e-3)
+    if structure == "tracking_loop":  # the loop tracks with no mean lag: its reference's
+        return p["lag"]
     return 2 * p["zeta"] / p["wn"]
 
 
@@ -423,6 +486,10 @@ def time_constants(structure: str, p: dict[str, float]) -> list[float]:
         return [p["tau"]]
     if structure == "first_order_dipole":
         return sorted([p["tau"], p["slow"]], reverse=True)
+    if structure == "tracking_loop":
+        poles = np.roots(denominator(structure, p))
+        real = [-1.0 / float(r.real) for r in poles if abs(r.imag) <= 1e-9 * abs(r) and r.real < 0]
+        return sorted(real, reverse=True)
     wn, z = p["wn"], p["zeta"]
     if z < 1.0:
         return [2 * z / wn]
@@ -434,6 +501,9 @@ def numerator(structure: str, p: dict[str, float]) -> list[float]:
     """Numerator coefficients (python-control order) that go with :func:`denominator`."""
     if structure in ("first_order_dipole", "second_order_zero"):
         return [p["gain"] * p["zero"], p["gain"]]
+    if structure == "tracking_loop":  # N / (kv kp), constant term 1
+        kvkp = p["kv"] * p["kp"]
+        return [p["gain"] / kvkp, p["gain"] / p["kp"], p["gain"]]
     return [p["gain"]]
 
 
@@ -443,4 +513,8 @@ def denominator(structure: str, p: dict[str, float]) -> list[float]:
         return [p["tau"], 1.0]
     if structure == "first_order_dipole":
         return [p["tau"] * p["slow"], p["tau"] + p["slow"], 1.0]
+    if structure == "tracking_loop":  # (T s^3 + N)(1 + L s) / (kv kp)
+        kvkp = p["kv"] * p["kp"]
+        d3 = np.array([p["accel_lag"], 1.0, p["kv"], kvkp]) / kvkp
+        return [float(c) for c in np.polymul(d3, [p["lag"], 1.0])]
     return [1.0 / p["wn"] ** 2, 2 * p["zeta"] / p["wn"], 1.0]

@@ -56,7 +56,7 @@ from .lti import LTIThresholds, lti_check, lti_gate
 from .paper import fit_axis_paper
 from .sharing import compare_xy
 from .slow_pair import AT_BOUND, fit_slow_pair, step_data, step_error, step_gate
-from .steps_led import refit_led
+from .steps_led import refit_led, tracking_led
 
 MIN_FREQUENCIES = 6
 METHODS = ("default", "paper")
@@ -83,6 +83,11 @@ OTHER_ORDER = {"first_order": "second_order", "second_order": "first_order"}
 #: 5.0 % MAPD); cutting it 3.3-3.5 x, better (x at ``WPNAV_ACCEL=450``: 3.3 -> 1.2 %; z at
 #: ``WPNAV_ACCEL_Z=60``: 2.9 -> 2.0 %).
 LED_OVER_ORDER_GAIN = 0.4
+#: The tracking loop led by the steps through the limiter replaces the order kept where its
+#: step error is below this share of that order's. It is led by the steps, as the first order
+#: led by them is, and the limits are estimated again on it: ArduCopter SITL, every recording
+#: on hand (README, "The tracking loop"), its ratio TODO.
+TRACKING_STEP_GAIN = 0.9
 
 
 class ModelIdentifier:
@@ -389,6 +394,13 @@ def _dipole_by_steps(
         if cut < (DIPOLE_STEP_GAIN if significant else ORDER_GAIN):
             fit, fit_error = pair, errors["first_order_dipole"]
     if shaping["accel_limit_mps2"]:  # the shaper found explains the steps' slowness
+        # ... and a tracking loop behind it may explain the rest (:func:`.steps_led.tracking_led`;
+        # not on x and y's first pass, which only decides whether they share)
+        track = tracking_led(data, sines, shaping) if with_limits else None
+        if track is not None:
+            errors["tracking_loop"] = step_error(track[0], data, track[1])
+            if errors["tracking_loop"] < TRACKING_STEP_GAIN * fit_error:
+                fit = track[0]
         return fit, errors, {}
     # No shaping found: a first order saturating its own acceleration (:mod:`.authority`)
     first = fit if fit.structure == "first_order" else full["first_order"]
@@ -451,7 +463,7 @@ def axis_entry(fit: Fit, cv: dict[str, float], g: pd.DataFrame | None) -> dict:
     names = named(fit)
     entry = {
         "structure": fit.structure,
-        "relative_order": 2 if fit.structure == "second_order" else 1,  # a zero: 1
+        "relative_order": len(denominator(fit.structure, p)) - len(numerator(fit.structure, p)),
         "gain": names["gain"],
         "time_constant_s": names["time_constant_s"],
         "time_constants_s": time_constants(fit.structure, p),

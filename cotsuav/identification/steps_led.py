@@ -41,7 +41,7 @@ from scipy.optimize import least_squares
 from ..kinematics import shape_series
 from .bootstrap import Linearized
 from .entry import linear_entry
-from .fit import Fit, bounds, pack, sine_residual, unpack
+from .fit import Fit, bounds, fit_structure, pack, sine_residual, tracking_stable, unpack
 from .hammerstein import shaper_lag
 from .limits import LAG_BAND, linear_lag
 from .slow_pair import FIT_TOL, STEP_LEAD, StepData, run_groups, step_residuals
@@ -50,7 +50,7 @@ from .slow_pair import FIT_TOL, STEP_LEAD, StepData, run_groups, step_residuals
 #: order was tried too: on ArduCopter SITL's z it cut the steps' error and validated worse
 #: once the limits were estimated again on it (``tests/data/arducopter_sitl_z_quick``: 3.8 ->
 #: 4.4 % MAPD, its limit 1.10 -> 1.22 m/s^2 for 1.0).
-REFITTED = ("first_order",)
+REFITTED = ("first_order", "tracking_loop")
 #: The refit may cost the sines this much of the order's rms log error, no more: the steps
 #: move the fit within the structure's own misfit, not off the sines (ArduCopter SITL:
 #: 1.4-2.05 x, the 2.05 at ``WPNAV_ACCEL=500`` with the limiter's lag held in its band,
@@ -58,6 +58,13 @@ REFITTED = ("first_order",)
 #: first order behind a clipped command, whose clip the limits read as an acceleration
 #: limit: tau 0.50 -> 0.35 s, 25 x).
 SINE_COST = 2.5
+#: ... or this rms log error (0.17 dB, 1.1 deg), whichever is more: a structure that fits the
+#: sines within their own precision (a simulated vehicle's: 0.08 % rms on
+#: ``tests/test_tracking_loop.py``) leaves its refit no room at any multiple of that, and the
+#: shaper simulated at the data's period lags ``a / j - dt / 2`` in the small signal (the
+#: sines there see 0.481 s for 0.5), which the chain's ``a / j`` cannot meet both ways: 1.4 %
+#: rms there. Every recording's sine fit misses by more than 2.5 x this (5-14 %).
+SINE_FLOOR_LOG = 0.02
 #: The joint refit's acceleration limit stays within this factor of the one it starts from
 #: (the limits' estimate on the sines' first order), and its tolerances (relative): each of
 #: its steps simulates the limiter, a Python step per sample.
@@ -73,12 +80,15 @@ def refit_led(
     sines: tuple[np.ndarray, np.ndarray, np.ndarray],
     limits: dict,
     with_limits: bool = True,
+    from_sines: bool = False,
 ) -> tuple[Fit, dict] | None:
     """``fit``'s parameters fitted again on the sines ``(omega, log_h, weight)`` and the step
     runs ``data`` through ``limits`` (``accel_limit_mps2``, ``jerk_limit_mps3``; module
     docstring), and the limits it was fitted through: with a jerk limit, fitted with it, else
     ``limits``'. None for another structure, without an acceleration limit, or where the
-    refit costs the sines more than :data:`SINE_COST`."""
+    refit costs the sines more than :data:`SINE_COST` (or :data:`SINE_FLOOR_LOG`).
+    ``from_sines``: the joint refit starts from ``fit`` itself first, and only where that
+    one is not kept from the refit holding the limits (which is then fitted)."""
     accel, jerk = limits.get("accel_limit_mps2"), limits.get("jerk_limit_mps3")
     if fit.structure not in REFITTED or not accel:
         return None
@@ -87,22 +97,55 @@ def refit_led(
     x0 = np.clip(pack(fit.structure, fit.params), lo + 1e-9, hi - 1e-9)
     held = {"accel_limit_mps2": accel, "jerk_limit_mps3": jerk}
     groups = run_groups(len(sines[0]), data)
-    held_res = _refit_held(fit, x0, data, sine_f, held)
-    x_held = held_res.x
-    tries = [(x_held, held, _linearized(held_res, len(x0), groups, len(sines[0]), lo, hi))]
-    lag = None if jerk is None else shaper_lag(limits, np.array([accel]), np.array([jerk]))
-    if with_limits and lag is not None:
-        # a jerk limit whose lag the linear part holds: fitted together, from the held refit
-        x, used, res, (jlo, jhi) = _refit_with_limits(
-            fit.structure, x_held, data, sine_f, accel, jerk
-        )
-        tries.insert(0, (x, used, _linearized(res, len(x0), groups, len(sines[0]), jlo, jhi)))
-    for x, used, lin in tries:
+    n = len(sines[0])
+
+    def kept(x: np.ndarray, used: dict, lin: Linearized) -> tuple[Fit, dict] | None:
         sine_mse = float(np.mean(sine_f(x) ** 2) * 2)  # real and imaginary parts
-        if sine_mse <= SINE_COST**2 * fit.mse:
-            params = {k: float(v) for k, v in unpack(fit.structure, x).items()}
-            return Fit(fit.structure, params, sine_mse, fit.fixed, lin), used
-    return None
+        if sine_mse > max(SINE_COST**2 * fit.mse, SINE_FLOOR_LOG**2):
+            return None
+        params = {k: float(v) for k, v in unpack(fit.structure, x).items()}
+        return Fit(fit.structure, params, sine_mse, fit.fixed, lin), used
+
+    lag = None if jerk is None else shaper_lag(limits, np.array([accel]), np.array([jerk]))
+    joint = with_limits and lag is not None  # a jerk limit whose lag the linear part holds
+
+    def fitted_with_limits(start: np.ndarray) -> tuple[Fit, dict] | None:
+        x, used, res, (jlo, jhi) = _refit_with_limits(
+            fit.structure, start, data, sine_f, accel, jerk
+        )
+        return kept(x, used, _linearized(res, len(x0), groups, n, jlo, jhi))
+
+    if joint and from_sines:
+        found = fitted_with_limits(x0)
+        if found is not None:
+            return found
+    held_res = _refit_held(fit, x0, data, sine_f, held)
+    if joint:  # fitted together, from the held refit
+        found = fitted_with_limits(held_res.x)
+        if found is not None:
+            return found
+    return kept(held_res.x, held, _linearized(held_res, len(x0), groups, n, lo, hi))
+
+
+def tracking_led(
+    data: list[StepData],
+    sines: tuple[np.ndarray, np.ndarray, np.ndarray],
+    limits: dict,
+) -> tuple[Fit, dict] | None:
+    """The tracking loop (:mod:`.fit`) fitted on the sines ``(omega, log_h, weight)``, then
+    led by the step runs ``data`` through ``limits`` (:func:`refit_led`), and the limits it
+    was fitted through. None where a fit is unstable or the refit costs the sines more than
+    :data:`SINE_COST`.
+
+    The loop is an autopilot's position controller tracking its shaped reference with the
+    reference's acceleration fed forward (ArduCopter's ``AC_PosControl``), so the sines alone
+    see it behind the shaper's small-signal lag, which the limits' jerk shares: the steps lead
+    both, as they lead the first order."""
+    track = fit_structure("tracking_loop", *sines)
+    if not tracking_stable(track.params):
+        return None
+    led = refit_led(track, data, sines, limits, from_sines=True)
+    return led if led is not None and tracking_stable(led[0].params) else None
 
 
 def _linearized(res, n: int, groups: np.ndarray, sine_runs: int, lo, hi) -> Linearized:

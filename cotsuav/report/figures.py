@@ -110,6 +110,11 @@ def magnitude_plot(fr: pd.DataFrame, model: dict, path: str | os.PathLike[str]) 
                 extra = (
                     f", pair b {entry['dipole_pole_s']:.2f} s / a {entry['dipole_zero_s']:.2f} s"
                 )
+            if entry.get("structure") == "tracking_loop":
+                extra = (
+                    f", loop kv {entry['velocity_gain_1_s']:.2f} / kp "
+                    f"{entry['position_gain_1_s']:.2f} 1/s, T {entry['accel_lag_s']:.3f} s"
+                )
             axs[0, j].set_title(
                 f"{axis} axis ({entry['structure'].replace('_', ' ')}): K={entry['gain']:.3f}, "
                 f"tau={tau:.3f} s\ndelay {delay:.3f} s{extra}"
