@@ -16,7 +16,9 @@ method goes beyond it, for real autopilots:
 3. the acceleration and jerk limits of the autopilot's command shaping are estimated from the
    step runs (:mod:`.limits`); sine runs whose command asks for more than the limits are then
    gated out too and the linear part refitted: the model is a Hammerstein model, limiter then
-   linear dynamics and delay;
+   linear dynamics and delay; through the limiter the first order and the tracking loop
+   (:mod:`.fit`: a position controller feeding its reference's acceleration forward) are
+   also refitted led by the steps (:mod:`.steps_led`) and kept where the steps prefer them;
 4. 95 % intervals by bootstrap over runs (:mod:`.bootstrap`);
 5. x and y share one model when their responses agree where both are well measured
    (:mod:`.sharing`).
@@ -83,11 +85,12 @@ OTHER_ORDER = {"first_order": "second_order", "second_order": "first_order"}
 #: 5.0 % MAPD); cutting it 3.3-3.5 x, better (x at ``WPNAV_ACCEL=450``: 3.3 -> 1.2 %; z at
 #: ``WPNAV_ACCEL_Z=60``: 2.9 -> 2.0 %).
 LED_OVER_ORDER_GAIN = 0.4
-#: The tracking loop led by the steps through the limiter replaces the order kept where its
-#: step error is below this share of that order's. It is led by the steps, as the first order
-#: led by them is, and the limits are estimated again on it: ArduCopter SITL, every recording
-#: on hand (README, "The tracking loop"), its ratio TODO.
-TRACKING_STEP_GAIN = 0.9
+#: The tracking loop led by the steps through the limiter replaces the structure kept where its
+#: step error is below this share of that one's (the limits are then estimated again on it).
+#: On the ArduCopter SITL recordings (README, "The tracking loop") the ratio is 0.04-0.90
+#: where it is kept; those at 0.87-0.90 moved the MAPD by -0.2 to +0.1 points (max +0.48),
+#: those below 0.6 cut it by up to 4.2 points (random tune 103's z: 6.55 -> 2.39 %).
+TRACKING_STEP_GAIN = STEP_ORDER_GAIN
 
 
 class ModelIdentifier:
