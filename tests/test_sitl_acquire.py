@@ -84,5 +84,7 @@ def test_identified_hammerstein_model_validates_on_a_retuned_autopilot(retuned_c
         assert e["accel_limit_mps2"] == pytest.approx(limit, rel=0.2), axis
         lo, hi = e["accel_limit_ci95"]
         assert lo <= e["accel_limit_mps2"] <= hi
-        # A second order (with a zero or not) carries the lag in its poles, not in a delay.
-        assert 0.05 < e["delay_s"] < 0.4 or e["structure"].startswith("second_order"), axis
+        # A second order (with a zero or not) carries the lag in its poles, not in a delay, and
+        # a tracking loop in its acceleration and reference lags.
+        lagged = e["structure"] in ("second_order", "second_order_zero", "tracking_loop")
+        assert 0.05 < e["delay_s"] < 0.4 or lagged, axis

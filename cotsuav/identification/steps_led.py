@@ -59,11 +59,13 @@ REFITTED = ("first_order", "tracking_loop")
 #: limit: tau 0.50 -> 0.35 s, 25 x).
 SINE_COST = 2.5
 #: ... or this rms log error (0.17 dB, 1.1 deg), whichever is more: a structure that fits the
-#: sines within their own precision (a simulated vehicle's: 0.08 % rms on
-#: ``tests/test_tracking_loop.py``) leaves its refit no room at any multiple of that, and the
-#: shaper simulated at the data's period lags ``a / j - dt / 2`` in the small signal (the
-#: sines there see 0.481 s for 0.5), which the chain's ``a / j`` cannot meet both ways: 1.4 %
-#: rms there. Every recording's sine fit misses by more than 2.5 x this (5-14 %).
+#: sines within their own precision leaves its refit no room at any multiple of that. The
+#: tracking loop does so where a low limit gates all but the lowest sines: 0.2-0.8 % rms on 9
+#: of 49 ArduCopter SITL recordings, which the steps then lead (``WPNAV_ACCEL_Z=50``, three
+#: recordings: 2.9-3.5 / 4.9-5.6 -> 1.0-1.7 / 1.25-2.45 % MAPD); and on a simulated loop
+#: (``tests/test_tracking_loop.py``: 0.08 %) the shaper simulated at the data's period lags
+#: ``a / j - dt / 2`` in the small signal (0.481 s for 0.5 there), which the chain's ``a / j``
+#: cannot meet both ways: the led refit costs the sines 1.4 % rms.
 SINE_FLOOR_LOG = 0.02
 #: The joint refit's acceleration limit stays within this factor of the one it starts from
 #: (the limits' estimate on the sines' first order), and its tolerances (relative): each of
