@@ -119,3 +119,22 @@ def test_arducopter_sitl_slow_z_velocity_loop_is_a_tracking_loop_and_reads_its_l
     assert e["gain"] == pytest.approx(1.0, abs=0.02)  # the position loop's integral
     v = validate(model, df)[0]["axes"]["z"]
     assert v["mean_mapd_pct"] <= 2.0 and v["max_mapd_pct"] <= 2.5
+
+
+def test_the_design_takes_the_loops_rise_not_its_first_moment():
+    from cotsuav.control.design import dominant_first_order, model_summary, rise_time_constant
+    from cotsuav.identification.fit import Fit
+    from cotsuav.identification.identify import axis_entry
+
+    first = axis_entry(Fit("first_order", {"gain": 0.9, "tau": 0.4, "delay": 0.1}, 0.0), {}, None)
+    assert rise_time_constant(first) == pytest.approx(0.4, abs=1e-3)
+    # ArduCopter SITL z, random tune 107: a weak position loop (kp at its bound) whose slow
+    # pole-zero pair hides the velocity loop's lag from the first moment (its reference lag)
+    weak = {"gain": 0.938, "accel_lag": 0.277, "kv": 1.19, "kp": 0.05, "lag": 0.063, "delay": 0.0}
+    entry = axis_entry(Fit("tracking_loop", weak, 0.0), {}, None)
+    assert entry["time_constant_s"] == pytest.approx(0.063)
+    with pytest.warns(UserWarning, match="63% rise"):
+        gain, tau = dominant_first_order(entry, "z")
+    assert gain == pytest.approx(0.938) and tau == pytest.approx(0.30, abs=0.01)
+    model = {"axes": {a: entry for a in "xyz"}}
+    assert model_summary(model)["z"] == {"gain": gain, "time_constant_s": tau}

@@ -44,6 +44,9 @@ import math
 import warnings
 from dataclasses import dataclass, field
 
+import control
+import numpy as np
+
 from ..errors import ModelError
 from ..identification.model_file import accel_bound
 
@@ -103,6 +106,18 @@ EQUIVALENT_FIRST_ORDER = {
         f"1/s, T={e['accel_lag_s']:.3g} s)"
     ),
 }
+#: Share of its end value a unit step reaches in one time constant of a first order.
+RISE_SHARE = 1.0 - np.exp(-1.0)
+
+
+def rise_time_constant(entry: dict, horizon_s: float = 30.0) -> float:
+    """The time (s) the linear part's unit step (no delay) takes to reach :data:`RISE_SHARE` of
+    its end value: a first order's ``tau``, and the first order of the same rise otherwise."""
+    g = control.tf(entry["num"], entry["den"])
+    t = np.linspace(0.0, horizon_s, 30001)
+    _, y = control.step_response(g, t)
+    y = np.maximum.accumulate(np.asarray(y, dtype=float) / float(control.dcgain(g)))
+    return float(np.interp(RISE_SHARE, y, t))
 
 
 def dominant_first_order(entry: dict, axis: str = "?") -> tuple[float, float]:
@@ -119,11 +134,16 @@ def dominant_first_order(entry: dict, axis: str = "?") -> tuple[float, float]:
     elif entry.get("structure") in EQUIVALENT_FIRST_ORDER:
         # Both lead with their zeros where their poles lag: the first moment can be far
         # shorter than the rise (ArduCopter z, slow tune, second order with a zero: 0.087 s
-        # against a 0.4 s rise); a tracking loop's is its reference's lag, the shaper's own.
-        # Say what the SMC was designed on (flown on ArduCopter SITL, README).
+        # against a 0.4 s rise; flown on ArduCopter SITL, it landed, README). A tracking
+        # loop's first moment is its reference lag alone, and a weak position loop's slow
+        # pole-zero pair hides the velocity loop's lag from it (ArduCopter SITL z, random
+        # tune 107: 0.063 s for a 0.30 s rise): the SMC takes the loop's rise instead.
+        same = "same mean delay"
+        if entry["structure"] == "tracking_loop":
+            tau, same = rise_time_constant(entry), f"same {RISE_SHARE:.0%} rise"
         warnings.warn(
             f"axis {axis}: {EQUIVALENT_FIRST_ORDER[entry['structure']](entry)}; the SMC uses "
-            f"its equivalent first order K={gain:.3g}, tau={tau:.3g} s (same mean delay)",
+            f"its equivalent first order K={gain:.3g}, tau={tau:.3g} s ({same})",
             stacklevel=2,
         )
     elif entry.get("relative_order", 1) > 1 or len(entry.get("time_constants_s", [tau])) > 1:
@@ -196,14 +216,15 @@ def design_smc(model: dict, spec: DesignSpec | None = None) -> dict:
 
 
 def model_summary(model: dict) -> dict:
-    """The per-axis ``K`` and ``tau`` a controller file records it was designed on."""
-    return {
-        a: {
-            "gain": float(model["axes"][a]["gain"]),
-            "time_constant_s": float(model["axes"][a]["time_constant_s"]),
-        }
-        for a in AXES
-    }
+    """The per-axis ``K`` and ``tau`` a controller file records it was designed on (what
+    :func:`dominant_first_order` gives, the first order the SMC's equivalent control uses)."""
+    out = {}
+    with warnings.catch_warnings():  # design_smc says it once
+        warnings.simplefilter("ignore")
+        for a in AXES:
+            gain, tau = dominant_first_order(model["axes"][a], a)
+            out[a] = {"gain": gain, "time_constant_s": tau}
+    return out
 
 
 def finite_or_inf(value: float | None) -> float:
