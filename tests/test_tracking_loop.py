@@ -11,15 +11,11 @@ import pytest
 
 from cotsuav.dataset import read_dataset
 from cotsuav.identification import ModelIdentifier
-from cotsuav.identification.fit import (
-    PACKED,
-    _jacobian,
+from cotsuav.identification.fit import PACKED, _jacobian, pack, response, sine_residual
+from cotsuav.identification.transfer import (
     denominator,
     equivalent_time_constant,
     numerator,
-    pack,
-    response,
-    sine_residual,
     tracking_stable,
 )
 from cotsuav.validation import validate

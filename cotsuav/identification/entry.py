@@ -9,7 +9,8 @@ between the two; :func:`named` and :func:`fit_params` read it both ways, and
 
 from __future__ import annotations
 
-from .fit import ALL_STRUCTURES, Fit, denominator, equivalent_time_constant, numerator
+from .fit import ALL_STRUCTURES, Fit
+from .transfer import denominator, equivalent_time_constant, numerator
 
 #: Model-file field of each structure-specific fit parameter (besides ``gain`` and ``delay``,
 #: which every structure has as ``gain`` and ``delay_s``).

@@ -44,13 +44,10 @@ from .fit import (
     ZERO_MAX_ZETA,
     Fit,
     choose_structure,
-    denominator,
     fit_candidates,
     fit_structure,
     log_h_of,
-    numerator,
     significant_dipole,
-    time_constants,
 )
 from .frequency_response import DEFAULT_SETTLE_S, frequency_response
 from .limits import estimate_limits
@@ -59,6 +56,7 @@ from .paper import fit_axis_paper
 from .sharing import compare_xy
 from .slow_pair import AT_BOUND, fit_slow_pair, step_data, step_error, step_gate
 from .steps_led import refit_led, tracking_led
+from .transfer import denominator, numerator, time_constants
 
 MIN_FREQUENCIES = 6
 METHODS = ("default", "paper")
@@ -338,10 +336,12 @@ def _dipole_by_steps(
 ) -> tuple[Fit, dict, dict]:
     """The order the step runs in the linear range prefer (``fit``, the sines' choice, or the
     other order of ``full``, also fitted on the sines alone), then it or the slow dipole they show,
-    whichever their error prefers (:mod:`.slow_pair`); where no shaping is found, the first
-    order behind its own authority in its place when the steps prefer it by
-    :data:`STEP_ORDER_GAIN` (:mod:`.authority`). Returns the fit, the step errors (with the runs
-    set aside) and the authority's entry fields ({} without one)."""
+    whichever their error prefers (:mod:`.slow_pair`); through a limiter, then the tracking
+    loop led by the steps when they prefer it by :data:`TRACKING_STEP_GAIN`
+    (:func:`.steps_led.tracking_led`); where no shaping is found, the first order behind its
+    own authority in its place when the steps prefer it by :data:`STEP_ORDER_GAIN`
+    (:mod:`.authority`). Returns the fit, the step errors (with the runs set aside) and the
+    authority's entry fields ({} without one)."""
     shaping = {k: limits.get(k) for k in ("accel_limit_mps2", "jerk_limit_mps3")}
     steps, nonlinear = step_gate(steps)
     if not steps:

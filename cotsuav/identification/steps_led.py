@@ -1,4 +1,5 @@
-"""The first order refitted led by the steps, through the limiter (beyond the paper).
+"""The first order and the tracking loop refitted led by the steps, through the limiter
+(beyond the paper).
 
 Through an autopilot's command shaping the linear part is fitted on the sines and the limits
 on the steps holding it (:mod:`.limits`), one after the other, and along the limits' valley
@@ -41,10 +42,11 @@ from scipy.optimize import least_squares
 from ..kinematics import shape_series
 from .bootstrap import Linearized
 from .entry import linear_entry
-from .fit import Fit, bounds, fit_structure, pack, sine_residual, tracking_stable, unpack
+from .fit import Fit, bounds, fit_structure, pack, sine_residual, unpack
 from .hammerstein import shaper_lag
 from .limits import LAG_BAND, linear_lag
 from .slow_pair import FIT_TOL, STEP_LEAD, StepData, run_groups, step_residuals
+from .transfer import tracking_stable
 
 #: The orders refitted so (the dipole has its own led fit, :mod:`.slow_pair`). The second
 #: order was tried too: on ArduCopter SITL's z it cut the steps' error and validated worse
@@ -136,8 +138,8 @@ def tracking_led(
 ) -> tuple[Fit, dict] | None:
     """The tracking loop (:mod:`.fit`) fitted on the sines ``(omega, log_h, weight)``, then
     led by the step runs ``data`` through ``limits`` (:func:`refit_led`), and the limits it
-    was fitted through. None where a fit is unstable or the refit costs the sines more than
-    :data:`SINE_COST`.
+    was fitted through. None where a fit is unstable or every refit costs the sines more than
+    :data:`SINE_COST` (or :data:`SINE_FLOOR_LOG`).
 
     The loop is an autopilot's position controller tracking its shaped reference with the
     reference's acceleration fed forward (ArduCopter's ``AC_PosControl``), so the sines alone
