@@ -211,7 +211,7 @@ def test_arducopter_sitl_x_through_its_limiter_is_led_by_its_steps():
     # order fitted to all three steps left 0.8 %: refitted led by the steps through the limiter,
     # its gain is the position-holding loop's 1 and the steps validate at 1.6 %. The tracking
     # loop led by them (velocity gain 2.03 1/s for PSC_VELXY_P 2, the reference lag 1.0 s for
-    # a / j 0.95 s) halves that refit's step error: 0.95 / 1.1 -> 0.7 / 0.8 %.
+    # a / j 0.95 s) halves that refit's step error: 0.95 / 1.13 -> 0.68 / 0.85 %.
     e, v = _identified("arducopter_sitl_x_fast_tune", "x")
     assert e["structure"] == "tracking_loop"
     assert e["step_error"]["steps_led"] < 0.5 * e["step_error"]["first_order"]
@@ -349,7 +349,7 @@ def test_arducopter_sitl_xy_fast_jerk_limits_are_not_read_as_a_rate_limit():
     # 0.6), quick x/y/z, its x and y runs. With the limits held while the led first order was
     # refitted, a rate limit alone explained the steps best: 7.11 m/s^2 (+29 %), no jerk.
     e, v = _identified("arducopter_sitl_xy_fast_jerk", "x")
-    assert e["structure"] == "tracking_loop"  # led first order 1.15 / 1.45 %
+    assert e["structure"] == "tracking_loop"  # led first order 1.16 / 1.45 %
     assert e["accel_limit_mps2"] == pytest.approx(5.5, rel=0.08)  # WPNAV_ACCEL 550 cm/s^2
     assert e["jerk_limit_mps3"] == pytest.approx(7.0, rel=0.2)  # PSC_JERK_XY
     assert v["mean_mapd_pct"] <= 1.0 and v["max_mapd_pct"] <= 1.0
