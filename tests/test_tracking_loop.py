@@ -134,3 +134,27 @@ def test_the_design_takes_the_loops_rise_not_its_first_moment():
     assert gain == pytest.approx(0.938) and tau == pytest.approx(0.30, abs=0.01)
     model = {"axes": {a: entry for a in "xyz"}}
     assert model_summary(model)["z"] == {"gain": gain, "time_constant_s": tau}
+
+
+def test_the_report_shows_the_loops_own_parameters(tmp_path):
+    import json
+
+    from rich.console import Console
+
+    from cotsuav.report.html import write_report
+    from cotsuav.report.tables import model_table
+
+    entry = {"structure": "tracking_loop", "gain": 1.0, "time_constant_s": 0.5, "delay_s": 0.05}
+    entry.update(
+        {"velocity_gain_1_s": 2.0, "position_gain_1_s": 1.0, "accel_lag_s": 0.12},
+        num=numerator("tracking_loop", LOOP),
+        den=denominator("tracking_loop", LOOP),
+        lti={"passed": True, "mean_peak_freq_deviation": 0.0, "gain_spread": 0.0},
+    )
+    model = {"schema": "cotsuav.model/2", "method": "default", "axes": {"x": entry}}
+    console = Console(record=True, width=200)
+    console.print(model_table(model))
+    assert "kv 2.00 / kp 1.00 1/s, T 0.120 s" in console.export_text()
+    (tmp_path / "model.json").write_text(json.dumps(model))
+    html = write_report(tmp_path).read_text()
+    assert "kv 2.00 / kp 1.00 1/s, T 0.120 s" in html

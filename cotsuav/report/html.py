@@ -16,7 +16,7 @@ from jinja2 import Environment, PackageLoader, StrictUndefined, select_autoescap
 
 from ..errors import ConfigError
 from ..fileio import write_atomic
-from .tables import authority_cell
+from .tables import authority_cell, shape_cell
 
 IDENTIFICATION_FIGURES = (
     "spectral_analysis.png",
@@ -115,6 +115,7 @@ def render(ctx: dict) -> str:
     )
     env.globals["fmt"] = _fmt
     env.globals["authority_cell"] = authority_cell
+    env.globals["shape_cell"] = shape_cell
     return env.get_template("report.html.j2").render(**ctx)
 
 

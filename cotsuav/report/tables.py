@@ -35,6 +35,19 @@ def authority_cell(e: dict) -> str:
     return " / ".join(with_ci(e, k, ".2f") for k in keys)
 
 
+def shape_cell(e: dict) -> str:
+    """The structure's own parameters: ``wn (rad/s) / zeta`` of a second order (with a zero
+    too), ``kv / kp (1/s), T (s)`` of a tracking loop; ``-`` for the others."""
+    if e.get("structure") == "tracking_loop":
+        return (
+            f"kv {e['velocity_gain_1_s']:.2f} / kp {e['position_gain_1_s']:.2f} 1/s, "
+            f"T {e['accel_lag_s']:.3f} s"
+        )
+    if e.get("natural_frequency_rad_s"):
+        return f"{e['natural_frequency_rad_s']:.2f} / {e['damping']:.2f}"
+    return "-"
+
+
 def model_table(model: dict) -> Table:
     t = Table(title="Identified model")
     for col in (
@@ -43,7 +56,7 @@ def model_table(model: dict) -> Table:
         "K [95 %]",
         "tau (s) [95 %]",
         "delay (s) [95 %]",
-        "wn (rad/s) / zeta",
+        "wn (rad/s) / zeta; loop",
         "accel limit (m/s^2)",
         "authority up / down (m/s^2)",
         "paper's steps K / tau",
@@ -52,14 +65,13 @@ def model_table(model: dict) -> Table:
         t.add_column(col)
     for axis, e in model["axes"].items():
         paper = e.get("paper") or (e if model.get("method") == "paper" else None)
-        second = e.get("natural_frequency_rad_s")
         t.add_row(
             axis,
             e["structure"],
             with_ci(e, "gain"),
             with_ci(e, "time_constant_s"),
             with_ci(e, "delay_s"),
-            f"{second:.2f} / {e['damping']:.2f}" if second else "-",
+            shape_cell(e),
             with_ci(e, "accel_limit_mps2", ".2f"),
             authority_cell(e),
             f"{paper['gain']:.3f} / {paper['time_constant_s']:.3f}" if paper else "-",
