@@ -119,14 +119,17 @@ def test_telemetry_loss_commands_a_hold_within_the_timeout_and_lands():
                     paused_ms = sim.time_boot_ms
                 v.step()
         sp = velocity_setpoints(sim)
-        first_zero = next(
-            r for r in sp if r.time_boot_ms > paused_ms and not r.fields["velocity_ned"].any()
+        at = next(
+            i
+            for i, r in enumerate(sp)
+            if r.time_boot_ms > paused_ms and not r.fields["velocity_ned"].any()
         )
-        delay = (first_zero.time_boot_ms - paused_ms) / 1e3
+        delay = (sp[at].time_boot_ms - paused_ms) / 1e3
         assert 0.44 <= delay <= 0.5, delay  # the hold within the 0.5 s timeout of the loss
         # Every setpoint received after the hold, in the order of arrival: the peer stamps
-        # arrivals with its 20 ms tick, so a setpoint sent just before the hold may share it.
-        after = sp[sp.index(first_zero) :]
+        # arrivals with its 20 ms tick, so a setpoint sent just before the hold may share it
+        # (and its stamp: found by position, not by equality, whose arrays are ambiguous).
+        after = sp[at:]
         assert not any(r.fields["velocity_ned"].any() for r in after)
         assert _cmds(sim, SET_MODE)[-1].fields["params"][1] == 9.0 and not sim.armed
 
