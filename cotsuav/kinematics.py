@@ -23,6 +23,8 @@ The built-in vehicle shapes its commands with it and the Hammerstein model of
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -139,15 +141,25 @@ def shape_series(
     ref_accel = np.zeros_like(ref)
     width = ref.shape
     a = np.broadcast_to(np.asarray(accel, dtype=float), width)
-    # shape_step's arithmetic with its constants taken out of the loop: the same operations
-    # in the same order, so the same numbers (a Python step per sample is what the
-    # identification's limit fits pay for).
+    if ref.size == 1:  # one series: Python floats, a tenth of numpy's cost per operation
+        j1 = None if jerk is None else float(np.asarray(jerk, dtype=float).reshape(-1)[0])
+        one = _shape_one(target.reshape(-1).tolist(), dt, float(a.reshape(-1)[0]), j1, ref)
+        return np.asarray(one, dtype=float).reshape(target.shape)
+    # shape_step's arithmetic with its constants taken out of the loop and every operation
+    # written into buffers allocated once: the same values in the same order, so the same
+    # numbers (a Python step per sample is what the identification's limit fits pay for,
+    # and on a few dozen columns it is numpy's per-call overhead that costs, not the work).
     if jerk is not None and not np.isfinite(jerk).any():
         jerk = None  # shape_step's rate limit where no element has a jerk limit
     if jerk is None:
         step = a * dt
+        low = -step
+        x = np.empty_like(ref)
         for k in range(len(target)):
-            ref = ref + np.clip(target[k] - ref, -step, step)
+            np.subtract(target[k], ref, out=x)
+            np.maximum(x, low, out=x)
+            np.minimum(x, step, out=x)
+            ref += x
             out[k] = ref
         return out
     if not np.isfinite(jerk).all():  # a mix within one series (only ndim != 2 gets here)
@@ -161,11 +173,60 @@ def shape_series(
         corner = j / k_lin**2
         offset = (j / k_lin) ** 2
     jstep = j * dt
+    low_a, low_j, two_j = -a, -jstep, 2.0 * j
+    x, size, brake, wanted = (np.empty_like(ref) for _ in range(4))
+    outer = np.empty(width, dtype=bool)
     for k in range(len(target)):
-        x = target[k] - ref
-        brake = np.sign(x) * np.sqrt(np.maximum(2.0 * j * np.abs(x) - offset, 0.0))
-        wanted = np.clip(np.where(np.abs(x) > corner, brake, k_lin * x), -a, a)
-        ref_accel = ref_accel + np.clip(wanted - ref_accel, -jstep, jstep)
-        ref = ref + ref_accel * dt
+        # braking_curve(x, k_lin, j) clipped to +-a, as shape_step asks for it
+        np.subtract(target[k], ref, out=x)
+        np.abs(x, out=size)
+        np.multiply(two_j, size, out=brake)
+        brake -= offset
+        np.maximum(brake, 0.0, out=brake)
+        np.sqrt(brake, out=brake)
+        np.multiply(np.sign(x, out=wanted), brake, out=brake)
+        np.greater(size, corner, out=outer)
+        np.multiply(k_lin, x, out=wanted)
+        np.copyto(wanted, brake, where=outer)
+        np.maximum(wanted, low_a, out=wanted)
+        np.minimum(wanted, a, out=wanted)
+        # the acceleration toward it by at most the jerk step, then the reference
+        wanted -= ref_accel
+        np.maximum(wanted, low_j, out=wanted)
+        np.minimum(wanted, jstep, out=wanted)
+        ref_accel += wanted
+        np.multiply(ref_accel, dt, out=wanted)
+        ref += wanted
         out[k] = ref
+    return out
+
+
+def _shape_one(
+    target: list[float], dt: float, accel: float, jerk: float | None, ref0: np.ndarray
+) -> list[float]:
+    """:func:`shape_series` of one series in Python floats: the same operations in the same
+    order as its array loop (IEEE doubles both), so the same numbers."""
+    ref, ref_accel = float(ref0.reshape(-1)[0]), 0.0
+    out = []
+    if jerk is None or not math.isfinite(jerk):
+        step = accel * dt
+        for value in target:
+            ref = ref + min(max(value - ref, -step), step)
+            out.append(ref)
+        return out
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # accel may be inf
+        k_lin = np.float64(jerk) / accel
+        corner, offset = float(jerk / k_lin**2), float((jerk / k_lin) ** 2)
+    k_lin = float(k_lin)
+    jstep, two_j = jerk * dt, 2.0 * jerk
+    for value in target:
+        x = value - ref
+        size = abs(x)
+        brake = math.sqrt(max(two_j * size - offset, 0.0))
+        brake = brake if x > 0 else -brake if x < 0 else 0.0 * brake  # np.sign(x) * brake
+        wanted = brake if size > corner else k_lin * x
+        wanted = min(max(wanted, -accel), accel)
+        ref_accel = ref_accel + min(max(wanted - ref_accel, -jstep), jstep)
+        ref = ref + ref_accel * dt
+        out.append(ref)
     return out

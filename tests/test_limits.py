@@ -186,5 +186,9 @@ def test_a_shaped_series_is_the_shaper_stepped_sample_by_sample(jerk):
         ref, ref_accel = shape_step(ref, ref_accel, row, dt, accel, jerk_arr)
         stepped.append(ref)
     assert np.array_equal(shape_series(target, dt, accel, jerk_arr, ref0=ref0), np.array(stepped))
-    one = shape_series(target[:, 0], dt, accel[0], None if jerk is None else jerk[0], ref0[0])
-    assert np.array_equal(one, np.array(stepped)[:, 0])
+    for c in range(3):  # one series alone takes shape_series's Python-float path
+        one = shape_series(target[:, c], dt, accel[c], None if jerk is None else jerk[c], ref0[c])
+        assert np.array_equal(one, np.array(stepped)[:, c])
+        column = shape_series(target[:, c : c + 1], dt, accel[c : c + 1], None, ref0[c : c + 1])
+        if jerk is None:
+            assert np.array_equal(column[:, 0], np.array(stepped)[:, c])

@@ -37,6 +37,7 @@ from its last sample, as an autopilot holds a setpoint) and read back at its own
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import lru_cache
 
 import numpy as np
 from scipy.signal import cont2discrete, lfilter, lfilter_zi
@@ -261,12 +262,27 @@ def shaper_lag(entry: dict, accel: np.ndarray | None, jerk: np.ndarray | None) -
 
 def _lti(num: np.ndarray, den: np.ndarray, dt: float, u: np.ndarray, y0: np.ndarray) -> np.ndarray:
     """``num/den`` (ZOH on ``dt``) driven by ``u`` (T, n), in steady state for the input ``y0``."""
-    b, a, _ = cont2discrete((num, den), dt, method="zoh")
-    b = np.atleast_1d(np.squeeze(b))
-    if len(a) == 1:
+    b, a, zi = _discrete(tuple(map(float, num)), tuple(map(float, den)), float(dt))
+    if zi is None:
         return b[0] / a[0] * u
-    zi = lfilter_zi(b, a)[:, None] * y0[None, :]
-    return lfilter(b, a, u, axis=0, zi=zi)[0]
+    return lfilter(b, a, u, axis=0, zi=zi[:, None] * y0[None, :])[0]
+
+
+@lru_cache(maxsize=256)
+def _discrete(
+    num: tuple[float, ...], den: tuple[float, ...], dt: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """The ZOH discretization of ``num/den`` on ``dt`` and its unit steady state (None for a
+    static gain), remembered: a fit's searches simulate one linear part many times (its
+    Jacobian's base point again, the step runs with and without the limiter), and the
+    discretization costs more than the filtering of a few thousand samples."""
+    b, a, _ = cont2discrete((np.array(num), np.array(den)), dt, method="zoh")
+    b = np.atleast_1d(np.squeeze(b))
+    zi = None if len(a) == 1 else lfilter_zi(b, a)
+    for arr in (b, a, zi):
+        if arr is not None:
+            arr.setflags(write=False)  # shared by every caller of the cache
+    return b, a, zi
 
 
 def _saturated_first_order(
