@@ -184,7 +184,7 @@ def shape_series(
         brake -= offset
         np.maximum(brake, 0.0, out=brake)
         np.sqrt(brake, out=brake)
-        np.multiply(np.sign(x, out=wanted), brake, out=brake)
+        np.copysign(brake, x, out=brake)  # np.sign(x) * brake where it is used (x != 0)
         np.greater(size, corner, out=outer)
         np.multiply(k_lin, x, out=wanted)
         np.copyto(wanted, brake, where=outer)
