@@ -268,6 +268,12 @@ def _lti(num: np.ndarray, den: np.ndarray, dt: float, u: np.ndarray, y0: np.ndar
     return lfilter(b, a, u, axis=0, zi=zi[:, None] * y0[None, :])[0]
 
 
+def clear_cache() -> None:
+    """Forget the remembered discretizations (:func:`_discrete`): an identification starts
+    with none, so its time does not depend on what ran before it in the process."""
+    _discrete.cache_clear()
+
+
 @lru_cache(maxsize=256)
 def _discrete(
     num: tuple[float, ...], den: tuple[float, ...], dt: float

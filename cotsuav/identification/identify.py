@@ -50,6 +50,7 @@ from .fit import (
     significant_dipole,
 )
 from .frequency_response import DEFAULT_SETTLE_S, frequency_response
+from .hammerstein import clear_cache
 from .limits import estimate_limits
 from .lti import LTIThresholds, lti_check, lti_gate
 from .paper import fit_axis_paper
@@ -151,6 +152,7 @@ class ModelIdentifier:
         self.seed = seed
 
     def fit(self, df: pd.DataFrame, source: str = "<data>") -> ModelIdentifier:
+        clear_cache()
         fr = frequency_response(df, self.settle_s, self._runs(df))
         if fr.empty:
             raise DataError(f"{source}: no sine runs to identify from")
