@@ -1,4 +1,5 @@
-"""Time the identification of the full default campaign (target: <= 2 s).
+"""Time the identification of the full default campaign and of a shaped autopilot campaign
+(target: <= 2 s each).
 
 Prints samples per second and the ratio against a baseline measured in the same process:
 one least-squares sine fit per run (the least any frequency-response method must do); the
@@ -7,16 +8,18 @@ steps, on the built-in vehicle and on the built-in vehicle with an autopilot's c
 (0.2 s dead time, 2.5 / 1.0 m/s^2, 5 m/s^3), flown with the autopilot campaign.
 
     python benchmarks/bench_identify.py
+    python benchmarks/bench_identify.py --files a.parquet b.parquet   # recordings instead
 """
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import time
 
 import numpy as np
 
-from cotsuav.dataset import iter_runs, validate_dataset
+from cotsuav.dataset import iter_runs, read_dataset, validate_dataset
 from cotsuav.experiments import Campaign, acquire
 from cotsuav.identification import ModelIdentifier
 from cotsuav.validation import validate
@@ -45,7 +48,27 @@ def baseline(df) -> None:
             np.linalg.lstsq(basis, r.vel, rcond=None)
 
 
+def time_files(paths: list[str]) -> None:
+    """Each recording's identification, best of three, against the same target."""
+    for path in paths:
+        df = read_dataset(path)
+        t = best_of(lambda df=df, path=path: ModelIdentifier().fit(df, source=path))
+        base = best_of(lambda df=df: baseline(df))  # the host's speed, measured beside it
+        verdict = "met" if t <= TARGET_S else "MISSED"
+        runs = df["run"].nunique()
+        print(
+            f"{path}: {runs} runs, {len(df)} samples, identify {t:.2f} s ({verdict}), "
+            f"baseline sine LS {base:.3f} s, identify / baseline {t / base:.1f}x"
+        )
+
+
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--files", nargs="+", help="time these recordings instead")
+    args = parser.parse_args()
+    if args.files:
+        time_files(args.files)
+        return
     t0 = time.perf_counter()
     df = acquire(Campaign(), seed=0)
     t_acq = time.perf_counter() - t0
@@ -69,10 +92,11 @@ def main() -> None:
         f"validate the shaped campaign's {n_steps} step runs (limits, dead time): {t_steps:.3f} s"
     )
     print(f"baseline sine LS : {t_base:.3f} s; identify / baseline = {t_id / t_base:.1f}x")
-    print(
-        f"target {TARGET_S:.1f} s: {'met' if t_id <= TARGET_S else 'MISSED'} "
-        f"(identify / target = {t_id / TARGET_S:.2f})"
-    )
+    for name, t in (("default campaign", t_id), ("shaped autopilot campaign", t_shaped)):
+        print(
+            f"target {TARGET_S:.1f} s, {name}: {'met' if t <= TARGET_S else 'MISSED'} "
+            f"(identify / target = {t / TARGET_S:.2f})"
+        )
 
 
 if __name__ == "__main__":
