@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import functools
 import math
+import signal
+import threading
 import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -29,6 +31,9 @@ def friendly(fn: Callable[..., Any]) -> Callable[..., Any]:
 
     @functools.wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
+        previous = None
+        if threading.current_thread() is threading.main_thread():
+            previous = signal.signal(signal.SIGTERM, _raise_terminated)
         try:
             with warnings.catch_warnings():
                 warnings.showwarning = _warning_line
@@ -36,11 +41,27 @@ def friendly(fn: Callable[..., Any]) -> Callable[..., Any]:
         except CotsuavError as exc:
             err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
             raise typer.Exit(2) from None
+        except Terminated:
+            err_console.print("[bold red]terminated[/]")
+            raise typer.Exit(143) from None
         except KeyboardInterrupt:
             err_console.print("[bold red]interrupted[/]")
             raise typer.Exit(130) from None
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGTERM, previous)
 
     return wrapper
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the command is: its ``finally`` blocks and the launchers'
+    ``atexit`` stops then run, so an autopilot the command started stops with it (Python's
+    default for SIGTERM is to die at once and leave it running)."""
+
+
+def _raise_terminated(signum: int, frame: object) -> None:
+    raise Terminated
 
 
 def _warning_line(message: Warning | str, *_: object, **__: object) -> None:

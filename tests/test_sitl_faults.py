@@ -129,17 +129,20 @@ def _wait_airborne(workdir: Path, timeout: float = 60.0) -> None:
 
 
 @needs_arducopter
-def test_ctrl_c_mid_flight_lands_stops_sitl_and_exits_130(tmp_path):
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_ctrl_c_or_sigterm_mid_flight_lands_stops_sitl_and_exits(tmp_path, sig, code):
+    """Ctrl-C, or SIGTERM (a service manager's, a CI's timeout): Python's default for SIGTERM
+    is to die at once, leaving the SITL it started running and the vehicle flying."""
     proc, out = _cli_fly(tmp_path, 1)
     try:
         pid, workdir = _sitl_child(proc.pid)
         _wait_airborne(workdir)
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(sig)
         _, stderr = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 130, stderr
+    assert proc.returncode == code, stderr
     assert "Traceback" not in stderr
     assert wait_gone(pid, 2.0)
     assert not workdir.exists()
