@@ -223,8 +223,8 @@ def test_the_autopilot_campaign_stays_well_inside_the_fence_and_speed_limits(qui
             assert np.hypot(np.abs(u).max(), 0.5) < limit
         # the path of a unit-gain vehicle, integrated from the run's start point
         path = e.start_m[e.axis_index] + np.concatenate([[0.0], np.cumsum(u[1:] * 1e-3)])
-        if e.axis == "z":  # the reversal's 5.85 m up: 1.5 m of margin below, 2 above
-            margin = (1.5, 2.0) if reversal else (2.0, 2.5)
+        if e.axis == "z":  # the 1.5 m/s step's 6 m up, the reversal's 5.85: 1.5 m of
+            margin = (1.5, 2.0)  # margin below, 2 above
             assert path.min() >= o.min_height_m + margin[0] - 1e-9  # (rounding of the sum)
             assert path.max() <= o.fence_height_m - margin[1] + 1e-9
         else:
@@ -254,16 +254,16 @@ def test_the_autopilot_campaigns_z_reversal_asks_for_the_largest_change_and_sett
     u = rev.command(t)
     assert u.max() == 2.5 and u.min() == -1.5
     steps_z = [e for e in exps if e.axis == "z" and e.kind == "step" and e is not rev]
-    assert np.ptp(u) / max(2 * e.amplitude for e in steps_z) == pytest.approx(1.6)  # 4 vs 2.5
+    assert np.ptp(u) / max(2 * e.amplitude for e in steps_z) == pytest.approx(4 / 3)  # 4 vs 3
     # its climb in stairs: no jump up asks a vehicle without a shaper for more thrust than the
     # campaign's largest z step (about: 1.1 x) does
     assert np.diff(u).max() <= 1.1 * max(e.amplitude for e in steps_z) + 1e-9
     # Through the z shaping of ArduCopter at its PSC_JERK_Z floor of 5 m/s^3 and WPNAV_ACCEL_Z
     # 50-500 (the limiter the model fits), and a 0.3 s lag, acquire keeps it: at 50-100 its way
     # up does not reach 2.5 m/s in its hold and its way down only just settles. Where the
-    # symmetric steps leave a limit unreached (3.5 and above) it reaches it, or asks 1.35 x as
-    # much.
-    (largest,) = [e for e in exps if e.axis == "z" and e.kind == "step" and e.amplitude == 1.25]
+    # symmetric steps leave a limit unreached (3.5 and above) it reaches it, or asks 1.15 x as
+    # much (1.35 x with the 1.25 m/s steps before: the 1.5 m/s one's 3 m/s reversal asks more).
+    (largest,) = [e for e in exps if e.axis == "z" and e.kind == "step" and e.amplitude == 1.5]
     for accel in (0.5, 0.8, 1.0, 2.0, 3.5, 4.5, 5.0):
         peaks = []
         for e in (rev, largest):
@@ -275,8 +275,8 @@ def test_the_autopilot_campaigns_z_reversal_asks_for_the_largest_change_and_sett
         if accel <= 2.0:
             assert peaks == pytest.approx([accel, accel], rel=0.01)
         else:
-            assert peaks[1] < 0.75 * accel
-            assert peaks[0] >= min(0.999 * accel, 1.35 * peaks[1])
+            assert peaks[1] < 0.9 * accel
+            assert peaks[0] >= min(0.999 * accel, 1.15 * peaks[1])
 
 
 def test_acquire_on_a_session_vehicle_flies_the_autopilot_campaign(monkeypatch, tmp_path):

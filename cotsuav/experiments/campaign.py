@@ -17,9 +17,15 @@ import numpy as np
 SAMPLE_RATE_HZ = 50.0
 #: Step heights of :meth:`Campaign.for_autopilot` (m/s), out and back: 0.9 of the backend's
 #: default horizontal speed limit and 0.6 of its vertical one at most (room for the off-axis
-#: hold), and the smallest large enough to stand above the noise.
+#: hold), and the smallest large enough to stand above the noise. On z the noise is an
+#: autopilot's vertical velocity estimate wandering by a few hundredths of a m/s, a share of
+#: the step that falls with it: over 18-20 PX4 SIH z recordings the steps of 1, 1.125 and
+#: 1.25 m/s validated at 4.41, 3.95 and 3.76 % MAPD on average, and one random PX4 tune's z
+#: (seed 300 of the note on issue 10) at 5.25 / 7.74 % mean / max, its 1 m/s step 7.74 %;
+#: flown again with these steps, 4.24 / 6.42 %, the steps 3.0-4.0 %. The way back, -1.5 m/s,
+#: is the descent speed limit (PX4's ``MPC_Z_VEL_MAX_DN``, ArduCopter's ``WPNAV_SPEED_DN``).
 AUTOPILOT_STEPS_XY = (2.0, 3.0, 4.5)
-AUTOPILOT_STEPS_Z = (1.0, 1.125, 1.25)
+AUTOPILOT_STEPS_Z = (1.25, 1.375, 1.5)
 #: The z reversal of :meth:`Campaign.for_autopilot` (m/s): up at the first, then down at the
 #: second. A reversal is the largest change of velocity a run can ask for, and z's is bounded
 #: by the climb and descent speed limits (PX4's ``MPC_Z_VEL_MAX_UP`` 3 and ``_DN`` 1.5 m/s,
@@ -160,7 +166,7 @@ class Campaign:
         nothing linear to measure). Sines of 0.5 and 1 m/s on x/y, 0.3 and 0.6 m/s on z (two
         amplitudes, so the LTI gate can see a limiter lower the larger one's gain), each
         resting ``settle_s`` = 10 s before its analysed periods. Steps out and back of
-        :data:`AUTOPILOT_STEPS_XY` (2-4.5 m/s) and :data:`AUTOPILOT_STEPS_Z` (1-1.25 m/s): the
+        :data:`AUTOPILOT_STEPS_XY` (2-4.5 m/s) and :data:`AUTOPILOT_STEPS_Z` (1.25-1.5 m/s): the
         reversal asks for twice the height, so the acceleration limit shows, and the largest
         holds it long enough to tell it from the jerk limit (the 4.5 m/s step's 9 m/s
         reversal holds ArduCopter's 6 m/s^2 with 6 m/s^3 for 0.5 s; a 3 m/s step left
@@ -179,8 +185,9 @@ class Campaign:
         allows" and "A larger x/y step" give the flights).
 
         Every run is centred on a point 5 m above the take-off point: nothing goes further than
-        15 m from it horizontally (default geofence +-20 m) or outside 2.5-7.5 m of height
-        (fence 0.5-10 m; the z reversal, 2.1-7.9 m for a vehicle without lag), and no command
+        15 m from it horizontally (default geofence +-20 m) or outside 2-8 m of height
+        (fence 0.5-10 m; the 1.5 m/s z step and the z reversal, 2.0-8.0 and 2.1-7.9 m for a
+        vehicle without lag), and no command
         exceeds 4.5 m/s (limits 5 m/s horizontal, 3 m/s vertical). Flight time:
         :meth:`flight_time_s`, plus the return to the start point and
         the rest there before each run.
