@@ -205,7 +205,8 @@ def _shape_one(
     target: list[float], dt: float, accel: float, jerk: float | None, ref0: np.ndarray
 ) -> list[float]:
     """:func:`shape_series` of one series in Python floats: the same operations in the same
-    order as its array loop (IEEE doubles both), so the same numbers."""
+    order as its array loop (IEEE doubles both), so the same numbers. The value clipped goes
+    first in every ``max`` and ``min``: Python's keep a NaN there, as numpy's do anywhere."""
     ref, ref_accel = float(ref0.reshape(-1)[0]), 0.0
     out = []
     if jerk is None or not math.isfinite(jerk):

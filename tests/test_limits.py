@@ -192,3 +192,11 @@ def test_a_shaped_series_is_the_shaper_stepped_sample_by_sample(jerk):
         column = shape_series(target[:, c : c + 1], dt, accel[c : c + 1], None, ref0[c : c + 1])
         if jerk is None:
             assert np.array_equal(column[:, 0], np.array(stepped)[:, c])
+    # a NaN in a series stays NaN after it, alone as in a batch (the safety edge's guard)
+    bad = target[:, 0].copy()
+    bad[100] = np.nan
+    j0 = None if jerk is None else jerk[0]
+    alone = shape_series(bad, dt, accel[0], j0, ref0[0])
+    two = np.full(2, accel[0]), None if j0 is None else np.full(2, j0)
+    batch = shape_series(np.column_stack([bad, bad]), dt, *two, ref0=np.full(2, ref0[0]))
+    assert np.isnan(alone[100:]).all() and np.array_equal(alone[:100], batch[:100, 0])
