@@ -28,15 +28,18 @@ The paper's numbers are kept beside the default ones in every axis (``paper``).
 
 from __future__ import annotations
 
+import contextlib
 import copy
 from dataclasses import replace
 
 import numpy as np
 import pandas as pd
+from threadpoolctl import threadpool_limits
 
 from ..dataset import iter_runs
 from ..errors import DataError
 from .authority import fit_authority
+from .beside import Beside, can_fork
 from .bootstrap import DEFAULT_DRAWS, bootstrap
 from .entry import named
 from .fit import (
@@ -114,6 +117,10 @@ class ModelIdentifier:
         Estimate the command-shaping limits from the step runs (default method).
     seed : int
         Seed of the bootstrap.
+    n_jobs : int or None
+        Processes for the default method: None fits z in a forked process beside x and y
+        where that is safe (:func:`.beside.can_fork`: Linux, two or more cores, no other
+        thread in this process), 1 never does. The numbers do not depend on it.
 
     Attributes
     ----------
@@ -137,11 +144,14 @@ class ModelIdentifier:
         n_bootstrap: int = DEFAULT_DRAWS,
         limits: bool = True,
         seed: int = 0,
+        n_jobs: int | None = None,
     ) -> None:
         if method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {method!r}")
         if gain_method not in GAIN_METHODS:
             raise ValueError(f"gain_method must be one of {GAIN_METHODS}, got {gain_method!r}")
+        if n_jobs is not None and (not isinstance(n_jobs, int) or n_jobs < 1):
+            raise ValueError(f"n_jobs must be None or a positive integer, got {n_jobs!r}")
         self.method = method
         self.settle_s = settle_s
         self.lti_thresholds = lti_thresholds
@@ -150,6 +160,7 @@ class ModelIdentifier:
         self.n_bootstrap = n_bootstrap
         self.limits = limits
         self.seed = seed
+        self.n_jobs = n_jobs
 
     def fit(self, df: pd.DataFrame, source: str = "<data>") -> ModelIdentifier:
         clear_cache()
@@ -161,38 +172,94 @@ class ModelIdentifier:
         self.excluded_runs_ = lti_gate(fr, self.lti_thresholds) if self.method == "default" else {}
         self._to_bootstrap: dict[str, tuple] = {}
         self._authority: dict[str, dict] = {}  # per fitted group: the vehicle's own bounds
-        axes: dict[str, dict] = {}
-        for axis in ("x", "y", "z"):
-            g = fr[fr["axis"] == axis]
-            if g.empty:
-                continue
-            if g["omega"].nunique() < MIN_FREQUENCIES:
-                raise DataError(
-                    f"{source}: axis {axis} has sine runs at {g['omega'].nunique()} "
-                    f"frequencies; at least {MIN_FREQUENCIES} are needed"
-                )
-            paper = fit_axis_paper(g, self.gain_method)
-            if self.method == "paper":
-                axes[axis] = paper
-            else:
-                # x and y alone are fitted first to decide whether they share, the led first
-                # order's limits held (fitting them with it is the costly part of a fit), and
-                # fitted again with them where they do not share
-                pair = axis in "xy" and {"x", "y"} <= set(fr["axis"])
-                axes[axis] = self._fit_default(df, fr, [axis], source, with_limits=not pair)
-                axes[axis]["paper"] = _paper_summary(paper)
-                axes[axis]["slopes_db_per_decade"] = paper["slopes_db_per_decade"]
-            axes[axis]["lti"] = self.lti_[axis]
-        self.xy_comparison_ = None
-        shared = False
-        if "x" in axes and "y" in axes:
-            self.xy_comparison_ = compare_xy(fr, axes, set(self.excluded_runs_))
-            shared = (
-                self.xy_comparison_["data_say_shared"]
-                if self.share_xy is None
-                else bool(self.share_xy)
+        present = [a for a in ("x", "y", "z") if (fr["axis"] == a).any()]
+        # z is fitted from its own runs alone: beside x and y where a fork is safe (the same
+        # numbers; x's and y's first errors come first, as in the serial order)
+        fork = self.method == "default" and "z" in present and len(present) > 1 and self._fork()
+        # one BLAS thread each: two processes on two cores, not four spinning threads
+        with threadpool_limits(limits=1, user_api="blas") if fork else contextlib.nullcontext():
+            beside = Beside(lambda: self._z_alone(df, fr, source)) if fork else None
+            self._fit_axes(df, fr, [a for a in present if not (fork and a == "z")], source, beside)
+        return self
+
+    def _fit_axes(
+        self,
+        df: pd.DataFrame,
+        fr: pd.DataFrame,
+        present: list[str],
+        source: str,
+        beside: Beside | None,
+    ) -> None:
+        """The axes of ``present`` fitted here, z's taken from ``beside`` (if any), and
+        ``model_`` written."""
+        try:
+            axes: dict[str, dict] = {}
+            for axis in present:
+                self._first_pass(df, fr, axis, source, axes)
+            # (no data error can come from here: each axis passed its gates in its first pass)
+            shared = self._xy(df, fr, axes, source)
+            groups = {("x+y" if shared and a in "xy" else a) for a in axes}
+            for name in sorted(groups):
+                self._final(df, name, axes)
+            if beside is not None:
+                entry, excluded, to_bootstrap, authority = beside.result()
+                axes["z"] = entry
+                self.excluded_runs_.update(excluded)
+                self._to_bootstrap["z"], self._authority["z"] = to_bootstrap, authority
+        finally:
+            if beside is not None:
+                beside.cancel()
+        axes = {a: axes[a] for a in ("x", "y", "z") if a in axes}  # the file's order
+        self.model_ = {
+            "schema": "cotsuav.model/2",
+            "method": self.method,
+            "axes": axes,
+            "xy_shared": shared,
+            "xy_comparison": self.xy_comparison_,
+            "excluded_runs": dict(sorted(self.excluded_runs_.items())),
+            "source": source,
+            "settle_s": self.settle_s,
+            "gain_method": self.gain_method if self.method == "paper" else None,
+        }
+
+    def _fork(self) -> bool:
+        """Whether to fit z in a forked process (``n_jobs``, :func:`.beside.can_fork`)."""
+        return (self.n_jobs is None or self.n_jobs > 1) and can_fork()
+
+    def _first_pass(
+        self, df: pd.DataFrame, fr: pd.DataFrame, axis: str, source: str, axes: dict
+    ) -> None:
+        """The paper's fit and the default one of ``axis`` alone, into ``axes[axis]``."""
+        g = fr[fr["axis"] == axis]
+        if g["omega"].nunique() < MIN_FREQUENCIES:
+            raise DataError(
+                f"{source}: axis {axis} has sine runs at {g['omega'].nunique()} "
+                f"frequencies; at least {MIN_FREQUENCIES} are needed"
             )
-        if "x" in axes and "y" in axes and not shared and self.method == "default":
+        paper = fit_axis_paper(g, self.gain_method)
+        if self.method == "paper":
+            axes[axis] = paper
+        else:
+            # x and y alone are fitted first to decide whether they share, the led first
+            # order's limits held (fitting them with it is the costly part of a fit), and
+            # fitted again with them where they do not share
+            pair = axis in "xy" and {"x", "y"} <= set(fr["axis"])
+            axes[axis] = self._fit_default(df, fr, [axis], source, with_limits=not pair)
+            axes[axis]["paper"] = _paper_summary(paper)
+            axes[axis]["slopes_db_per_decade"] = paper["slopes_db_per_decade"]
+        axes[axis]["lti"] = self.lti_[axis]
+
+    def _xy(self, df: pd.DataFrame, fr: pd.DataFrame, axes: dict, source: str) -> bool:
+        """Whether x and y share (:mod:`.sharing`, or ``share_xy``); their final fits, alone
+        or pooled, into ``axes``."""
+        self.xy_comparison_ = None
+        if "x" not in axes or "y" not in axes:
+            return False
+        self.xy_comparison_ = compare_xy(fr, axes, set(self.excluded_runs_))
+        shared = (
+            self.xy_comparison_["data_say_shared"] if self.share_xy is None else bool(self.share_xy)
+        )
+        if not shared and self.method == "default":
             for axis in ("x", "y"):
                 kept = {k: axes[axis][k] for k in ("paper", "slopes_db_per_decade", "lti")}
                 axes[axis] = {**self._fit_default(df, fr, [axis], source), **kept}
@@ -211,35 +278,34 @@ class ModelIdentifier:
                     if k in axes[axis]
                 }
                 axes[axis] = {**pooled, **keep, "separate_fit": own}
-        if self.method == "default":
-            groups = {("x+y" if shared and a in "xy" else a) for a in axes}
-            for name in sorted(groups):
-                # where the vehicle's authority stands in for a shaper none was found for, the
-                # limits stay the first estimate's (a jerk limit would hold a lag the first
-                # order behind the authority does not have)
-                again = self.limits and not self._authority.get(name)
-                final = self._limits(df, name, self._to_bootstrap[name][0]) if again else None
-                bs = self._bootstrap(name)  # once per group: x and y share one when pooled
-                for axis in name.split("+"):
-                    if final is not None:
-                        axes[axis].update(final)
-                    if bs is not None:
-                        entry = axes[axis]
-                        entry["ci95"] = {**entry.get("ci95", {}), **copy.deepcopy(bs["ci95"])}
-                        entry["bode_band_95"] = copy.deepcopy(bs["band"])
-                        entry["bootstrap_draws"] = bs["draws"]
-        self.model_ = {
-            "schema": "cotsuav.model/2",
-            "method": self.method,
-            "axes": axes,
-            "xy_shared": shared,
-            "xy_comparison": self.xy_comparison_,
-            "excluded_runs": dict(sorted(self.excluded_runs_.items())),
-            "source": source,
-            "settle_s": self.settle_s,
-            "gain_method": self.gain_method if self.method == "paper" else None,
-        }
-        return self
+        return shared
+
+    def _final(self, df: pd.DataFrame, name: str, axes: dict) -> None:
+        """A final group's limits estimated again on its final linear part, and its 95 %
+        intervals (default method), into ``axes``."""
+        if self.method != "default":
+            return
+        # where the vehicle's authority stands in for a shaper none was found for, the limits
+        # stay the first estimate's (a jerk limit would hold a lag the first order behind the
+        # authority does not have)
+        again = self.limits and not self._authority.get(name)
+        final = self._limits(df, name, self._to_bootstrap[name][0]) if again else None
+        bs = self._bootstrap(name)  # once per group: x and y share one when pooled
+        for axis in name.split("+"):
+            if final is not None:
+                axes[axis].update(final)
+            if bs is not None:
+                entry = axes[axis]
+                entry["ci95"] = {**entry.get("ci95", {}), **copy.deepcopy(bs["ci95"])}
+                entry["bode_band_95"] = copy.deepcopy(bs["band"])
+                entry["bootstrap_draws"] = bs["draws"]
+
+    def _z_alone(self, df: pd.DataFrame, fr: pd.DataFrame, source: str) -> tuple:
+        """z fitted start to end (in the forked process): its entry and the state it adds."""
+        axes: dict[str, dict] = {}
+        self._first_pass(df, fr, "z", source, axes)
+        self._final(df, "z", axes)
+        return axes["z"], self.excluded_runs_, self._to_bootstrap["z"], self._authority["z"]
 
     def _fit_default(
         self,
