@@ -70,15 +70,16 @@ def test_second_order_damping_and_natural_frequency_within_5_percent(wn, zeta):
 def test_the_steps_overrule_the_sines_order_when_they_prefer_the_other():
     # The rule alone: the sines' choice handed in as the first order on an under-damped
     # vehicle; both orders are fitted on the sines only, so the steps judge both held out.
+    from cotsuav.identification.by_steps import STEP_ORDER_GAIN, structure_by_steps
     from cotsuav.identification.fit import fit_candidates
-    from cotsuav.identification.identify import STEP_ORDER_GAIN, _arrays, _dipole_by_steps
+    from cotsuav.identification.identify import _arrays
 
     df = tf_dataset({a: second_order(1.0, 4.5, 0.5) for a in "xyz"}, noise=0.03, delay_s=0.1)
     g = frequency_response(df)
     g = g[g["axis"] == "z"]
     steps = [r for r in iter_runs(df) if r.axis == "z" and r.kind == "step"]
     full = fit_candidates(*_arrays(g), dipole=False)
-    chosen, errors, authority = _dipole_by_steps(full["first_order"], full, _arrays(g), steps, {})
+    chosen, errors, authority = structure_by_steps(full["first_order"], full, _arrays(g), steps, {})
     assert authority == {}  # linear: no bound explains its steps better than their lead
     assert chosen.structure == "second_order"
     assert errors["second_order"] < STEP_ORDER_GAIN * errors["first_order"]
@@ -90,7 +91,7 @@ def test_the_steps_overrule_the_sines_order_when_they_prefer_the_other():
     g = g[g["axis"] == "z"]
     steps = [r for r in iter_runs(df) if r.axis == "z" and r.kind == "step"]
     full = fit_candidates(*_arrays(g), dipole=False)
-    chosen, errors, authority = _dipole_by_steps(full["first_order"], full, _arrays(g), steps, {})
+    chosen, errors, authority = structure_by_steps(full["first_order"], full, _arrays(g), steps, {})
     assert authority == {}  # linear: no bound explains its steps better than their lead
     assert chosen.structure == "first_order"
     assert errors["second_order"] >= STEP_ORDER_GAIN * errors["first_order"]

@@ -10,7 +10,7 @@ import pytest
 
 from cotsuav.dataset import read_dataset
 from cotsuav.identification import ModelIdentifier
-from cotsuav.identification.identify import LED_OVER_ORDER_GAIN
+from cotsuav.identification.by_steps import LED_OVER_ORDER_GAIN
 from cotsuav.identification.limits import linear_lag
 from cotsuav.validation import validate
 
@@ -172,7 +172,7 @@ def test_through_arducopters_limiter_the_pair_is_judged_before_its_joint_fits(mo
     # their cost): the steps' own pair, judged through the limiter, does not beat the order,
     # so the joint fits are skipped; run anyway, they find no better pair and the model is
     # the same.
-    import cotsuav.identification.identify as identify
+    import cotsuav.identification.by_steps as by_steps
     import cotsuav.identification.slow_pair as slow_pair
 
     calls = []
@@ -181,8 +181,8 @@ def test_through_arducopters_limiter_the_pair_is_judged_before_its_joint_fits(mo
     df = read_dataset(DATA / "arducopter_sitl_z_quick.parquet")
     judged = _model(df)["axes"]["z"]
     assert judged["accel_limit_mps2"] is not None and calls == []
-    fit_pair = identify.fit_slow_pair
-    monkeypatch.setattr(identify, "fit_slow_pair", lambda *a: fit_pair(*a[:4]))
+    fit_pair = by_steps.fit_slow_pair
+    monkeypatch.setattr(by_steps, "fit_slow_pair", lambda *a: fit_pair(*a[:4]))
     unjudged = _model(df)["axes"]["z"]
     assert len(calls) >= 2  # the joint fits ran
     assert unjudged["structure"] == judged["structure"]

@@ -24,7 +24,7 @@ lead's. The bounds must also explain the steps: with them the steps' squared err
 :data:`BOUND_GAIN` times that of the same first order led by the steps without them (on the
 built-in vehicle, linear, the led first order alone cut its x steps' error 7 x and a bound
 of 8.9 m/s^2 rode on it); the identification then keeps the fit where its step error is
-below :data:`~.identify.STEP_ORDER_GAIN` times the chosen structure's.
+below :data:`~.by_steps.STEP_ORDER_GAIN` times the chosen structure's.
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ Each structure is a linear model with a dead time ``d`` (s) on the command:
   loop gives (ArduCopter's z: a broad peak, 1.09-1.12 near 1.3 rad/s, with little phase lag,
   which a second order follows only under-damped). Its relative order is 1. It is a candidate
   of the step runs only (:data:`STEP_CANDIDATES`): fitted on the sines, chosen when the steps
-  prefer it (:func:`cotsuav.identification.identify._dipole_by_steps`).
+  prefer it (:func:`cotsuav.identification.by_steps.structure_by_steps`).
 * ``tracking_loop``: ``K N(s) e^{-d s} / ((T s^3 + N(s)) (1 + L s))`` with
   ``N(s) = s^2 + kv s + kv kp``, parameters ``(K, T, kv, kp, L, d)``: a position and velocity
   loop (gains ``kp``, ``kv``, 1/s) that feeds the reference's own acceleration forward to an
@@ -42,7 +42,7 @@ response peaks at 1.13 near 2.4 rad/s, which no first order can follow, fitted
 A dipole is a candidate only when its zero and pole differ by more than
 :data:`DIPOLE_MIN_RATIO` (:func:`significant_dipole`). With step runs the order chosen here
 can still be overruled by the steps, which no sine fit sees
-(:func:`cotsuav.identification.identify._dipole_by_steps`).
+(:func:`cotsuav.identification.by_steps.structure_by_steps`).
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ on the steps holding it (:mod:`.limits`), one after the other, and along the lim
 the linear part's lag trades with the jerk limiter's. The steps see both. So where the axis
 has a limiter, the first order's parameters are fitted again on the sines and the steps
 together, the steps' residuals weighed :data:`~.slow_pair.STEP_LEAD` times (as the dipole's
-led fit), through the limits as estimated; :func:`~.identify._dipole_by_steps` keeps the refit
+led fit), through the limits as estimated; :func:`~.by_steps.structure_by_steps` keeps the refit
 where its step error, simulated through the limiter, is below ``STEP_ORDER_GAIN`` times the
 chosen first order's, or ``LED_OVER_ORDER_GAIN`` times another order's the steps chose
 (ArduCopter SITL's x at ``WPNAV_ACCEL=500``: K 0.95 -> 0.99, d 0.15 -> 0.11 s, its steps

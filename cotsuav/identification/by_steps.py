@@ -1,0 +1,136 @@
+"""The structure the step runs choose, among fits made on the sine runs alone.
+
+No sine fit sees the step runs, so they are held-out data for every structure fitted on the
+sines, and the judge of what a limiter, a slow pair or a tracking loop adds
+(:func:`structure_by_steps`; :class:`~.identify.ModelIdentifier`'s step 2 and 3).
+Each richer structure must cut the steps' error by its margin below.
+"""
+
+from __future__ import annotations
+
+from .authority import fit_authority
+from .fit import ORDER_GAIN, ZERO_MAX_ZETA, Fit, fit_structure, significant_dipole
+from .slow_pair import AT_BOUND, fit_slow_pair, step_data, step_error, step_gate
+from .steps_led import refit_led, tracking_led
+
+#: The order the steps overrule the sines' choice with needs this share of its step error.
+STEP_ORDER_GAIN = 0.9
+#: The slow dipole the steps show is kept when its step error is below this share of the
+#: chosen order's. It is fitted on those steps, so it needs a margin, though a smaller one
+#: than :data:`~.fit.ORDER_GAIN`: its pair must also be significant, and the
+#: loops it stands for are made of it (PX4 SIH's z velocity PID on its drag, a pair of 0.88;
+#: at 0.8 one recording's z, whose dipole cut the step error by 11 %, was a first order of
+#: K 0.91 for a loop with an integrator, 5.5 / 7.7 % MAPD against 4.8 / 5.9 % with the pair).
+DIPOLE_STEP_GAIN = 0.9
+OTHER_ORDER = {"first_order": "second_order", "second_order": "first_order"}
+#: Through a limiter the first order led by the steps replaces another order the steps chose
+#: only below this share of its step error: the limits are estimated again on whichever is
+#: kept, and a led first order cutting the error 2.0 x validated worse than the second
+#: order it replaced (ArduCopter SITL z, ``tests/data/arducopter_sitl_z_quick``: 3.9 ->
+#: 5.0 % MAPD); cutting it 3.3-3.5 x, better (x at ``WPNAV_ACCEL=450``: 3.3 -> 1.2 %; z at
+#: ``WPNAV_ACCEL_Z=60``: 2.9 -> 2.0 %).
+LED_OVER_ORDER_GAIN = 0.4
+#: The tracking loop led by the steps through the limiter replaces the structure kept where its
+#: step error is below this share of that one's (the limits are then estimated again on it).
+#: On the ArduCopter SITL recordings (README, "The tracking loop") the ratio is 0.04-0.90
+#: where it is kept; those at 0.87-0.90 moved the MAPD by -0.2 to +0.1 points (max +0.48),
+#: those below 0.6 cut it by up to 4.2 points (random tune 103's z: 6.55 -> 2.39 %).
+TRACKING_STEP_GAIN = STEP_ORDER_GAIN
+
+
+def structure_by_steps(
+    fit: Fit,
+    full: dict[str, Fit],
+    sines: tuple,
+    steps: list,
+    limits: dict,
+    with_limits: bool = True,
+) -> tuple[Fit, dict, dict]:
+    """The order the step runs in the linear range prefer (``fit``, the sines' choice, or the
+    other order of ``full``, also fitted on the sines alone), then it or the slow dipole they show,
+    whichever their error prefers (:mod:`.slow_pair`); through a limiter, then the tracking
+    loop led by the steps when they prefer it by :data:`TRACKING_STEP_GAIN`
+    (:func:`.steps_led.tracking_led`); where no shaping is found, the first order behind its
+    own authority in its place when the steps prefer it by :data:`STEP_ORDER_GAIN`
+    (:mod:`.authority`). Returns the fit, the step errors (with the runs set aside) and the
+    authority's entry fields ({} without one)."""
+    shaping = {k: limits.get(k) for k in ("accel_limit_mps2", "jerk_limit_mps3")}
+    steps, nonlinear = step_gate(steps)
+    if not steps:
+        return fit, {"steps_out_of_linear_range": nonlinear}, {}
+    data = step_data(steps)
+    errors = {fit.structure: step_error(fit, data, shaping)}
+    # Both orders are fitted on the sines alone, so the steps are held out of both: the one
+    # they prefer is kept, the sines' choice on a tie (:data:`STEP_ORDER_GAIN`).
+    other = full[OTHER_ORDER[fit.structure]]
+    errors[other.structure] = step_error(other, data, shaping)
+    chosen = other if errors[other.structure] < STEP_ORDER_GAIN * errors[fit.structure] else fit
+    # The second order with a zero, on the sines alone too: the steps must prefer it over both,
+    # and its damping be off its bound (at it the data want real poles: a pair, left to the
+    # dipole below or, small, to the first order's gain as the paper's unmodelled dynamics).
+    zero = min(
+        (
+            fit_structure("second_order_zero", *sines, start=start)
+            for start in _zero_starts(full["second_order"])
+        ),
+        key=lambda f: f.mse,
+    )
+    errors[zero.structure] = step_error(zero, data, shaping)
+    peaked = zero.params["zeta"] < AT_BOUND * ZERO_MAX_ZETA
+    if peaked and errors[zero.structure] < STEP_ORDER_GAIN * errors[chosen.structure]:
+        chosen = zero
+    fit = chosen
+    # Through a limiter, the first order led by the steps (:mod:`.steps_led`): kept on the
+    # same margin where the first order was chosen, on LED_OVER_ORDER_GAIN where another
+    # was; the order's own error stays under its name, the refit's as "steps_led".
+    other = fit.structure != "first_order"
+    led = refit_led(full["first_order"] if other else fit, data, sines, shaping, with_limits)
+    fit_error = errors[fit.structure]
+    if led is not None:  # judged through the limits it was fitted through
+        led, led_limits = led
+        errors["steps_led"] = step_error(led, data, led_limits)
+        if errors["steps_led"] < (LED_OVER_ORDER_GAIN if other else STEP_ORDER_GAIN) * fit_error:
+            fit, fit_error = led, errors["steps_led"]
+    # Fitted without the limiter (each simulation of it costs a Python step per sample), and
+    # judged with it: where there is one, the steps' own pair must first beat the order.
+    judge = (shaping, fit_error) if shaping["accel_limit_mps2"] else None
+    pair = fit_slow_pair(full["first_order"], data, sines, None, judge)
+    if pair is not None:  # None: no pair the steps pin down
+        errors["first_order_dipole"] = step_error(pair, data, shaping)
+    if nonlinear:
+        errors["steps_out_of_linear_range"] = nonlinear
+    if pair is not None:
+        # A pair closer than DIPOLE_MIN_RATIO is kept too when it cuts the steps' error by the
+        # richer structure's margin: its creep is then what the steps show (PX4 SIH, mass
+        # 1.3 kg and MPC_XY_VEL_I_ACC 0.8: x's pair of 1/1.07 cut it by 46 %, and the first
+        # order in its place, K 0.90, validated at 7.0 / 7.9 %).
+        cut = errors["first_order_dipole"] / fit_error
+        significant = significant_dipole(pair.params)
+        if cut < (DIPOLE_STEP_GAIN if significant else ORDER_GAIN):
+            fit, fit_error = pair, errors["first_order_dipole"]
+    if shaping["accel_limit_mps2"]:  # the shaper found explains the steps' slowness
+        # ... and a tracking loop behind it may explain the rest (:func:`.steps_led.tracking_led`;
+        # not on x and y's first pass, which only decides whether they share)
+        track = tracking_led(data, sines, shaping) if with_limits else None
+        if track is not None:
+            errors["tracking_loop"] = step_error(track[0], data, track[1])
+            if errors["tracking_loop"] < TRACKING_STEP_GAIN * fit_error:
+                fit = track[0]
+        return fit, errors, {}
+    # No shaping found: a first order saturating its own acceleration (:mod:`.authority`)
+    first = fit if fit.structure == "first_order" else full["first_order"]
+    sat = fit_authority(first, data, sines)
+    if sat is None:
+        return fit, errors, {}
+    errors["authority"] = step_error(sat[0], data, sat[1])
+    if errors["authority"] < STEP_ORDER_GAIN * fit_error:
+        return sat[0], errors, sat[1]
+    return fit, errors, {}
+
+
+def _zero_starts(second: Fit) -> list[dict[str, float]]:
+    """Starts of the second order with a zero: the second order's fit (its damping within
+    the zero's bound) with a zero of 0.2 and 1 times its time constant ``2 zeta / wn``."""
+    p = second.params
+    zeta = min(p["zeta"], 0.9 * ZERO_MAX_ZETA)
+    return [{**p, "zeta": zeta, "zero": r * 2 * zeta / p["wn"]} for r in (0.2, 1.0)]
