@@ -5,7 +5,9 @@ Prints samples per second and the ratio against a baseline measured in the same 
 one least-squares sine fit per run (the least any frequency-response method must do); the
 default method (gates, complex fits, cross-validation, limits, bootstrap) and the paper's
 steps, on the built-in vehicle and on the built-in vehicle with an autopilot's command shaping
-(0.2 s dead time, 2.5 / 1.0 m/s^2, 5 m/s^3), flown with the autopilot campaign.
+(0.2 s dead time, 2.5 / 1.0 m/s^2, 5 m/s^3), flown with the autopilot campaign. Each
+identification is timed as it runs by default (z fitted in a forked process where that is
+safe) and serial (``n_jobs=1``) beside it.
 
     python benchmarks/bench_identify.py
     python benchmarks/bench_identify.py --files a.parquet b.parquet   # recordings instead
@@ -22,6 +24,7 @@ import numpy as np
 from cotsuav.dataset import iter_runs, read_dataset, validate_dataset
 from cotsuav.experiments import Campaign, acquire
 from cotsuav.identification import ModelIdentifier
+from cotsuav.identification.beside import can_fork, usable_cores
 from cotsuav.validation import validate
 from cotsuav.vehicles.builtin import DEFAULT_PARAMS
 
@@ -53,12 +56,14 @@ def time_files(paths: list[str]) -> None:
     for path in paths:
         df = read_dataset(path)
         t = best_of(lambda df=df, path=path: ModelIdentifier().fit(df, source=path))
+        serial = best_of(lambda df=df, path=path: ModelIdentifier(n_jobs=1).fit(df, source=path))
         base = best_of(lambda df=df: baseline(df))  # the host's speed, measured beside it
         verdict = "met" if t <= TARGET_S else "MISSED"
         runs = df["run"].nunique()
         print(
-            f"{path}: {runs} runs, {len(df)} samples, identify {t:.2f} s ({verdict}), "
-            f"baseline sine LS {base:.3f} s, identify / baseline {t / base:.1f}x"
+            f"{path}: {runs} runs, {len(df)} samples, identify {t:.2f} s ({verdict}; "
+            f"serial {serial:.2f} s, {serial / t:.2f}x), baseline sine LS {base:.3f} s, "
+            f"identify / baseline {t / base:.1f}x"
         )
 
 
@@ -75,18 +80,25 @@ def main() -> None:
     n = len(df)
     t_val = best_of(lambda: validate_dataset(df))
     t_id = best_of(lambda: ModelIdentifier().fit(df))
+    t_id1 = best_of(lambda: ModelIdentifier(n_jobs=1).fit(df))
     t_paper = best_of(lambda: ModelIdentifier(method="paper").fit(df))
     t_base = best_of(lambda: baseline(df))
     shaped = acquire(Campaign.for_autopilot(), vehicle="builtin", params=AUTOPILOT, seed=0)
     shaped_model = ModelIdentifier().fit(shaped).model_
     t_shaped = best_of(lambda: ModelIdentifier().fit(shaped))
+    t_shaped1 = best_of(lambda: ModelIdentifier(n_jobs=1).fit(shaped))
     # The whole Hammerstein model (limiter, linear part, dead time) on every step run.
     t_steps = best_of(lambda: validate(shaped_model, shaped))
     print(f"campaign: {df['run'].nunique()} runs, {n} samples, acquired in {t_acq:.2f} s")
+    print(f"usable cores {usable_cores()}, z fitted in a forked process: {can_fork()}")
     print(f"validate dataset : {t_val:.3f} s ({n / t_val / 1e6:.2f} M samples/s)")
     print(f"identify         : {t_id:.3f} s ({n / t_id / 1e6:.2f} M samples/s)")
+    print(f"identify, serial : {t_id1:.3f} s (serial / default = {t_id1 / t_id:.2f}x)")
     print(f"identify (paper) : {t_paper:.3f} s")
-    print(f"identify, shaped autopilot campaign ({shaped['run'].nunique()} runs): {t_shaped:.3f} s")
+    print(
+        f"identify, shaped autopilot campaign ({shaped['run'].nunique()} runs): {t_shaped:.3f} s"
+        f" (serial {t_shaped1:.3f} s, {t_shaped1 / t_shaped:.2f}x)"
+    )
     n_steps = int((shaped.groupby("run")["kind"].first() == "step").sum())
     print(
         f"validate the shaped campaign's {n_steps} step runs (limits, dead time): {t_steps:.3f} s"

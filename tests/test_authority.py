@@ -42,6 +42,37 @@ def test_a_saturated_first_order_rises_and_falls_at_its_bounds_then_is_the_first
     assert np.all(np.abs(free - y) <= 1.9 + 1e-9) and np.max(np.abs(free - y)) > 0.5
 
 
+def clipped_recursion(drive, c, x0, rise, fall):
+    """The authority's recursion in numpy, a clip per sample (what the loop in Python floats
+    must equal bit for bit)."""
+    y, x = np.empty_like(drive), np.array(x0, dtype=float)
+    for k in range(len(drive)):
+        y[k] = x
+        x = x + np.clip(drive[k] - c * x, fall, rise)
+    return y
+
+
+@pytest.mark.parametrize(("up", "down"), [(2.5, 8.0), (None, 1.0), (0.7, None), (None, None)])
+def test_the_saturated_first_order_is_the_clipped_recursion_bit_for_bit(up, down):
+    from cotsuav.identification.hammerstein import _saturated_first_order
+
+    dt, tau, g = 0.02, 0.4, 0.95
+    rng = np.random.default_rng(3)
+    u = np.cumsum(rng.normal(size=(900, 5)), axis=0) * 0.08
+    u[400:, 4] = np.nan  # a NaN carries on in its column alone, as through np.clip
+    y0 = rng.normal(size=5)
+    y = _saturated_first_order(np.array([0.0, g]), np.array([tau, 1.0]), dt, u, y0, up, down)
+    pole = np.exp(-dt / tau)
+    rise = np.inf if up is None else up * dt
+    fall = -np.inf if down is None else -down * dt
+    ref = clipped_recursion((1.0 - pole) * g * u, 1.0 - pole, g * y0, rise, fall)
+    assert np.array_equal(y, ref, equal_nan=True)
+    assert np.isnan(y[401:, 4]).all() and np.isfinite(y[:, :4]).all()
+    moves = np.diff(y[:, :4], axis=0)
+    if up is not None:  # the bound is reached, not only respected
+        assert moves.max() == pytest.approx(up * dt, rel=1e-12)
+
+
 def test_an_authority_needs_a_first_order_and_positive_bounds():
     t = np.arange(0.0, 2.0, 0.02)
     u = np.ones_like(t)

@@ -309,11 +309,24 @@ def _saturated_first_order(
     rise = np.inf if up is None else up * dt
     fall = -np.inf if down is None else -down * dt
     y = np.empty_like(u)
-    x = g * np.array(y0, dtype=float)  # steady state for the input y0, as _lti starts
+    start = g * np.array(y0, dtype=float)  # steady state for the input y0, as _lti starts
     drive = (1.0 - pole) * g * u
-    for k in range(len(u)):  # the state before sample k's input acts, as lfilter has it
-        y[k] = x
-        x = x + np.clip(drive[k] - (1.0 - pole) * x, fall, rise)
+    # Each column in Python floats: on the few runs of an axis a numpy call per sample costs
+    # several times the arithmetic (the same IEEE operations; a NaN fails both tests and
+    # carries, as through np.clip).
+    c, rise, fall = float(1.0 - pole), float(rise), float(fall)
+    for j in range(u.shape[1]):
+        x = float(start[j])
+        column = drive[:, j].tolist()
+        for k, d in enumerate(column):  # the state before sample k's input acts (lfilter's)
+            column[k] = x
+            move = d - c * x
+            if move > rise:
+                move = rise
+            elif move < fall:
+                move = fall
+            x = x + move
+        y[:, j] = column
     return y
 
 
