@@ -86,7 +86,7 @@ class Beside:
 def _serve(fn: Callable[[], Any], send: Any) -> None:
     try:
         answer = (True, fn())
-    except BaseException as exc:  # noqa: BLE001 - every failure is the caller's to raise
+    except BaseException as exc:  # every failure, Ctrl-C included, is the caller's to raise
         answer = (False, exc)
     try:
         try:
