@@ -167,6 +167,32 @@ def test_px4_sih_x_keeps_the_steps_pair_when_the_sines_pull_it_to_the_bound():
     assert v["mean_mapd_pct"] <= 5.0 and v["max_mapd_pct"] <= 10.0
 
 
+def test_px4_sih_x_on_a_stiff_tune_saturates_its_own_tilt_not_a_shaper(monkeypatch):
+    # Recorded by `acquire` on PX4 SIH with mass_kg=1.39, SIH_WIND_N=-0.6, SIH_WIND_E=-2.2,
+    # MPC_XY_VEL_P_ACC=2.74, MPC_XY_VEL_I_ACC=1.39, MPC_ACC_HOR=4.5 (a seeded random tune;
+    # quick x/z, x kept; 2026-12-21). Its 2-4.5 m/s steps ask up to 16 m/s^2 and peak at
+    # 5.5-7.5: PX4 passes an offboard velocity setpoint to its loop unshaped, which then
+    # saturates its tilt. Read as a command shaper (8.3 m/s^2, 25 m/s^3) before a second
+    # order, x validated at 5.6 / 6.6 %; the first order behind its own authority explains
+    # the steps better by far (AUTHORITY_OVER_SHAPER) and validates within 4 %.
+    import cotsuav.identification.by_steps as by_steps
+
+    df = read_dataset(DATA / "px4_sih_x_stiff_tune.parquet")
+    e = _model(df)["axes"]["x"]
+    v = validate({"x": e}, df)[0]["axes"]["x"]
+    assert e["structure"] == "first_order", e["step_error"]
+    assert e["accel_limit_mps2"] is None and e["jerk_limit_mps3"] is None
+    assert e["limits_evidence"]["shaper_found_mps2"] > 5.0  # found, then set aside
+    assert 6.0 < e["authority_up_mps2"] < 10.0 and 5.0 < e["authority_down_mps2"] < 10.0
+    kept_before = min(e["step_error"][k] for k in ("first_order", "second_order"))
+    assert e["step_error"]["authority"] < 0.5 * kept_before
+    assert v["mean_mapd_pct"] <= 4.0 and v["max_mapd_pct"] <= 5.0
+    monkeypatch.setattr(by_steps, "AUTHORITY_OVER_SHAPER", 0.0)  # the rule before
+    before = _model(df)["axes"]["x"]
+    assert before["accel_limit_mps2"] is not None and before.get("authority_up_mps2") is None
+    assert validate({"x": before}, df)[0]["axes"]["x"]["mean_mapd_pct"] > 5.0
+
+
 def test_through_arducopters_limiter_the_pair_is_judged_before_its_joint_fits(monkeypatch):
     # ArduCopter SITL's steps are shaped by its limiter, which the pair's fits leave out (for
     # their cost): the steps' own pair, judged through the limiter, does not beat the order,

@@ -36,6 +36,10 @@ LED_OVER_ORDER_GAIN = 0.4
 #: where it is kept; those at 0.87-0.90 moved the MAPD by -0.2 to +0.1 points (max +0.48),
 #: those below 0.6 cut it by up to 4.2 points (random tune 103's z: 6.55 -> 2.39 %).
 TRACKING_STEP_GAIN = STEP_ORDER_GAIN
+#: Where a shaper is found, the first order behind the vehicle's own authority, without it,
+#: replaces the structure kept through it where its step error is below this share of that
+#: one's (the shaper is then dropped: the authority explains the steps' slowness).
+AUTHORITY_OVER_SHAPER = STEP_ORDER_GAIN
 
 
 def structure_by_steps(
@@ -115,7 +119,15 @@ def structure_by_steps(
         if track is not None:
             errors["tracking_loop"] = step_error(track[0], data, track[1])
             if errors["tracking_loop"] < TRACKING_STEP_GAIN * fit_error:
-                fit = track[0]
+                fit, fit_error = track[0], errors["tracking_loop"]
+        # ... or the steps' slowness is the vehicle's own, no shaper's: a stabilizer that
+        # saturates its tilt behind a raw setpoint (PX4's offboard velocity) is "limited" too
+        # (not on x and y's first pass either: the tracking loop is not tried there)
+        sat = fit_authority(full["first_order"], data, sines) if with_limits else None
+        if sat is not None:
+            errors["authority"] = step_error(sat[0], data, sat[1])
+            if errors["authority"] < AUTHORITY_OVER_SHAPER * fit_error:
+                return sat[0], errors, sat[1]
         return fit, errors, {}
     # No shaping found: a first order saturating its own acceleration (:mod:`.authority`)
     first = fit if fit.structure == "first_order" else full["first_order"]

@@ -323,6 +323,8 @@ class ModelIdentifier:
         self._authority[name] = authority
         if step_errors is not None:
             entry["step_error"] = step_errors
+            if authority and shaping.get("accel_limit_mps2"):  # the authority in its place
+                limits = _shaper_dropped(shaping, step_errors)
         if limits is not None:
             entry.update(limits)
         self._to_bootstrap[name] = (fit, *_arrays(g))
@@ -364,6 +366,27 @@ class ModelIdentifier:
         # the vehicle's own authority, where fitted, is part of the dynamics the shaper feeds
         entry = {**axis_entry(fit, {}, None), **self._authority.get(axis, {})}
         return estimate_limits(steps, entry, sines, rng=self.seed)
+
+
+def _shaper_dropped(limits: dict, step_errors: dict) -> dict:
+    """The limits' entry where the vehicle's own authority explains the steps better than the
+    shaper found (:data:`.by_steps.AUTHORITY_OVER_SHAPER`): no limit, the evidence kept."""
+    evidence = dict(limits.get("limits_evidence") or {})
+    found = limits["accel_limit_mps2"]
+    evidence["shaper_found_mps2"] = found
+    evidence["note"] = (
+        f"a shaper of {found:.3g} m/s^2 was found, but the vehicle's own authority explains "
+        f"the steps better (step error {step_errors['authority']:.3g}: step_error)"
+    )
+    return {
+        "accel_limit_mps2": None,
+        "accel_limit_ci95": None,
+        "accel_limit_lower_bound_mps2": None,
+        "accel_limit_consistent_mps2": None,
+        "jerk_limit_mps3": None,
+        "jerk_limit_ci95": None,
+        "limits_evidence": evidence,
+    }
 
 
 def _limit_keys(entry: dict) -> dict:
