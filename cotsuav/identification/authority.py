@@ -1,7 +1,7 @@
 """The first order behind the vehicle's own acceleration authority, led by the steps.
 
-Beyond the paper. Where no command shaping is found (:mod:`.limits`), a large step can still
-be slower than the linear part: the stabilizer saturates its actuators. A heavy vehicle
+Beyond the paper. A large step can be slower than the linear part without any command
+shaping (:mod:`.limits`): the stabilizer saturates its actuators. A heavy vehicle
 climbs no faster than its spare thrust allows and descends no faster than gravity less its
 least thrust, so the bound differs up and down (PX4 SIH at 1.5 kg, ``MPC_Z_VEL_P_ACC=6``:
 climbs at about 2.3 m/s^2 where its first order asks 7.5, brakes at 7-9 m/s^2 where it
@@ -24,7 +24,12 @@ lead's. The bounds must also explain the steps: with them the steps' squared err
 :data:`BOUND_GAIN` times that of the same first order led by the steps without them (on the
 built-in vehicle, linear, the led first order alone cut its x steps' error 7 x and a bound
 of 8.9 m/s^2 rode on it); the identification then keeps the fit where its step error is
-below :data:`~.by_steps.STEP_ORDER_GAIN` times the chosen structure's.
+below :data:`~.by_steps.STEP_ORDER_GAIN` times the chosen structure's. Where a shaper was
+found, the fit is tried too, without it, and replaces the structure kept through the shaper
+where its step error is below :data:`~.by_steps.AUTHORITY_OVER_SHAPER` times that one's: a
+stabilizer that saturates behind an unshaped setpoint is slower than its linear part too,
+and the limits' estimator cannot tell where the bound sits (PX4 SIH's x at a stiff velocity
+loop: its tilt read as a shaper of 8.3 m/s^2 and 25 m/s^3).
 """
 
 from __future__ import annotations

@@ -6,8 +6,9 @@ simulator's children go with it), with its output in ``DIR/sitl.out``. It expose
 pymavlink connection string (:attr:`SitlProcess.url`) and the process id
 (:attr:`SitlProcess.pid`), and stops exactly the process group it started, by that id:
 SIGTERM, then SIGKILL after ``stop_timeout_s``. It is a context manager; :meth:`stop` is safe
-to call twice and is registered with :mod:`atexit`. A scratch directory it created is removed
-on stop; a given one is kept.
+to call twice and is registered with :mod:`atexit`; a reaper beside it (:mod:`.reaper`) stops
+the group if the owning process dies without stopping it (SIGKILL, an unhandled SIGTERM). A
+scratch directory it created is removed on stop; a given one is kept.
 
 The binary is ``binary=PATH``, else the environment variable (``COTSUAV_SITL_BINARY`` for
 ArduCopter, ``COTSUAV_PX4_BINARY`` for PX4), else ``arducopter`` / ``px4`` on ``PATH``.
@@ -30,11 +31,13 @@ import re
 import shutil
 import signal
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 from ..errors import ConfigError, VehicleError
+from . import reaper
 
 #: Name of the simulator's output file (stdout and stderr) in its working directory.
 OUTPUT_FILE = "sitl.out"
@@ -110,6 +113,7 @@ class SitlProcess:
         self._proc: subprocess.Popen | None = None
         self._out = None
         self._stopped = False
+        self._reaper: tuple[subprocess.Popen, int] | None = None
 
     # -- what each simulator differs in ---------------------------------------------
     @property
@@ -158,6 +162,7 @@ class SitlProcess:
             self._remove_workdir()
             raise ConfigError(f"{self.binary}: cannot start ({exc.strerror})") from None
         atexit.register(self.stop)
+        self._reaper = _start_reaper(self._proc.pid, self.stop_timeout_s, self._scratch())
         return self
 
     def poll(self) -> int | None:
@@ -206,6 +211,7 @@ class SitlProcess:
         atexit.unregister(self.stop)
         code = None
         try:
+            _release(self._reaper)  # stopped here: the reaper has nothing to do
             if self._proc is not None:
                 code = self._terminate(self._proc)
         finally:
@@ -250,6 +256,10 @@ class SitlProcess:
             os.killpg(pgid, sig)
         except (ProcessLookupError, PermissionError):
             pass
+
+    def _scratch(self) -> Path | None:
+        """The working directory if this launcher created it (removed with it)."""
+        return self.workdir if self._given_workdir is None else None
 
     def _remove_workdir(self) -> None:
         if self.workdir is not None:
@@ -418,6 +428,51 @@ class PX4SIH(SitlProcess):
     def logs(self) -> list[Path]:
         """Its onboard ULog files (``log/**/*.ulg``)."""
         return sorted(self.workdir.glob("log/**/*.ulg")) if self.workdir else []
+
+
+def _start_reaper(
+    pid: int, timeout_s: float, workdir: Path | None
+) -> tuple[subprocess.Popen, int] | None:
+    """Start the reaper of the process group ``pid`` (:mod:`.reaper`): it and the write end
+    of its pipe, or None where the process's start time cannot be read (no ``/proc``)."""
+    started = reaper.start_time(pid)
+    if started is None:
+        return None
+    read_end, write_end = os.pipe()  # both non-inheritable: no other child holds them
+    args = [str(read_end), str(pid), started, repr(timeout_s)]
+    try:
+        proc = subprocess.Popen(
+            [sys.executable, "-I", reaper.__file__, *args, *([str(workdir)] if workdir else [])],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            pass_fds=(read_end,),
+            start_new_session=True,  # a signal to our process group does not reach it
+        )
+    except OSError:
+        os.close(write_end)
+        return None
+    finally:
+        os.close(read_end)
+    return proc, write_end
+
+
+def _release(handle: tuple[subprocess.Popen, int] | None) -> None:
+    """Tell the reaper its process is stopped by its owner, and reap it."""
+    if handle is None:
+        return
+    proc, write_end = handle
+    try:
+        os.write(write_end, reaper.RELEASE)
+    except OSError:
+        pass  # it has ended already
+    finally:
+        os.close(write_end)
+    try:
+        proc.wait(timeout=5.0)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
 
 
 def wait_gone(pid: int, timeout: float = 5.0) -> bool:
