@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .link import AUTOPILOT_ARDUPILOT, AUTOPILOT_PX4
+from .wire import AUTOPILOT_ARDUPILOT, AUTOPILOT_PX4
 
 ARMED_FLAG = 128  # MAV_MODE_FLAG_SAFETY_ARMED
 CUSTOM_MODE_FLAG = 1  # MAV_MODE_FLAG_CUSTOM_MODE_ENABLED

@@ -17,11 +17,13 @@ through one lock. It
   command not renewed for ``command_timeout_s`` decays to zero; telemetry older than
   ``telemetry_timeout_s`` or a position outside the fence box sends zero velocity at once
   and raises a flag the vehicle turns into :class:`~cotsuav.errors.SafetyStop`.
+
+Its commands, parameters and message intervals (a request and the answer the thread records)
+are in :mod:`.commands`; pymavlink and its constants come from :mod:`.wire`.
 """
 
 from __future__ import annotations
 
-import os
 import threading
 import time
 from collections import deque
@@ -31,28 +33,15 @@ import numpy as np
 
 from ...errors import VehicleError
 from .clock import ClockOffset
+from .commands import Exchanges
 from .frames import (
     FRAME_LOCAL_NED,
     TYPE_MASK_POSITION_YAW,
     TYPE_MASK_VELOCITY,
     TYPE_MASK_VELOCITY_YAW,
 )
+from .wire import AUTOPILOT_ARDUPILOT, AUTOPILOT_PX4, mav, mavutil
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink import mavutil  # noqa: E402  (MAVLINK20 must be set before the import)
-
-if mavutil.mavlink.WIRE_PROTOCOL_VERSION != "2.0":  # imported earlier in MAVLink 1 mode
-    os.environ["MAVLINK20"] = "1"
-    mavutil.set_dialect(mavutil.current_dialect)
-
-mav = mavutil.mavlink
-
-#: Autopilots the backend flies.
-AUTOPILOT_ARDUPILOT = mav.MAV_AUTOPILOT_ARDUPILOTMEGA
-AUTOPILOT_PX4 = mav.MAV_AUTOPILOT_PX4
-#: COMMAND_ACK results.
-RESULT_ACCEPTED = mav.MAV_RESULT_ACCEPTED
-RESULT_IN_PROGRESS = mav.MAV_RESULT_IN_PROGRESS
 #: Default span (s) of the telemetry and setpoint recording buffers.
 RECORD_S = 1200.0
 
@@ -98,7 +87,7 @@ def open_connection(url: str, source_system: int, source_component: int):
         raise VehicleError(f"mavlink:{url}: cannot connect ({exc})") from None
 
 
-class Link:
+class Link(Exchanges):
     """A MAVLink connection with its I/O thread (see module docstring).
 
     Parameters
@@ -206,98 +195,10 @@ class Link:
                 self._cond.wait(min(left, 0.05))
         return True
 
-    def command_long(
-        self, command: int, params: tuple[float, ...] = (), timeout: float = 1.0, attempts: int = 3
-    ) -> int | None:
-        """Send COMMAND_LONG to the autopilot and wait for its COMMAND_ACK; the result or None.
-
-        Resent (confirmation 1, 2, ...) when no ACK comes within ``timeout`` s.
-        """
-        p = list(params) + [0.0] * (7 - len(params))
-        for attempt in range(attempts):
-            sent = time.monotonic()
-            self.send(
-                "command_long_send",
-                self.target_system,
-                self.target_component,
-                command,
-                attempt,
-                *p,
-            )
-
-            def acked(sent: float = sent) -> bool:
-                ack = self._acks.get(command)
-                return ack is not None and ack[1] >= sent and ack[0] != RESULT_IN_PROGRESS
-
-            if self.wait_for(acked, timeout):
-                return self._acks[command][0]
-        return None
-
-    def set_param(
-        self, name: str, value: float, timeout: float = 3.0, param_type: int | None = None
-    ) -> float:
-        """Set autopilot parameter ``name`` (PARAM_SET) and wait for its PARAM_VALUE echo.
-
-        Resent every 0.5 s until the echo comes; returns the value the autopilot reports
-        (it may round). ``param_type`` defaults to MAV_PARAM_TYPE_REAL32. Raises
-        :class:`VehicleError` when no echo comes within ``timeout`` s (unknown parameter?).
-        """
-        kind = mav.MAV_PARAM_TYPE_REAL32 if param_type is None else param_type
-        deadline = time.monotonic() + timeout
-        while True:
-            sent = time.monotonic()
-            self.send(
-                "param_set_send",
-                self.target_system,
-                self.target_component,
-                name.encode("ascii"),
-                float(value),
-                kind,
-            )
-
-            def echoed(sent: float = sent) -> bool:
-                got = self._params.get(name)
-                return got is not None and got[1] >= sent
-
-            if self.wait_for(echoed, min(0.5, max(deadline - sent, 0.0))):
-                return self._params[name][0]
-            if time.monotonic() >= deadline:
-                raise VehicleError(
-                    f"mavlink:{self.url}: no PARAM_VALUE echo for {name}={value:g} within "
-                    f"{timeout:g} s (unknown parameter?)"
-                )
-
-    def get_param(self, name: str, timeout: float = 2.0) -> float | None:
-        """Read autopilot parameter ``name`` (PARAM_REQUEST_READ); None if not answered."""
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            sent = time.monotonic()
-            self.send(
-                "param_request_read_send",
-                self.target_system,
-                self.target_component,
-                name.encode("ascii"),
-                -1,
-            )
-
-            def answered(sent: float = sent) -> bool:
-                got = self._params.get(name)
-                return got is not None and got[1] >= sent
-
-            if self.wait_for(answered, min(0.5, max(deadline - sent, 0.0))):
-                return self._params[name][0]
-        return None
-
     def send(self, method: str, *args: object) -> None:
         """Call ``mav.<method>(*args)`` under the send lock."""
         with self._send_lock:
             getattr(self._conn.mav, method)(*args)
-
-    def request_interval(self, message_id: int, rate_hz: float) -> int | None:
-        """Ask for ``message_id`` at ``rate_hz`` (SET_MESSAGE_INTERVAL); the ACK result."""
-        return self.command_long(
-            mav.MAV_CMD_SET_MESSAGE_INTERVAL, (message_id, 1e6 / rate_hz), timeout=0.5, attempts=4
-        )
 
     def stream_position(self, position_ned: np.ndarray) -> None:
         """Stream position setpoints (NED, m) with the fixed yaw at every slot."""

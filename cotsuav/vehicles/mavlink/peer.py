@@ -41,7 +41,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..builtin import DEFAULT_PARAMS, BuiltinParams, BuiltinVehicle
-from .link import AUTOPILOT_ARDUPILOT, AUTOPILOT_PX4, mav, mavutil
+from .wire import AUTOPILOT_ARDUPILOT, AUTOPILOT_PX4, mav, mavutil
 
 _ACCEPTED, _DENIED, _UNSUPPORTED, _FAILED = 0, 2, 3, 4
 

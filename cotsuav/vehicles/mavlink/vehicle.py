@@ -28,9 +28,10 @@ from ...errors import ConfigError, SafetyStop, VehicleError
 from ..base import State, Vehicle, as_batch
 from .autopilot import Flavour, flavour_of, is_armed
 from .frames import enu_to_ned, ned_to_enu
-from .link import RESULT_ACCEPTED, Link, mav
+from .link import Link
 from .options import MavlinkOptions
 from .rest import StartPointRest
+from .wire import RESULT_ACCEPTED, mav
 
 _RETRY_S = 1.0
 #: No heartbeat for this long (s): the link is lost, and landing commands cannot get through.
