@@ -7,7 +7,8 @@ from contextlib import contextmanager
 
 import numpy as np
 
-from cotsuav.vehicles.mavlink.peer import PeerConfig, SimulatedAutopilot
+from cotsuav.vehicles.mavlink.peer import SimulatedAutopilot
+from cotsuav.vehicles.mavlink.peer_config import PeerConfig
 
 #: Backend options for short test flights (low take-off, short settle and hold, tight bounds).
 FAST = dict(

@@ -14,7 +14,7 @@ from cotsuav.identification import paper_model
 from cotsuav.simulation.fly import FlightPlan, fly_batch
 from cotsuav.stages import design_controller
 from cotsuav.vehicles import make_vehicle
-from cotsuav.vehicles.mavlink.peer import AUTOPILOT_PARAMS
+from cotsuav.vehicles.mavlink.peer_config import AUTOPILOT_PARAMS
 
 from .mavlink_peer import FAST, peer, truth
 

@@ -16,7 +16,7 @@ from cotsuav.identification.hammerstein import AFTER_LIMITER
 from cotsuav.stages import validate_stage
 from cotsuav.validation import validate
 from cotsuav.vehicles.builtin import BuiltinParams, BuiltinVehicle
-from cotsuav.vehicles.mavlink.peer import AUTOPILOT_PARAMS
+from cotsuav.vehicles.mavlink.peer_config import AUTOPILOT_PARAMS
 
 from .test_limits import _exact_entry, _paper_entry, _params, _steps
 
