@@ -193,6 +193,27 @@ def test_px4_sih_x_on_a_stiff_tune_saturates_its_own_tilt_not_a_shaper(monkeypat
     assert validate({"x": before}, df)[0]["axes"]["x"]["mean_mapd_pct"] > 5.0
 
 
+def test_arducopter_sitl_x_keeps_its_shaper_where_the_authority_bends_the_sines(monkeypatch):
+    # Recorded by `acquire` on ArduCopter SITL with WPNAV_ACCEL=200, WPNAV_ACCEL_Z=80,
+    # PSC_JERK_XY=4 (quick x/z, x kept; 2026-12-21): the tune of tests/test_sitl_acquire.py.
+    # Behind the vehicle's own authority its steps are as well explained as through the
+    # shaper by the tracking loop (0.92 x here; in one CI flight of this tune, below 0.9 x,
+    # and the authority replaced the shaper: the limit was lost), but only with a dead time of
+    # 0.28 s where the sines ask 0.16: the sines' rms error 11 x theirs (AUTHORITY_SINE_COST).
+    import cotsuav.identification.by_steps as by_steps
+
+    df = read_dataset(DATA / "arducopter_sitl_x_retuned.parquet")
+    monkeypatch.setattr(by_steps, "AUTHORITY_OVER_SHAPER", 1.0)  # the steps alone: a tie
+    e = _model(df)["axes"]["x"]
+    assert e["structure"] == "tracking_loop", e["step_error"]
+    assert e["accel_limit_mps2"] == pytest.approx(2.0, rel=0.05)  # WPNAV_ACCEL 200 cm/s^2
+    assert 0.8 < e["step_error"]["authority"] / e["step_error"]["tracking_loop"] < 1.1
+    assert e.get("authority_up_mps2") is None
+    monkeypatch.setattr(by_steps, "AUTHORITY_SINE_COST", 1e9)  # no look at the sines
+    without = _model(df)["axes"]["x"]
+    assert without["accel_limit_mps2"] is None and without["authority_up_mps2"] is not None
+
+
 def test_through_arducopters_limiter_the_pair_is_judged_before_its_joint_fits(monkeypatch):
     # ArduCopter SITL's steps are shaped by its limiter, which the pair's fits leave out (for
     # their cost): the steps' own pair, judged through the limiter, does not beat the order,

@@ -26,7 +26,8 @@ built-in vehicle, linear, the led first order alone cut its x steps' error 7 x a
 of 8.9 m/s^2 rode on it); the identification then keeps the fit where its step error is
 below :data:`~.by_steps.STEP_ORDER_GAIN` times the chosen structure's. Where a shaper was
 found, the fit is tried too, without it, and replaces the structure kept through the shaper
-where its step error is below :data:`~.by_steps.AUTHORITY_OVER_SHAPER` times that one's: a
+where its step error is below :data:`~.by_steps.AUTHORITY_OVER_SHAPER` times that one's and
+it costs the sines at most :data:`~.by_steps.AUTHORITY_SINE_COST` times the first order's: a
 stabilizer that saturates behind an unshaped setpoint is slower than its linear part too,
 and the limits' estimator cannot tell where the bound sits (PX4 SIH's x at a stiff velocity
 loop: its tilt read as a shaper of 8.3 m/s^2 and 25 m/s^3).

@@ -11,7 +11,7 @@ from __future__ import annotations
 from .authority import fit_authority
 from .fit import ORDER_GAIN, ZERO_MAX_ZETA, Fit, fit_structure, significant_dipole
 from .slow_pair import AT_BOUND, fit_slow_pair, step_data, step_error, step_gate
-from .steps_led import refit_led, tracking_led
+from .steps_led import SINE_FLOOR_LOG, refit_led, tracking_led
 
 #: The order the steps overrule the sines' choice with needs this share of its step error.
 STEP_ORDER_GAIN = 0.9
@@ -38,8 +38,15 @@ LED_OVER_ORDER_GAIN = 0.4
 TRACKING_STEP_GAIN = STEP_ORDER_GAIN
 #: Where a shaper is found, the first order behind the vehicle's own authority, without it,
 #: replaces the structure kept through it where its step error is below this share of that
-#: one's (the shaper is then dropped: the authority explains the steps' slowness).
+#: one's (the shaper is then dropped: the authority explains the steps' slowness) ...
 AUTHORITY_OVER_SHAPER = STEP_ORDER_GAIN
+#: ... and it costs the sines at most this many times the sines' first order's rms log error
+#: (or :data:`~.steps_led.SINE_FLOOR_LOG`): a jerk-limited shaper's smooth onset, which no
+#: bound on the vehicle's acceleration makes, is bought with a dead time the sines refuse.
+#: PX4 SIH's x behind its tilt, where the authority is kept: 1.14-2.25 x; ArduCopter SITL's
+#: x and y behind its shaper: 4.9-11.3 x (at ``WPNAV_ACCEL=200``, ``PSC_JERK_XY=4``: d 0.16 ->
+#: 0.28 s, 11.3 x, its step error at 0.92-1.0 of the tracking loop's).
+AUTHORITY_SINE_COST = 3.5
 
 
 def structure_by_steps(
@@ -124,10 +131,12 @@ def structure_by_steps(
         # ... or the steps' slowness is the vehicle's own, no shaper's: a stabilizer that
         # saturates its tilt behind a raw setpoint (PX4's offboard velocity) is "limited" too
         # (not on x and y's first pass either: the tracking loop is not tried there)
-        sat = fit_authority(full["first_order"], data, sines) if with_limits else None
+        first = full["first_order"]
+        sat = fit_authority(first, data, sines) if with_limits else None
         if sat is not None:
             errors["authority"] = step_error(sat[0], data, sat[1])
-            if errors["authority"] < AUTHORITY_OVER_SHAPER * fit_error:
+            on_sines = sat[0].mse <= max(AUTHORITY_SINE_COST**2 * first.mse, SINE_FLOOR_LOG**2)
+            if on_sines and errors["authority"] < AUTHORITY_OVER_SHAPER * fit_error:
                 return sat[0], errors, sat[1]
         return fit, errors, {}
     # No shaping found: a first order saturating its own acceleration (:mod:`.authority`)
