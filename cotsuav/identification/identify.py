@@ -376,7 +376,7 @@ def _shaper_dropped(limits: dict, step_errors: dict) -> dict:
     evidence["shaper_found_mps2"] = found
     evidence["note"] = (
         f"a shaper of {found:.3g} m/s^2 was found, but the vehicle's own authority explains "
-        f"the steps better (step error {step_errors['authority']:.3g}: step_error)"
+        f"the steps better (step_error.authority {step_errors['authority']:.3g})"
     )
     return {
         "accel_limit_mps2": None,
