@@ -18,13 +18,15 @@ import pytest
 from cotsuav.vehicles import reaper
 from cotsuav.vehicles.launcher import wait_gone
 
+from .sitl_common import ARDUCOPTER, needs_arducopter
+
 pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
 
 OWNER = """
 import sys, time
 from cotsuav.vehicles.launcher import ArduCopterSITL
-workdir = sys.argv[3] if len(sys.argv) > 3 else None
-sim = ArduCopterSITL(binary=sys.argv[1], instance=9, workdir=workdir).start()
+workdir = sys.argv[4] if len(sys.argv) > 4 else None
+sim = ArduCopterSITL(binary=sys.argv[1], instance=int(sys.argv[3]), workdir=workdir).start()
 print(sim.pid, sim.workdir, sim._reaper[0].pid, flush=True)
 if sys.argv[2] == "stop":
     sim.stop()
@@ -41,10 +43,11 @@ def fake_binary(tmp_path: Path) -> Path:
     return path
 
 
-def _owner(tmp_path: Path, binary: Path, mode: str, workdir: Path | None = None):
+def _owner(tmp_path: Path, binary: Path, mode: str, workdir: Path | None = None, instance: int = 9):
     script = tmp_path / "owner.py"
     script.write_text(OWNER)
-    args = [sys.executable, str(script), str(binary), mode, *([str(workdir)] if workdir else [])]
+    args = [sys.executable, str(script), str(binary), mode, str(instance)]
+    args += [str(workdir)] if workdir else []
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, text=True)
     sim_pid, sim_dir, reaper_pid = proc.stdout.readline().split()
     return proc, int(sim_pid), Path(sim_dir), int(reaper_pid)
@@ -108,3 +111,18 @@ def test_the_reaper_signals_no_process_that_took_the_id_since():
     finally:
         other.kill()
         other.wait()
+
+
+@needs_arducopter
+def test_arducopter_sitl_goes_with_an_owner_killed_outright(tmp_path):
+    proc, sim_pid, sim_dir, _ = _owner(tmp_path, ARDUCOPTER, "run", instance=1)
+    try:
+        time.sleep(1.0)  # SITL up, waiting for its MAVLink client
+        assert not wait_gone(sim_pid, 0.2) and (sim_dir / "eeprom.bin").exists()
+        proc.kill()
+        proc.wait(timeout=10)
+        assert wait_gone(sim_pid, 10.0)
+        assert _gone_soon(sim_dir)
+    finally:
+        proc.kill()
+        reaper.stop_group(sim_pid, reaper.start_time(sim_pid) or "", 0.0)
