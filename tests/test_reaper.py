@@ -77,13 +77,13 @@ def test_owner_killed_outright_its_simulator_and_scratch_go_with_it(tmp_path, fa
 
 def test_a_given_workdir_is_kept_when_the_owner_dies(tmp_path, fake_binary):
     kept = tmp_path / "mine"
-    proc, sim_pid, sim_dir, _ = _owner(tmp_path, fake_binary, "run", workdir=kept)
+    proc, sim_pid, sim_dir, reaper_pid = _owner(tmp_path, fake_binary, "run", workdir=kept)
     try:
         assert sim_dir == kept.resolve()
         proc.kill()
         proc.wait(timeout=10)
         assert wait_gone(sim_pid, 10.0)
-        time.sleep(0.3)  # the reaper is done with the group: a directory it removes is gone
+        assert wait_gone(reaper_pid, 10.0)  # done: a directory it removes is gone by now
         assert (kept / "sitl.out").is_file()
     finally:
         reaper.stop_group(sim_pid, reaper.start_time(sim_pid) or "", 0.0)

@@ -185,7 +185,7 @@ def test_px4_sih_x_on_a_stiff_tune_saturates_its_own_tilt_not_a_shaper(monkeypat
     assert e["limits_evidence"]["shaper_found_mps2"] > 5.0  # found, then set aside
     assert 6.0 < e["authority_up_mps2"] < 10.0 and 5.0 < e["authority_down_mps2"] < 10.0
     kept_before = min(e["step_error"][k] for k in ("first_order", "second_order"))
-    assert e["step_error"]["authority"] < 0.5 * kept_before
+    assert e["step_error"]["authority"] < by_steps.AUTHORITY_OVER_SHAPER * kept_before
     assert v["mean_mapd_pct"] <= 4.0 and v["max_mapd_pct"] <= 5.0
     monkeypatch.setattr(by_steps, "AUTHORITY_OVER_SHAPER", 0.0)  # the rule before
     before = _model(df)["axes"]["x"]

@@ -378,15 +378,8 @@ def _shaper_dropped(limits: dict, step_errors: dict) -> dict:
         f"a shaper of {found:.3g} m/s^2 was found, but the vehicle's own authority explains "
         f"the steps better (step_error.authority {step_errors['authority']:.3g})"
     )
-    return {
-        "accel_limit_mps2": None,
-        "accel_limit_ci95": None,
-        "accel_limit_lower_bound_mps2": None,
-        "accel_limit_consistent_mps2": None,
-        "jerk_limit_mps3": None,
-        "jerk_limit_ci95": None,
-        "limits_evidence": evidence,
-    }
+    cleared = dict.fromkeys(k for k in limits if k.startswith(("accel_limit", "jerk_limit")))
+    return {**cleared, "limits_evidence": evidence}
 
 
 def _limit_keys(entry: dict) -> dict:
