@@ -73,12 +73,46 @@ def test_the_saturated_first_order_is_the_clipped_recursion_bit_for_bit(up, down
         assert moves.max() == pytest.approx(up * dt, rel=1e-12)
 
 
+def test_a_dipole_behind_its_authority_creeps_as_the_dipole_and_rises_at_its_bound():
+    # K (a s + 1) / ((tau s + 1)(b s + 1)) with a 2 m/s^2 climb bound: its lead-lag acts
+    # first and the bound on its fast first order, so the velocity rises at 2 m/s^2 exactly;
+    # a step too small to reach the bound is the linear dipole's response.
+    from cotsuav.identification.hammerstein import authority_parts
+
+    K, tau, b, a = 1.0, 0.2, 4.0, 3.4
+    dip = {"num": [K * a, K], "den": [tau * b, tau + b, 1.0], "gain": K, "delay_s": 0.0}
+    g, fast, lead_lag = authority_parts(np.array(dip["num"]), np.array(dip["den"]))
+    assert (g, fast, *lead_lag) == pytest.approx((K, tau, a, b))
+    assert authority_parts(np.array([1.0]), np.array([0.1, 0.6, 1.0])) is None  # no zero
+    assert authority_parts(np.array([0.5, 1.0]), np.array([0.1, 0.2, 1.0])) is None  # complex
+    dt = 0.01
+    t = np.arange(0.0, 12.0, dt)
+    small = np.where(t >= 1.0, 0.2, 0.0)  # the fast part asks at most 0.2 * 0.85 / 0.2 s
+    bound = {**dip, "authority_up_mps2": 2.0}
+    linear = simulate_axis(dip, t, small)
+    # (its two parts are discretized apart: the same to within 1e-4 of a 0.2 m/s step)
+    assert np.allclose(simulate_axis(bound, t, small), linear, rtol=0, atol=1e-4)
+    # the dipole's step response, its slow residue (b - a) / (b - tau) creeping out over b
+    late = t[-1] - 1.0
+    assert linear[-1] == pytest.approx(
+        0.2 * (1 - (b - a) / (b - tau) * np.exp(-late / b)), rel=1e-3
+    )
+    big = np.where(t >= 1.0, 3.0, 0.0)
+    y = simulate_axis(bound, t, big)
+    assert np.max(np.diff(y)) / dt == pytest.approx(2.0, rel=1e-6)
+    free = simulate_axis(dip, t, big)
+    assert np.max(np.diff(free)) / dt > 10.0  # unbound it jumps to 0.85 of the step at once
+    # ... and both end on the creep: a / b of the step first, then K over the slow pole
+    assert y[int(3.0 / dt)] == pytest.approx(free[int(3.0 / dt)], rel=0.02)
+    assert y[-1] == pytest.approx(15 * linear[-1], rel=0.01)
+
+
 def test_an_authority_needs_a_first_order_and_positive_bounds():
     t = np.arange(0.0, 2.0, 0.02)
     u = np.ones_like(t)
     second = {"num": [1.0], "den": [0.1, 0.6, 1.0], "gain": 1.0, "authority_up_mps2": 2.0}
     with pytest.raises(ModelError, match="first-order"):
-        simulate_axis(second, t, u)
+        simulate_axis(second, t, u)  # (a first-order dipole takes one: above)
     with pytest.raises(ModelError, match="positive"):
         simulate_axis({**FIRST, "authority_down_mps2": -1.0}, t, u)
     lagged = {**FIRST, "accel_limit_mps2": 2.0, "jerk_limit_mps3": 5.0, "authority_up_mps2": 3.0}
@@ -130,6 +164,8 @@ def test_px4_sih_thrust_bound_z_validates_with_its_authority_and_its_intervals_h
     # sines, the 1-1.25 m/s steps out and back and the reversal): it climbs at about 2.5 m/s^2
     # and brakes at 8-9 where its first order asks 7.5 and 15-20; no command shaping is found.
     # Without the authority z validated at 7.2 / 11.4 % (the reversal run 11.4 %).
+    import cotsuav.identification.by_steps as by_steps
+
     df = read_dataset(DATA / "px4_sih_z_thrust_bound.parquet")
     model = ModelIdentifier(n_bootstrap=100).fit(df).model_
     e = model["axes"]["z"]
@@ -138,9 +174,20 @@ def test_px4_sih_thrust_bound_z_validates_with_its_authority_and_its_intervals_h
     assert 6.5 <= e["authority_down_mps2"] <= 10.0  # its brakes' peaks: 9.0 m/s^2
     v = validate(model, df)[0]["axes"]["z"]
     assert v["mean_mapd_pct"] <= 4.0 and v["max_mapd_pct"] <= 5.0
-    for key in ("authority_up_mps2", "authority_down_mps2", "gain", "time_constant_s"):
+    # Behind the bound, its velocity integrator's creep: a dipole (3.19 / 4.23 % as a first
+    # order behind the same bounds; 3.00 / 3.67 % so).
+    assert e["structure"] == "first_order_dipole", e["step_error"]
+    assert (
+        e["step_error"]["dipole_authority"]
+        < by_steps.DIPOLE_STEP_GAIN * (e["step_error"]["authority"])
+    )
+    for key in ("authority_up_mps2", "authority_down_mps2", "fast_time_constant_s"):
         lo, hi = e["ci95"][key]
         assert lo <= e[key] <= hi and hi - lo < 0.5 * e[key], key
+    # its gain is the creep's end, past the 4 s holds: a wide interval (0.71-1.35 here) that
+    # holds the integrator's unit gain
+    lo, hi = e["ci95"]["gain"]
+    assert lo <= e["gain"] <= hi and lo < 1.0 < hi
 
 
 def test_the_design_brakes_within_the_authority_and_the_floor_fits_it():

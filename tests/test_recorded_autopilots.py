@@ -167,6 +167,59 @@ def test_px4_sih_x_keeps_the_steps_pair_when_the_sines_pull_it_to_the_bound():
     assert v["mean_mapd_pct"] <= 5.0 and v["max_mapd_pct"] <= 10.0
 
 
+def test_px4_sih_z_creeps_behind_its_thrust_bound_a_dipole_behind_the_authority(monkeypatch):
+    # Recorded by `acquire` on PX4 SIH with mass_kg=1.39, MPC_Z_VEL_P_ACC=4.78,
+    # MPC_Z_VEL_I_ACC=2.66 (the seeded tune of px4_sih_x_stiff_tune, z kept; 2026-12-21).
+    # Its climbs ride a bound of about 3.5 m/s^2 (the thrust), and every step then creeps
+    # on by a tenth over seconds (the velocity integrator on SIH's drag): the first order
+    # behind the bounds left the creep (3.06 / 3.37 %), the dipole alone the bound.
+    import cotsuav.identification.by_steps as by_steps
+    import cotsuav.identification.slow_pair as slow_pair
+
+    df = read_dataset(DATA / "px4_sih_z_creep_and_thrust.parquet")
+    e = _model(df)["axes"]["z"]
+    v = validate({"z": e}, df)[0]["axes"]["z"]
+    assert e["structure"] == "first_order_dipole", e["step_error"]
+    assert 3.0 < e["authority_up_mps2"] < 4.5 and 7.0 < e["authority_down_mps2"] < 10.0
+    assert 0.8 < e["dipole_zero_s"] / e["dipole_pole_s"] < 1 / 1.1  # a significant lag pair
+    assert e["gain"] == pytest.approx(1.0, abs=0.1)  # the integrator's
+    errors = e["step_error"]
+    assert errors["dipole_authority"] < by_steps.DIPOLE_STEP_GAIN * errors["authority"]
+    assert errors["dipole_authority"] < by_steps.DIPOLE_STEP_GAIN * errors["first_order_dipole"]
+    assert v["mean_mapd_pct"] <= 2.9 and v["max_mapd_pct"] <= 4.0
+    monkeypatch.setattr(by_steps, "_dipole_authority", lambda *a: None)  # no dipole behind it
+    alone = _model(df)["axes"]["z"]  # the dipole's step error beats the bound's by < 0.9 x
+    assert alone["structure"] == "first_order_dipole" and not alone.get("authority_up_mps2")
+    assert validate({"z": alone}, df)[0]["axes"]["z"]["max_mapd_pct"] > 5.0  # the big climb
+    monkeypatch.setattr(slow_pair, "LED_POLE_HOLDS", 1.0)  # ... and the pair held as before
+    before = _model(df)["axes"]["z"]
+    assert before["structure"] == "first_order" and before["authority_up_mps2"] is not None
+    assert validate({"z": before}, df)[0]["axes"]["z"]["mean_mapd_pct"] > 3.0
+
+
+def test_px4_sih_z_on_a_soft_tune_creeps_past_its_hold_and_keeps_its_pair(monkeypatch):
+    # Recorded by `acquire` on PX4 SIH with mass_kg=1.09, SIH_WIND_N=1.8, SIH_WIND_E=-1.3,
+    # MPC_Z_VEL_P_ACC=3.09, MPC_Z_VEL_I_ACC=1.31 (a seeded random tune, z kept; 2026-12-21).
+    # A soft z loop: its steps reach 0.86 of the command and creep on over the 4 s holds
+    # toward the integrator's 1 with a pole near 5 s. Led by the steps, the pole held within
+    # one hold ended at that bound and was set aside, and the first order (K 0.88) validated
+    # at 4.58 / 5.11 %; held within LED_POLE_HOLDS (1.5) holds, the pair is kept.
+    import cotsuav.identification.slow_pair as slow_pair
+
+    df = read_dataset(DATA / "px4_sih_z_low_gain_tune.parquet")
+    e = _model(df)["axes"]["z"]
+    v = validate({"z": e}, df)[0]["axes"]["z"]
+    assert e["structure"] == "first_order_dipole", e["step_error"]
+    assert 4.0 < e["dipole_pole_s"] <= slow_pair.LED_POLE_HOLDS * 4.0
+    assert e["gain"] == pytest.approx(1.0, abs=0.05)
+    assert e["step_error"]["first_order_dipole"] < 0.5 * e["step_error"]["first_order"]
+    assert v["mean_mapd_pct"] <= 3.0 and v["max_mapd_pct"] <= 4.0
+    monkeypatch.setattr(slow_pair, "LED_POLE_HOLDS", 1.0)  # the rule before
+    before = _model(df)["axes"]["z"]
+    assert before["structure"] == "first_order"
+    assert validate({"z": before}, df)[0]["axes"]["z"]["mean_mapd_pct"] > 4.0
+
+
 def test_px4_sih_x_on_a_stiff_tune_saturates_its_own_tilt_not_a_shaper(monkeypatch):
     # Recorded by `acquire` on PX4 SIH with mass_kg=1.39, SIH_WIND_N=-0.6, SIH_WIND_E=-2.2,
     # MPC_XY_VEL_P_ACC=2.74, MPC_XY_VEL_I_ACC=1.39, MPC_ACC_HOR=4.5 (a seeded random tune;

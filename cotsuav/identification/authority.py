@@ -1,4 +1,5 @@
-"""The first order behind the vehicle's own acceleration authority, led by the steps.
+"""The first order (or first-order dipole) behind the vehicle's own acceleration authority,
+led by the steps.
 
 Beyond the paper. A large step can be slower than the linear part without any command
 shaping (:mod:`.limits`): the stabilizer saturates its actuators. A heavy vehicle
@@ -31,6 +32,12 @@ it costs the sines at most :data:`~.by_steps.AUTHORITY_SINE_COST` times the firs
 stabilizer that saturates behind an unshaped setpoint is slower than its linear part too,
 and the limits' estimator cannot tell where the bound sits (PX4 SIH's x at a stiff velocity
 loop: its tilt read as a shaper of 8.3 m/s^2 and 25 m/s^3).
+
+A velocity loop with an integrator creeps on after the bound as well (:mod:`.slow_pair`): the
+dipole behind the authority (:func:`~.hammerstein.authority_parts`: the lead-lag first, the
+bound on the fast first order) is fitted the same way, from the dipole kept or from the
+bounded first order with a pair (:func:`~.by_steps.structure_by_steps`; PX4 SIH's z at
+``MPC_Z_VEL_P_ACC=4.78``: 3.06 -> 2.61 % mean MAPD).
 """
 
 from __future__ import annotations
@@ -59,6 +66,8 @@ SATURATED = 0.8
 #: The bounds kept must bring the steps' squared error below this share of the same first
 #: order's led by the steps without them (one bound or two: what the saturation explains).
 BOUND_GAIN = 0.9
+#: The linear parts an authority acts through (:func:`~.hammerstein.authority_parts`).
+STRUCTURES = ("first_order", "first_order_dipole")
 #: The starting bounds, as multiples of the peaks (a saturated first order's output peaks
 #: at its bound; a little above it the fit starts on the right side of a flat valley).
 START_PEAKS = 1.2
@@ -89,10 +98,12 @@ def fit_authority(
     data: list[StepData],
     sines: tuple[np.ndarray, np.ndarray, np.ndarray],
     limits: dict | None = None,
+    box: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[Fit, dict] | None:
-    """``fit`` (a first order) fitted again with the authority up and down on the sines
-    ``(omega, log_h, weight)`` and the step runs ``data`` (module docstring), through the
-    command ``limits`` if any (``accel_limit_mps2`` alone: a rate limit).
+    """``fit`` (a first order, or a first-order dipole) fitted again with the authority up
+    and down on the sines ``(omega, log_h, weight)`` and the step runs ``data`` (module
+    docstring), through the command ``limits`` if any (``accel_limit_mps2`` alone: a rate
+    limit), its packed parameters within ``box`` (default: the structure's bounds).
 
     Returns
     -------
@@ -102,7 +113,7 @@ def fit_authority(
         or not reached); None for another structure, for steps that show no acceleration, or
         where neither bound is reached.
     """
-    if fit.structure != "first_order" or not data:
+    if fit.structure not in STRUCTURES or not data:
         return None
     limits = {k: v for k, v in (limits or {}).items() if v is not None}
     if limits.get("jerk_limit_mps3") is not None:
@@ -114,7 +125,7 @@ def fit_authority(
         return None
     keys = tuple(AUTHORITY_KEYS[i] for i in ways)
     sine_f = sine_residual(fit.structure, *sines)
-    lo, hi = (np.array(b, dtype=float) for b in bounds(fit.structure))
+    lo, hi = (np.array(b, dtype=float) for b in (box or bounds(fit.structure)))
     n = len(lo)
     x0 = np.clip(pack(fit.structure, fit.params), lo + 1e-9, hi - 1e-9)
     top = np.log(UNREACHED_PEAKS * peaks[ways])

@@ -8,9 +8,19 @@ Each richer structure must cut the steps' error by its margin below.
 
 from __future__ import annotations
 
+import numpy as np
+
 from .authority import fit_authority
-from .fit import ORDER_GAIN, ZERO_MAX_ZETA, Fit, fit_structure, significant_dipole
-from .slow_pair import AT_BOUND, fit_slow_pair, step_data, step_error, step_gate
+from .fit import ORDER_GAIN, ZERO_MAX_ZETA, Fit, fit_structure, pack, significant_dipole, unpack
+from .slow_pair import (
+    AT_BOUND,
+    fit_slow_pair,
+    led_box,
+    step_data,
+    step_error,
+    step_gate,
+    with_pair,
+)
 from .steps_led import SINE_FLOOR_LOG, refit_led, tracking_led
 
 #: The order the steps overrule the sines' choice with needs this share of its step error.
@@ -47,6 +57,9 @@ AUTHORITY_OVER_SHAPER = STEP_ORDER_GAIN
 #: x and y behind its shaper: 4.9-11.3 x (at ``WPNAV_ACCEL=200``, ``PSC_JERK_XY=4``: d 0.16 ->
 #: 0.28 s, 11.3 x, its step error at 0.92-1.0 of the tracking loop's).
 AUTHORITY_SINE_COST = 3.5
+#: The pair ``(b in s, a / b)`` a bounded first order starts its dipole from: a creep of a
+#: sixth over some seconds (PX4 SIH's z velocity integrator on its drag).
+PAIR_START = (3.0, 0.85)
 
 
 def structure_by_steps(
@@ -61,8 +74,9 @@ def structure_by_steps(
     other order of ``full``, also fitted on the sines alone), then it or the slow dipole they show,
     whichever their error prefers (:mod:`.slow_pair`); through a limiter, then the tracking
     loop led by the steps when they prefer it by :data:`TRACKING_STEP_GAIN`
-    (:func:`.steps_led.tracking_led`); the first order behind its own authority in its place
-    (:mod:`.authority`, without the shaper) when the steps prefer it by
+    (:func:`.steps_led.tracking_led`); the first order (or, without a shaper, the dipole)
+    behind its own authority in its place (:mod:`.authority`, without the shaper) when the
+    steps prefer it by
     :data:`STEP_ORDER_GAIN`, or where a shaper was found by :data:`AUTHORITY_OVER_SHAPER`
     (the caller then drops the shaper). Returns the fit, the step errors (with the runs set
     aside) and the authority's entry fields ({} without one)."""
@@ -118,7 +132,11 @@ def structure_by_steps(
         # order in its place, K 0.90, validated at 7.0 / 7.9 %).
         cut = errors["first_order_dipole"] / fit_error
         significant = significant_dipole(pair.params)
-        if cut < (DIPOLE_STEP_GAIN if significant else ORDER_GAIN):
+        # ... but not one slower than the steps are held: there a close pair is a ramp,
+        # a far slower pole's creep, which the order's gain holds (a pole of 40 s on 6 s
+        # holds came out 7.5 s, 1/1.07)
+        close_ok = pair.params["slow"] <= max(d.hold_s for d in data)
+        if cut < (DIPOLE_STEP_GAIN if significant else ORDER_GAIN if close_ok else 0.0):
             fit, fit_error = pair, errors["first_order_dipole"]
     if shaping["accel_limit_mps2"]:  # the shaper found explains the steps' slowness
         # ... and a tracking loop behind it may explain the rest (:func:`.steps_led.tracking_led`;
@@ -139,15 +157,47 @@ def structure_by_steps(
             if on_sines and errors["authority"] < AUTHORITY_OVER_SHAPER * fit_error:
                 return sat[0], errors, sat[1]
         return fit, errors, {}
-    # No shaping found: a first order saturating its own acceleration (:mod:`.authority`)
+    # No shaping found: a first order saturating its own acceleration (:mod:`.authority`) ...
     first = fit if fit.structure == "first_order" else full["first_order"]
     sat = fit_authority(first, data, sines)
-    if sat is None:
+    if sat is not None:
+        errors["authority"] = step_error(sat[0], data, sat[1])
+    # ... or a dipole behind it: a velocity integrator's creep and a bound on the thrust
+    # (PX4 SIH's z), from the dipole kept, or from the bounded first order with a pair
+    paired = _dipole_authority(fit if fit.structure == "first_order_dipole" else sat, data, sines)
+    if paired is not None:
+        errors["dipole_authority"] = step_error(paired[0], data, paired[1])
+    best = min(
+        (c for c in (("authority", sat), ("dipole_authority", paired)) if c[1] is not None),
+        key=lambda c: errors[c[0]],
+        default=None,
+    )
+    if best is None or errors[best[0]] >= STEP_ORDER_GAIN * fit_error:
         return fit, errors, {}
-    errors["authority"] = step_error(sat[0], data, sat[1])
-    if errors["authority"] < STEP_ORDER_GAIN * fit_error:
-        return sat[0], errors, sat[1]
-    return fit, errors, {}
+    if best[0] == "dipole_authority" and sat is not None and fit.structure != paired[0].structure:
+        # the pair over the bounded first order: the dipole's own margin, significant
+        if errors["dipole_authority"] >= DIPOLE_STEP_GAIN * errors["authority"]:
+            best = ("authority", sat)
+    return best[1][0], errors, best[1][1]
+
+
+def _dipole_authority(start, data: list, sines: tuple) -> tuple[Fit, dict] | None:
+    """The first-order dipole behind the vehicle's authority (:mod:`.authority`), from the
+    dipole ``start`` or the bounded first order ``(fit, authority)`` with a pair of
+    :data:`PAIR_START` (its gain, in the band, kept); its pole held as the steps-led
+    dipole's (:func:`~.slow_pair.led_box`). None: no start, no box, an insignificant pair."""
+    box = led_box(data, sines[0])
+    if start is None or box is None:
+        return None
+    if isinstance(start, tuple):
+        start = with_pair(start[0], *PAIR_START)
+    lo, hi = box
+    x0 = np.clip(pack(start.structure, start.params), lo + 1e-9, hi - 1e-9)
+    start = Fit(start.structure, unpack(start.structure, x0), start.mse)
+    out = fit_authority(start, data, sines, box=box)
+    if out is None or not significant_dipole(out[0].params):
+        return None
+    return out
 
 
 def _zero_starts(second: Fit) -> list[dict[str, float]]:

@@ -25,8 +25,12 @@ None or absent: none that way) clip the rate of change of a first-order linear p
 state, ``x' = clip((g r - x) / tau, -down, up)``, as a velocity loop saturating its thrust
 does: a large step rises as a ramp at the authority and ends on the first order's
 exponential. It is a property of the vehicle behind the shaper, so it follows the limiter
-and it acts on rising and falling velocity apart (thrust up, gravity down). A linear part
-other than a first order ``g / (tau s + 1)`` takes none (:class:`~cotsuav.errors.ModelError`).
+and it acts on rising and falling velocity apart (thrust up, gravity down). A first-order
+dipole ``g (a s + 1) / ((tau s + 1)(b s + 1))`` takes one too: its lead-lag
+``(a s + 1) / (b s + 1)`` (the slower pole ``b``: a velocity integrator's creep) acts on the
+reference first, and the bound on its fast first order ``1 / (tau s + 1)``, the thrust's
+(the same small-signal response: the parts commute while linear). Any other linear part
+takes none (:class:`~cotsuav.errors.ModelError`).
 
 The LTI part is the exact zero-order-hold discretisation of ``G(s)/K`` on the sample grid,
 the dead time a shift by ``d`` (linear interpolation between samples). A run whose time base
@@ -98,12 +102,12 @@ def axis_authority(entry: dict) -> tuple[float | None, float | None]:
     """
     out = [_positive_or_none(entry, key) for key in AUTHORITY_KEYS]
     if out != [None, None]:
-        num = np.trim_zeros(np.asarray(entry["num"], dtype=float), "f")
-        den = np.trim_zeros(np.asarray(entry["den"], dtype=float), "f")
-        if len(num) != 1 or len(den) != 2 or den[0] <= 0 or den[1] <= 0:
+        num = np.asarray(entry["num"], dtype=float)
+        if authority_parts(num, np.asarray(entry["den"], dtype=float)) is None:
             raise ModelError(
                 "axis entry: an authority (authority_up_mps2, authority_down_mps2) needs a "
-                "first-order linear part num = [g], den = [tau, 1]"
+                "first-order linear part num = [g], den = [tau, 1], or a first-order dipole "
+                "num = g [a, 1], den = [tau b, tau + b, 1] (real poles, a > 0)"
             )
         if shaper_lag(entry, *_limit_arrays(entry)) is not None:
             raise ModelError(
@@ -111,6 +115,28 @@ def axis_authority(entry: dict) -> tuple[float | None, float | None]:
                 "holds (linear_part small_signal)"
             )
     return out[0], out[1]
+
+
+def authority_parts(
+    num: np.ndarray, den: np.ndarray
+) -> tuple[float, float, tuple[float, float] | None] | None:
+    """The parts an authority acts through (module docstring): the static gain ``g``, the fast
+    time constant ``tau`` (s) it bounds, and the dipole's lead-lag ``(a, b)`` (s) before it
+    (None for a first order); None where the linear part is neither."""
+    num = np.trim_zeros(np.asarray(num, dtype=float), "f")
+    den = np.trim_zeros(np.asarray(den, dtype=float), "f")
+    if len(den) == 0 or den[-1] <= 0 or len(num) == 0 or num[-1] == 0:
+        return None
+    num, den = num / den[-1], den / den[-1]
+    if len(num) == 1 and len(den) == 2:
+        return (float(num[0]), float(den[0]), None) if den[0] > 0 else None
+    if len(num) != 2 or len(den) != 3 or num[0] / num[1] <= 0:
+        return None
+    disc = den[1] ** 2 - 4 * den[0]  # (tau s + 1)(b s + 1): tau + b, tau b
+    if den[0] <= 0 or den[1] <= 0 or disc <= 0:
+        return None
+    tau, slow = (den[1] - np.sqrt(disc)) / 2, (den[1] + np.sqrt(disc)) / 2
+    return float(num[1]), float(tau), (float(num[0] / num[1]), float(slow))
 
 
 def _limit_arrays(entry: dict) -> tuple[np.ndarray | None, np.ndarray | None]:
@@ -240,7 +266,10 @@ def _simulate_grid(
     if up is not None or down is not None:
         if lag is not None:  # limits given per run (a limit fit's candidates) with a jerk
             raise ModelError("an authority takes no jerk limit whose lag its linear part holds")
-        y = _saturated_first_order(num, den, dt, ref, y0, up, down)
+        g, tau, lead_lag = authority_parts(num, den)
+        if lead_lag is not None:  # the integrator's creep first, the thrust's bound last
+            ref = _lti(np.array([lead_lag[0], 1.0]), np.array([lead_lag[1], 1.0]), dt, ref, y0)
+        y = _saturated_first_order(np.array([g]), np.array([tau, 1.0]), dt, ref, y0, up, down)
         return _delay(y, float(entry.get("delay_s") or 0.0) / dt, y0)
     y = _lti(num, den, dt, ref, y0)
     if lag is not None:  # G (1 + lag s): the shaper's own small-signal lag divided out

@@ -49,7 +49,7 @@ from .fit import (
     log_h_of,
 )
 from .frequency_response import DEFAULT_SETTLE_S, frequency_response
-from .hammerstein import clear_cache
+from .hammerstein import authority_parts, clear_cache
 from .limits import estimate_limits
 from .lti import LTIThresholds, lti_check, lti_gate
 from .paper import fit_axis_paper
@@ -364,7 +364,10 @@ class ModelIdentifier:
         if not steps and not sines:
             return None
         # the vehicle's own authority, where fitted, is part of the dynamics the shaper feeds
-        entry = {**axis_entry(fit, {}, None), **self._authority.get(axis, {})}
+        # (where this linear part takes one: an earlier pass's may have been on another)
+        entry = axis_entry(fit, {}, None)
+        if authority_parts(entry["num"], entry["den"]) is not None:
+            entry.update(self._authority.get(axis, {}))
         return estimate_limits(steps, entry, sines, rng=self.seed)
 
 

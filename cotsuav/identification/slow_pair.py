@@ -16,7 +16,8 @@ and ``a``. So:
    frequency, which cannot see a pair below them); the same led by the steps (the steps'
    residuals weighed :data:`STEP_LEAD` times), its pole held within the longest step hold;
    and the pair on the steps and the band on the sines in turn. The one
-   whose steps fit better is kept, a significant pair first.
+   whose steps fit better is kept (preferring a significant pair left PX4 SIH's x on
+   another tune at 4.0 % where the best on its steps, a close 1/1.0999, validates at 2.95 %).
 
 The step runs are held out of the sine fit, so their error is the criterion: the dipole is
 chosen when its step error is below ``DIPOLE_STEP_GAIN`` times the chosen structure's and its
@@ -33,7 +34,7 @@ from scipy.optimize import least_squares
 from ..dataset import Run, step_changes, step_levels
 from .bootstrap import Linearized
 from .entry import linear_entry
-from .fit import Fit, bounds, pack, significant_dipole, sine_residual, unpack
+from .fit import Fit, bounds, pack, sine_residual, unpack
 from .hammerstein import hold, simulate_runs, uniform_grid
 
 #: Step runs are compared on this period at most (s): the pair is slow.
@@ -48,6 +49,12 @@ AT_BOUND = 0.95
 #: steps lead, the sines shape what the steps leave free (16-256 gave the same fits within
 #: 0.1 % MAPD on PX4 SIH's tune in wind; 1-8 left its z at 5.1 %).
 STEP_LEAD = 32.0
+#: The steps-led joint fit's slowest pole, in step holds: a soft velocity loop creeps past
+#: its hold (PX4 SIH's z at MPC_Z_VEL_P_ACC 3.09: a pole near 5 s on 4 s holds, K 1.03; held
+#: within one hold the fit ended at its bound, and the first order left validated at 4.6 %
+#: against 2.5 % with the pair); much slower, its gain is the steps' extrapolation (PX4 SIH's
+#: z at its defaults: K 1.08 at 8.3 s on a 5 s hold, against the integrator's 1).
+LED_POLE_HOLDS = 1.5
 #: Window before a step's command next changes over which its level is read (s).
 LEVEL_WINDOW_S = 1.0
 #: A step run whose level falls more than this below the smallest step's is not linear.
@@ -173,7 +180,7 @@ def step_error(fit: Fit, data: list[StepData], limits: dict | None) -> float:
     return float(np.sum(r**2) / len(data))
 
 
-def _with_pair(base: Fit, slow: float, ratio: float) -> Fit:
+def with_pair(base: Fit, slow: float, ratio: float) -> Fit:
     """The first-order fit ``base`` in the sine band with the pair ``(slow, ratio)`` below it:
     the band sees ``K a / b``, so ``K`` is ``base``'s gain over ``a / b``."""
     p = base.params
@@ -199,7 +206,7 @@ def fit_slow_pair(
     steps, holding the sines' band; then three candidates from there, all five parameters on
     sines and steps together (as their residuals come, then led by the steps), and the steps
     and the sines in turn (pair, then band, twice); the one whose steps fit better, a
-    significant pair first. None: no pair the steps pin.
+    whichever their steps fit better. None: no pair the steps pin.
 
     ``judge`` = ``(shaping, error)``: the pair is fitted through ``limits`` (None: none) and
     judged through ``shaping`` against the chosen structure's step ``error``; where the
@@ -216,7 +223,7 @@ def fit_slow_pair(
         # The steps want no pair at all (its zero on its pole, at the slowest bound): the
         # sines, whose band is above it, cannot make one; the joint fit (the cost) is skipped.
         return None
-    paired = _with_pair(base, *np.exp(best.x))
+    paired = with_pair(base, *np.exp(best.x))
     if judge is not None and step_error(paired, data, judge[0]) >= judge[1]:
         # ArduCopter SITL's steps through its limiter: the steps' pair 17 times the first
         # order's error there, and the joint fits' no better (no pair in any recording).
@@ -245,13 +252,13 @@ def fit_slow_pair(
     # In the joint fit the sines weigh about 40 times the steps and can move a pair far below
     # them (PX4 SIH's x, another tune: 17.9 / 16.7 s against the steps' 4.8 s / 0.9, 4.9 %
     # MAPD against 3.2 % this way); near the band they see it, and there the joint fit does
-    # better (PX4 SIH's z). The one whose steps fit better is kept, a significant pair first.
+    # better (PX4 SIH's z). The one whose steps fit better is kept (by_steps then asks a
+    # close pair for more).
     turns = _alternated(best.x, base, data, sine_f, limits, box, slowest)
     found = [f for f in (joined, led, turns) if f is not None]
     if not found:
         return None
-    significant = [f for f in found if significant_dipole(f.params)]
-    chosen = min(significant or found, key=lambda f: step_error(f, data, limits))
+    chosen = min(found, key=lambda f: step_error(f, data, limits))
     return _linearized(chosen, sine_f, data, limits, box, len(sines[0]))
 
 
@@ -274,12 +281,21 @@ def _linearized(fit: Fit, sine_f, data: list[StepData], limits, box, sine_runs: 
     return replace(fit, linearized=Linearized(x, len(x), base, jac, groups, sine_runs, lo, hi))
 
 
+def led_box(data: list[StepData], omega: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Bounds of the packed dipole led by the steps: its pole below the sine band (``omega``,
+    rad/s) and within :data:`LED_POLE_HOLDS` of the longest step hold; None where that is
+    below the band."""
+    lo, hi = (np.array(b, dtype=float) for b in bounds("first_order_dipole"))
+    lo[2] = max(lo[2], -np.log(np.min(omega)))
+    hi[2] = min(hi[2], np.log(LED_POLE_HOLDS * max(d.hold_s for d in data)))
+    return None if lo[2] >= hi[2] else (lo, hi)
+
+
 def _steps_led(x0, sine_f, data: list[StepData], limits, box) -> Fit | None:
-    """The joint fit led by the steps (:data:`STEP_LEAD`), its pole held within the longest
-    step hold: slower, its gain is the steps' extrapolation (PX4 SIH's z at its defaults:
-    K 1.08 with the pole free, at 8.3 s on a 5 s hold, against the integrator's 1). None
-    where the fit ends at that bound, or the hold is below the sine band."""
-    held = max(d.hold_s for d in data)
+    """The joint fit led by the steps (:data:`STEP_LEAD`) in ``box`` with its pole held as
+    :func:`led_box` holds it. None where the fit ends at that bound, or the hold is below
+    the sine band."""
+    held = LED_POLE_HOLDS * max(d.hold_s for d in data)
     lo, hi = box[0], box[1].copy()
     hi[2] = min(hi[2], np.log(held))
     if lo[2] >= hi[2]:
@@ -317,7 +333,7 @@ def _pair_on_steps(band: Fit, data: list[StepData], limits: dict | None, box, st
     best = None
     for b0, r0 in starts:
         res = least_squares(
-            lambda x: step_residuals(linear_entry(_with_pair(band, *np.exp(x)), limits), data),
+            lambda x: step_residuals(linear_entry(with_pair(band, *np.exp(x)), limits), data),
             np.clip(np.log([b0, r0]), lo + 1e-9, hi - 1e-9),
             bounds=(lo, hi),
             diff_step=1e-3,
@@ -334,7 +350,7 @@ def _band_on_sines(pair: np.ndarray, band: Fit, sine_f, box) -> Fit:
     returned as the first-order band the steps see it through (``K a / b``, ``tau``, ``d``)."""
     free = [0, 1, 4]
     lo, hi = box
-    x0 = pack("first_order_dipole", _with_pair(band, *np.exp(pair)).params)
+    x0 = pack("first_order_dipole", with_pair(band, *np.exp(pair)).params)
     x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
 
     def f(z: np.ndarray) -> np.ndarray:
@@ -359,4 +375,4 @@ def _alternated(pair, base, data, sine_f, limits, box, slowest) -> Fit | None:
     if np.exp(again[0]) >= AT_BOUND * slowest or np.all(again >= hi - NO_PAIR_LOG):
         return None
     band = _band_on_sines(again, band, sine_f, box)
-    return _dipole(_with_pair(band, *np.exp(again)).params, sine_f)
+    return _dipole(with_pair(band, *np.exp(again)).params, sine_f)
