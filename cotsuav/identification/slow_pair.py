@@ -14,7 +14,8 @@ and ``a``. So:
    their residuals come (where that runs the pair to its slowest bound and step 1 did not,
    step 1's pair stands: the pull is the sines' few degrees of phase at their lowest
    frequency, which cannot see a pair below them); the same led by the steps (the steps'
-   residuals weighed :data:`STEP_LEAD` times), its pole held within the longest step hold;
+   residuals weighed :data:`STEP_LEAD` times), its pole held within :data:`LED_POLE_HOLDS`
+   longest step holds;
    and the pair on the steps and the band on the sines in turn. The one
    whose steps fit better is kept (preferring a significant pair left PX4 SIH's x on
    another tune at 4.0 % where the best on its steps, a close 1/1.0999, validates at 2.95 %).
@@ -205,8 +206,8 @@ def fit_slow_pair(
     runs ``data`` and the sine runs ``(omega, log_h, weight)``: the pair first, on the
     steps, holding the sines' band; then three candidates from there, all five parameters on
     sines and steps together (as their residuals come, then led by the steps), and the steps
-    and the sines in turn (pair, then band, twice); the one whose steps fit better, a
-    whichever their steps fit better. None: no pair the steps pin.
+    and the sines in turn (pair, then band, twice); whichever their steps fit better. None:
+    no pair the steps pin.
 
     ``judge`` = ``(shaping, error)``: the pair is fitted through ``limits`` (None: none) and
     judged through ``shaping`` against the chosen structure's step ``error``; where the
@@ -283,7 +284,7 @@ def _linearized(fit: Fit, sine_f, data: list[StepData], limits, box, sine_runs: 
 
 def led_box(data: list[StepData], omega: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """Bounds of the packed dipole led by the steps: its pole below the sine band (``omega``,
-    rad/s) and within :data:`LED_POLE_HOLDS` of the longest step hold; None where that is
+    rad/s) and within :data:`LED_POLE_HOLDS` times the longest step hold; None where that is
     below the band."""
     lo, hi = (np.array(b, dtype=float) for b in bounds("first_order_dipole"))
     lo[2] = max(lo[2], -np.log(np.min(omega)))
