@@ -3,6 +3,7 @@ every telemetry sample, the command in force at each, holes flown again."""
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 
 import numpy as np
@@ -318,3 +319,27 @@ def _small_frame():
         from cotsuav.dataset import runs_to_frame
 
         return runs_to_frame(fly_batch(v, SMALL.experiments()))
+
+
+def test_a_geofence_breach_ends_the_flight_and_keeps_the_runs_flown_before_it():
+    # SMALL's 0.5 m/s step out for 2.5 s travels about 1.1 m: past a 0.6 m fence. Its sine
+    # (0.12 m) was flown before; the step is not kept, and the note says why and what was not
+    # flown.
+    notes: list[str] = []
+    with peer() as sim:
+        options = {**FAST, "fence_xy_m": 0.6}
+        df = acquire(SMALL, vehicle=f"mavlink:{sim.url}", note=notes.append, **options)
+        assert not sim.armed  # held, then landed
+    runs = [r.run for r in iter_runs(validate_dataset(df, "mavlink"))]
+    assert runs == [e.run for e in SMALL.experiments() if e.kind == "sine"]
+    step = next(e.run for e in SMALL.experiments() if e.kind == "step")
+    stop = [n for n in notes if "geofence breach" in n]
+    assert len(stop) == 1 and f"1 of 2 runs not flown ({step})" in stop[0], notes
+
+
+def test_a_breach_on_the_first_run_is_the_error_itself():
+    from cotsuav.errors import SafetyStop
+
+    steps_only = dataclasses.replace(SMALL, omegas=())
+    with peer() as sim, pytest.raises(SafetyStop, match="geofence breach"):
+        acquire(steps_only, vehicle=f"mavlink:{sim.url}", **{**FAST, "fence_xy_m": 0.6})

@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 
 from ..dataset import Run, check_run, runs_to_frame
-from ..errors import ConfigError, DataError, NotSettled
+from ..errors import ConfigError, DataError, NotSettled, SafetyStop
 from ..vehicles import BATCHED, Vehicle, keeps_session, make_vehicle
 from .campaign import Campaign, Experiment
 
@@ -174,7 +174,10 @@ def acquire(
     vehicle did not come to rest at in time (:class:`~cotsuav.errors.NotSettled`: PX4 SIH's
     position hold wanders), is flown again up to ``retries`` times, then left out (the
     campaign goes on), each time with a note (``note(text)``;
-    default: a warning); ``on_run`` is told which run starts. The others fly one vehicle
+    default: a warning); ``on_run`` is told which run starts. A safety stop (a geofence
+    breach, a lost link: the vehicle holds and lands) ends the flight: the runs flown before
+    it are returned, and a note names the stop and the runs not flown (with none flown, the
+    :class:`~cotsuav.errors.SafetyStop` is raised). The others fly one vehicle
     per run, each seeded ``seed + i`` (run ``i``), in ``workers`` processes (default: the
     CPUs this process may use); the data do not depend on ``workers``. The processes are
     spawned, so a script that calls this with ``workers > 1`` needs the usual
@@ -234,26 +237,55 @@ def _fly_session(
                 if progress is not None:
                     progress(i * n + k, total * n)
 
-            for attempt in range(retries + 1):
-                if on_run is not None:
-                    on_run(i, total, e.run + (f" (retry {attempt})" if attempt else ""))
-                try:  # a vehicle that did not settle at the start is still flying: again
-                    run = fly_timed(v, e, sub)
-                    check_run(run, "acquire")
-                except (DataError, NotSettled) as exc:
-                    if attempt < retries:
-                        tell(f"{exc}; flying it again (retry {attempt + 1} of {retries})")
-                        continue
-                    tell(f"{exc}; run {e.run!r} left out after {retries + 1} attempts")
-                    left_out.append(e.run)
-                    break
-                runs.append(run)
+            try:
+                _fly_checked(v, e, sub, i, total, on_run, tell, retries, runs, left_out)
+            except SafetyStop as exc:
+                # The vehicle held and landed: the runs flown before stand on their own (a
+                # soft PX4 z loop left the fence floor on the campaign's 15th run of 16)
+                if not runs:
+                    raise
+                rest = [x.run for x in experiments[i:]]
+                tell(
+                    f"{exc}; the flight ended there: {len(rest)} of {total} runs not flown "
+                    f"({', '.join(rest)}); the {len(runs)} flown are kept"
+                )
                 break
     if not runs:
         raise DataError(f"acquire: every run was refused or did not start ({total} runs)")
     if left_out:
         tell(f"{len(left_out)} of {total} runs left out: {', '.join(left_out)}")
     return runs
+
+
+def _fly_checked(
+    v: Vehicle,
+    e: Experiment,
+    sub: Progress,
+    i: int,
+    total: int,
+    on_run: RunStart | None,
+    tell: Note,
+    retries: int,
+    runs: list[Run],
+    left_out: list[str],
+) -> None:
+    """Fly ``e`` (run ``i`` of ``total``) until it is accepted, at most ``retries`` times
+    again; into ``runs``, or its name into ``left_out``."""
+    for attempt in range(retries + 1):
+        if on_run is not None:
+            on_run(i, total, e.run + (f" (retry {attempt})" if attempt else ""))
+        try:  # a vehicle that did not settle at the start is still flying: again
+            run = fly_timed(v, e, sub)
+            check_run(run, "acquire")
+        except (DataError, NotSettled) as exc:
+            if attempt < retries:
+                tell(f"{exc}; flying it again (retry {attempt + 1} of {retries})")
+                continue
+            tell(f"{exc}; run {e.run!r} left out after {retries + 1} attempts")
+            left_out.append(e.run)
+            return
+        runs.append(run)
+        return
 
 
 def _warn(text: str) -> None:
