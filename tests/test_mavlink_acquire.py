@@ -343,3 +343,20 @@ def test_a_breach_on_the_first_run_is_the_error_itself():
     steps_only = dataclasses.replace(SMALL, omegas=())
     with peer() as sim, pytest.raises(SafetyStop, match="geofence breach"):
         acquire(steps_only, vehicle=f"mavlink:{sim.url}", **{**FAST, "fence_xy_m": 0.6})
+
+
+def test_a_campaign_that_leaves_the_fence_is_refused_before_it_flies():
+    # Centred 1 m up, SMALL's step travels 1.25 m along y: -0.62 to +0.62 m, past a 0.6 m
+    # fence. Refused in one line before the take-off; inside a 1.2 m fence it flies (its
+    # nominal travel is checked: at 0.7 m the hold that flew it to -0.62 m swung to -0.70).
+    from cotsuav.errors import ConfigError
+
+    centred = dataclasses.replace(SMALL, start_height_m=1.0)
+    with peer() as sim:
+        with pytest.raises(ConfigError, match=r"run y-step-0.5: .*0.62.*fence_xy_m"):
+            acquire(centred, vehicle=f"mavlink:{sim.url}", **{**FAST, "fence_xy_m": 0.6})
+        arms = [c for c in sim.commands() if c.fields["command"] == 400 and c.fields["params"][0]]
+        assert not arms  # nothing flew
+    with peer() as sim:
+        df = acquire(centred, vehicle=f"mavlink:{sim.url}", **{**FAST, "fence_xy_m": 1.2})
+    assert len(set(df["run"])) == 2

@@ -152,6 +152,30 @@ def _check_speed_limits(vehicle: Vehicle, experiments: Sequence[Experiment]) -> 
             )
 
 
+def _check_fence(vehicle: Vehicle, experiments: Sequence[Experiment]) -> None:
+    """Refuse, before anything flies, a campaign whose start points or nominal travel
+    (:meth:`~.campaign.Experiment.travel_m`, from the start along the axis) leave the
+    vehicle's geofence box: the run would end the flight there (a safety stop)."""
+    box = getattr(vehicle, "fence_box_m", None)
+    if box is None:
+        return
+    lo, hi = (np.array(c, dtype=float) for c in box)
+    for e in experiments:
+        if e.start_m is None:
+            continue
+        start = np.array(e.start_m, dtype=float)
+        far = start.copy()
+        far[e.axis_index] += e.travel_m()
+        for p in (start, far):
+            if np.any(p < lo - 1e-9) or np.any(p > hi + 1e-9):
+                raise ConfigError(
+                    f"run {e.run}: it goes to {tuple(np.round(p, 2).tolist())} m, outside the "
+                    f"vehicle's geofence (+-{hi[0]:g} m, heights {lo[2]:g}-{hi[2]:g} m): "
+                    "widen the fence (fence_xy_m, min_height_m, fence_height_m) or shorten "
+                    "the campaign"
+                )
+
+
 def acquire(
     campaign: Campaign | None = None,
     vehicle: str = "builtin",
@@ -231,6 +255,7 @@ def _fly_session(
     total = len(experiments)
     with make_vehicle(vehicle, n=1, seed=seed, **options) as v:
         _check_speed_limits(v, experiments)
+        _check_fence(v, experiments)
         for i, e in enumerate(experiments):
 
             def sub(k: int, n: int, i: int = i) -> None:

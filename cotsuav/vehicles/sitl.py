@@ -225,6 +225,11 @@ class SitlVehicle(Vehicle):
         return (o.max_speed_xy_mps, o.max_speed_xy_mps, o.max_speed_z_mps)
 
     @property
+    def fence_box_m(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """The geofence box (ENU from the start point, m): its low and high corners."""
+        return self.opts.fence_box_m
+
+    @property
     def commanded(self) -> np.ndarray:
         """The last velocity command after clipping (ENU, m/s), shape ``(1, 3)``."""
         return self.vehicle.commanded if self.vehicle is not None else self._commanded

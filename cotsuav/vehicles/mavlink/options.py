@@ -152,6 +152,12 @@ class MavlinkOptions:
         """Setpoint period (s)."""
         return 1.0 / self.rate_hz
 
+    @property
+    def fence_box_m(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """The geofence box (ENU from the start point, m): its low and high corners."""
+        xy = self.fence_xy_m
+        return (-xy, -xy, self.min_height_m), (xy, xy, self.fence_height_m)
+
     def signing_key(self) -> bytes | None:
         """The 32-byte signing key from the file or the environment variable, or None."""
         if self.signing_key_file:

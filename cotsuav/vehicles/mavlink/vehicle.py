@@ -97,6 +97,11 @@ class MavlinkVehicle(Vehicle):
         o = self.opts
         return (o.max_speed_xy_mps, o.max_speed_xy_mps, o.max_speed_z_mps)
 
+    @property
+    def fence_box_m(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """The geofence box (ENU from the start point, m): its low and high corners."""
+        return self.opts.fence_box_m
+
     def reset(self, position: np.ndarray | None = None) -> State:
         """Take off if needed, fly to ``position`` (ENU from the start point, m; default
         ``(0, 0, altitude_m)``) on position setpoints, rest there for ``settle_s`` (on the
@@ -440,11 +445,8 @@ class MavlinkVehicle(Vehicle):
 
     def _fence_box(self) -> tuple[np.ndarray, np.ndarray]:
         """The geofence box (ENU from the start point, m): low and high corners."""
-        o = self.opts
-        return (
-            np.array([-o.fence_xy_m, -o.fence_xy_m, o.min_height_m]),
-            np.array([o.fence_xy_m, o.fence_xy_m, o.fence_height_m]),
-        )
+        lo, hi = self.opts.fence_box_m
+        return np.array(lo), np.array(hi)
 
     def _set_fence(self) -> None:
         lo, hi = self._fence_box()
