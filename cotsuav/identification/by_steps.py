@@ -164,7 +164,11 @@ def structure_by_steps(
         errors["authority"] = step_error(sat[0], data, sat[1])
     # ... or a dipole behind it: a velocity integrator's creep and a bound on the thrust
     # (PX4 SIH's z), from the dipole kept, or from the bounded first order with a pair
-    paired = _dipole_authority(fit if fit.structure == "first_order_dipole" else sat, data, sines)
+    if fit.structure == "first_order_dipole":
+        start = fit
+    else:  # the bounded first order's band, with a pair below it
+        start = None if sat is None else with_pair(sat[0], *PAIR_START)
+    paired = _dipole_authority(start, data, sines)
     if paired is not None:
         errors["dipole_authority"] = step_error(paired[0], data, paired[1])
     best = min(
@@ -181,16 +185,13 @@ def structure_by_steps(
     return best[1][0], errors, best[1][1]
 
 
-def _dipole_authority(start, data: list, sines: tuple) -> tuple[Fit, dict] | None:
-    """The first-order dipole behind the vehicle's authority (:mod:`.authority`), from the
-    dipole ``start`` or the bounded first order ``(fit, authority)`` with a pair of
-    :data:`PAIR_START` (its gain, in the band, kept); its pole held as the steps-led
-    dipole's (:func:`~.slow_pair.led_box`). None: no start, no box, an insignificant pair."""
+def _dipole_authority(start: Fit | None, data: list, sines: tuple) -> tuple[Fit, dict] | None:
+    """The first-order dipole behind the vehicle's authority (:mod:`.authority`) from the
+    dipole ``start``, its pole held as the steps-led dipole's (:func:`~.slow_pair.led_box`).
+    None: no start, no box, an insignificant pair."""
     box = led_box(data, sines[0])
     if start is None or box is None:
         return None
-    if isinstance(start, tuple):
-        start = with_pair(start[0], *PAIR_START)
     lo, hi = box
     x0 = np.clip(pack(start.structure, start.params), lo + 1e-9, hi - 1e-9)
     start = Fit(start.structure, unpack(start.structure, x0), start.mse)

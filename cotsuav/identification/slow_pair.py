@@ -248,7 +248,7 @@ def fit_slow_pair(
     # sines' phase at 8 rad/s asks for a delay of 0.066 s, the steps' rise for 0.026 s), the
     # joint fit settles between them (5.1 % MAPD on the tune's z steps against 2.7 % led by
     # them, the sines' rms log error 0.05 -> 0.14).
-    led = _steps_led(x0, sine_f, data, limits, box)
+    led = _steps_led(x0, sine_f, data, limits, led_box(data, sines[0]))
     # The other way to share the work: the steps own the pair, the sines the band, in turn.
     # In the joint fit the sines weigh about 40 times the steps and can move a pair far below
     # them (PX4 SIH's x, another tune: 17.9 / 16.7 s against the steps' 4.8 s / 0.9, 4.9 %
@@ -293,17 +293,15 @@ def led_box(data: list[StepData], omega: np.ndarray) -> tuple[np.ndarray, np.nda
 
 
 def _steps_led(x0, sine_f, data: list[StepData], limits, box) -> Fit | None:
-    """The joint fit led by the steps (:data:`STEP_LEAD`) in ``box`` with its pole held as
-    :func:`led_box` holds it. None where the fit ends at that bound, or the hold is below
-    the sine band."""
-    held = LED_POLE_HOLDS * max(d.hold_s for d in data)
-    lo, hi = box[0], box[1].copy()
-    hi[2] = min(hi[2], np.log(held))
-    if lo[2] >= hi[2]:
+    """The joint fit led by the steps (:data:`STEP_LEAD`) in ``box`` (:func:`led_box`).
+    None where the fit ends at its slowest pole, or there is no box (the hold is below the
+    sine band)."""
+    if box is None:
         return None
+    lo, hi = box
     x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
-    led = _dipole(_joint(x0, sine_f, data, limits, (lo, hi), STEP_LEAD), sine_f)
-    return None if led.params["slow"] > AT_BOUND * held else led
+    led = _dipole(_joint(x0, sine_f, data, limits, box, STEP_LEAD), sine_f)
+    return None if led.params["slow"] > AT_BOUND * np.exp(hi[2]) else led
 
 
 def _joint(x0, sine_f, data: list[StepData], limits, box, step_weight: float) -> dict:
