@@ -134,7 +134,7 @@ def test_telemetry_loss_commands_a_hold_within_the_timeout_and_lands():
         assert _cmds(sim, SET_MODE)[-1].fields["params"][1] == 9.0 and not sim.armed
 
 
-def test_a_command_not_renewed_decays_to_zero_velocity():
+def test_a_moving_command_not_renewed_turns_into_a_position_hold_where_the_vehicle_is():
     with peer() as sim:
         with make_vehicle(f"mavlink:{sim.url}", **FAST) as v:
             v.reset()
@@ -142,12 +142,30 @@ def test_a_command_not_renewed_decays_to_zero_velocity():
                 v.command([0.8, 0.0, 0.0])
                 v.step()
             last_ms = sim.time_boot_ms
-            time.sleep(1.0)  # the program stalls: nobody calls step()
-            window = [r for r in velocity_setpoints(sim) if r.time_boot_ms > last_ms]
-            moving = [r.time_boot_ms - last_ms for r in window if r.fields["velocity_ned"].any()]
-            zero = [r.time_boot_ms - last_ms for r in window if not r.fields["velocity_ned"].any()]
+            time.sleep(2.5)  # the program stalls: nobody calls step()
+            window = [r for r in sim.setpoints() if r.time_boot_ms > last_ms]
+            moving = [
+                r.time_boot_ms - last_ms
+                for r in velocity_setpoints(sim)
+                if r.time_boot_ms > last_ms and r.fields["velocity_ned"].any()
+            ]
+            holds = [r for r in window if not r.fields["type_mask"] & 0b111]
             assert max(moving, default=0) <= 560  # command_timeout_s 0.5 (+ one slot)
-            assert len(zero) >= 6 and min(zero) > max(moving, default=0)
+            assert len(holds) >= 10 and holds[0].time_boot_ms - last_ms > max(moving, default=0)
+            # One point, where the vehicle was when the hold began (NED on the wire) ...
+            points = np.array([r.fields["position_ned"] for r in holds])
+            assert np.ptp(points, axis=0).max() < 1e-6
+            t, pos, _, _, _ = truth(sim)
+            at = np.searchsorted(t, holds[0].time_boot_ms / 1e3)
+            assert np.allclose(points[0][[1, 0]], pos[at, :2], atol=0.1)
+            # ... that it brakes past and flies back to (a zero velocity would leave it where
+            # it stopped, 0.25 m on).
+            past = pos[at:, 0] - points[0][1]
+            assert 0.1 < past.max() < 0.35 and abs(past[-1]) < 0.15
+            v.command([0.0, 0.5, 0.0])  # the program is back: velocity again
+            v.step()
+            v.step()
+            assert velocity_setpoints(sim)[-1].fields["velocity_ned"][0] == pytest.approx(0.5)
 
 
 def test_geofence_breach_holds_then_lands():
@@ -164,6 +182,40 @@ def test_geofence_breach_holds_then_lands():
         assert "land" in modes and not sim.armed
         sp = velocity_setpoints(sim)
         assert not sp[-1].fields["velocity_ned"].any()
+
+
+def test_a_breach_while_resting_on_zero_velocity_stops_the_flight_then():
+    # PX4 SIH's soft z loop sank through the fence floor while the vehicle rested on zero
+    # velocity between two runs; the stop came only at the next run's first step, 8 s later.
+    # The peer's velocity loop creeps East after the position setpoints (1 m/s, tau 4 s):
+    # resting on zero velocity it drifts past the 1 m fence before it drifts the rest's
+    # three settle tolerances (1.5 m) from its point.
+    opts = {**FAST, "fence_xy_m": 1.0, "rest": "velocity", "settle_tolerance_m": 0.5}
+    with peer(rest_creep_mps=1.0, rest_creep_tau_s=4.0) as sim:
+        v = make_vehicle(f"mavlink:{sim.url}", **opts)
+        with v, pytest.raises(SafetyStop, match="geofence breach at ENU \\(1.0"):
+            v.reset()
+        t, pos, _, modes, _ = truth(sim)
+        assert "land" in modes and not sim.armed
+        out = t[np.argmax(pos[:, 0] - pos[0, 0] > 1.0)]
+        landing = t[modes.index("land")]
+        assert 0.0 < landing - out < 0.2 + 0.5  # the hold before landing, and one poll
+
+
+def test_a_breach_between_two_runs_is_not_forgotten_by_the_next_reset():
+    with peer() as sim:
+        v = make_vehicle(f"mavlink:{sim.url}", **{**FAST, "fence_xy_m": 1.0})
+        with v:
+            v.reset()
+            state = v.step()
+            while state.position[0, 0] < 0.8:
+                v.command([1.0, 0.0, 0.0])
+                state = v.step()
+            time.sleep(0.4)  # the run has ended: on past the fence before the next reset
+            assert v.link.fence_breach is not None
+            with pytest.raises(SafetyStop, match="geofence breach"):
+                v.reset()
+        assert not sim.armed
 
 
 class _Boom(RuntimeError):

@@ -4,6 +4,7 @@ waiting, drift on the other axes."""
 
 from __future__ import annotations
 
+import time
 import warnings
 
 import numpy as np
@@ -12,6 +13,7 @@ import pytest
 from cotsuav.dataset import validate_dataset
 from cotsuav.experiments import Experiment, acquire, fly_timed
 from cotsuav.vehicles import make_vehicle
+from cotsuav.vehicles.mavlink.frames import ned_to_enu
 from cotsuav.vehicles.mavlink.options import MavlinkOptions
 
 from .mavlink_peer import FAST, peer, truth
@@ -210,3 +212,21 @@ def test_a_run_with_a_start_point_holds_its_other_axes_against_drift():
     fly_timed(v, free)
     assert v.pos[2] == pytest.approx(0.12 * 40.0, rel=0.01)
     assert np.all(np.array(v.sent)[:, 1:] == 0.0)
+
+
+def test_between_two_runs_the_vehicle_holds_where_the_run_ended():
+    # After a run the program checks it and sets up the next: on PX4 SIH a zero velocity then
+    # let the vehicle sink 1.1-1.6 m in 6 s after a descent; a position hold got it back.
+    e = Experiment("x-step", "step", "x", 1.0, float("nan"), 1.5, step_at_s=0.2)
+    with peer() as sim:
+        with make_vehicle(f"mavlink:{sim.url}", **FAST) as v:
+            fly_timed(v, e)
+            ended = v.read().position[0].copy()
+            time.sleep(2.5)  # the program is busy elsewhere
+            last = sim.setpoints()[-1].fields
+            _, pos, _, _, _ = truth(sim)
+    home = pos[0]  # the peer's truth is ENU from its EKF origin, the vehicle's from home
+    assert not last["type_mask"] & 0b111  # a position setpoint ...
+    held = ned_to_enu(last["position_ned"]) - home
+    assert np.allclose(held, ended, atol=0.05)  # ... where the run ended
+    assert np.linalg.norm(pos[-1] - home - held) < 0.1  # braked from 1 m/s and flew back

@@ -115,6 +115,9 @@ def fly_timed(vehicle: Vehicle, experiment: Experiment, progress: Progress | Non
         if progress is not None and len(ts) % 20 == 0:
             progress(int(round(1000 * min(tk / e.duration_s, 1.0))), 1000)
     vehicle.command(np.zeros(3))
+    hold = getattr(vehicle, "hold", None)  # a real vehicle flies on while the run is checked
+    if hold is not None:
+        hold()
     if progress is not None:
         progress(1000, 1000)
     if recorded is not None:

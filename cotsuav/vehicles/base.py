@@ -10,7 +10,9 @@ The interface is deliberately small (the user's COTS SDK is no richer):
 * :meth:`Vehicle.step` -- advance one fixed time step ``dt`` and return the state;
 * :meth:`Vehicle.read` -- the latest measured :class:`State` without stepping;
 * :meth:`Vehicle.set_wind` and :meth:`Vehicle.set_payload` -- the environment,
-  which the vehicle's own stabilizer does not see.
+  which the vehicle's own stabilizer does not see;
+* :meth:`Vehicle.hold` -- keep still between two runs (a real-time vehicle flies on while
+  nobody steps it).
 """
 
 from __future__ import annotations
@@ -71,6 +73,12 @@ class Vehicle(ABC):
     def set_payload(self, mass_kg: np.ndarray | float) -> None:
         """Set the carried payload mass (kg) per vehicle; the stabilizer is not told."""
         raise NotImplementedError(f"{type(self).__name__} does not simulate payload")
+
+    def hold(self) -> None:
+        """Hold where the vehicle is until the next command or reset: a run has ended and the
+        program turns to other work. A simulated vehicle's clock stands still between steps,
+        so by default nothing is done."""
+        return None
 
     def close(self) -> None:
         """Release any resources (links, processes). Safe to call twice."""

@@ -57,6 +57,9 @@ class DelayedVehicle(Vehicle):
     def set_payload(self, mass_kg: np.ndarray | float) -> None:
         self.inner.set_payload(mass_kg)
 
+    def hold(self) -> None:
+        self.inner.hold()
+
     def close(self) -> None:
         self.inner.close()
 

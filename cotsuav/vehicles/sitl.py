@@ -263,6 +263,11 @@ class SitlVehicle(Vehicle):
         (:meth:`MavlinkVehicle.recorded`): what an acquisition records, not one per slot."""
         return self._guard(lambda: self._mav().recorded())
 
+    def hold(self) -> None:
+        """Hold where it is until the next command or reset (:meth:`MavlinkVehicle.hold`)."""
+        if self.vehicle is not None:
+            self._guard(self.vehicle.hold)
+
     def land(self) -> None:
         """Zero velocity, hold, land and wait until disarmed (the process keeps running)."""
         if self.vehicle is not None:

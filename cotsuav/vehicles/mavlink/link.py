@@ -13,10 +13,12 @@ through one lock. It
   experiments are logged at the telemetry rate;
 * estimates the offset between the autopilot's clock and the local clock from the
   telemetry (:mod:`.clock`), and sends the setpoint stream at fixed slots of that clock;
-* applies the safety rules at every slot, whatever the main thread is doing: a velocity
-  command not renewed for ``command_timeout_s`` decays to zero; telemetry older than
-  ``telemetry_timeout_s`` or a position outside the fence box sends zero velocity at once
-  and raises a flag the vehicle turns into :class:`~cotsuav.errors.SafetyStop`.
+* applies the safety rules at every slot, whatever the main thread is doing: a moving
+  velocity command not renewed for ``command_timeout_s`` turns into a position hold where
+  the vehicle then is (a zero-velocity stream, the rest's or the landing's, stays one);
+  telemetry older than ``telemetry_timeout_s`` or a position outside the fence box sends
+  zero velocity at once and raises a flag the vehicle turns into
+  :class:`~cotsuav.errors.SafetyStop`.
 
 Its commands, parameters and message intervals (a request and the answer the thread records)
 are in :mod:`.commands`; pymavlink and its constants come from :mod:`.wire`.
@@ -229,11 +231,11 @@ class Link(Exchanges):
         """Wait until more than ``after`` setpoints have been sent."""
         return self.wait_for(lambda: self.slots > after, timeout)
 
-    def clear_flags(self) -> None:
-        """Forget a previous telemetry loss or fence breach (before a new run)."""
+    def clear_telemetry_lost(self) -> None:
+        """Forget a previous telemetry loss (before a new run, the telemetry back). A fence
+        breach is never forgotten: one flagged between two runs stops the next."""
         with self._cond:
             self.telemetry_lost = False
-            self.fence_breach = None
 
     def recorded_since(
         self, time_boot_ms: int
@@ -460,8 +462,15 @@ class Link(Exchanges):
             mask, pos, vel = TYPE_MASK_POSITION_YAW, p, np.zeros(3)
         else:
             fresh = now - self._commanded_at <= self.command_timeout_s
-            ok = fresh and not self.telemetry_lost and self.fence_breach is None
-            vel = self._velocity_ned if ok else np.zeros(3)
+            safe = not self.telemetry_lost and self.fence_breach is None
+            if not fresh and safe and self._velocity_ned.any() and self.telemetry is not None:
+                # Nobody renews a moving command (the program stalled between two runs): hold
+                # the position it is at. A zero velocity is no hold on PX4: its soft z loop
+                # sank 1.6 m in the 6 s after a 1.4 m/s descent, through the fence floor.
+                self._position_ned = self.telemetry.position_ned.copy()
+                self._mode = "position"
+                return self._setpoint(now)
+            vel = self._velocity_ned if fresh and safe else np.zeros(3)
             self.last_sent_ned = vel.copy()
             mask = TYPE_MASK_VELOCITY_YAW if self.fixed_yaw else TYPE_MASK_VELOCITY
             pos = np.zeros(3)

@@ -56,7 +56,8 @@ class MavlinkOptions:
     telemetry_timeout_s : float
         Telemetry older than this (s) -> zero velocity, and the run stops.
     command_timeout_s : float
-        A command not renewed by ``step()`` for this long (s) decays to zero velocity.
+        A moving command not renewed by ``step()`` for this long (s) turns into a position
+        hold where the vehicle then is (a zero velocity drifts on PX4's velocity loop).
     hold_before_land_s : float
         Zero-velocity hold (s) before landing at the end or after a safety stop.
     connect_timeout_s : float

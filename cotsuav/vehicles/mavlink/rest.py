@@ -58,6 +58,11 @@ class StartPointRest:
         The vehicle's name in messages (``mavlink:URL``).
     safety_stop : callable
         Called with a reason when the telemetry is lost; holds, lands and raises.
+    check_flags : callable, optional
+        Called whenever the link has flagged a telemetry loss or a geofence breach; holds,
+        lands and raises. Every wait watches the flags: a breach while resting (PX4's soft z
+        loop sinking on zero velocity) stops the flight then, not at the next run's first
+        step.
     """
 
     def __init__(
@@ -66,9 +71,11 @@ class StartPointRest:
         opts: MavlinkOptions,
         where: str,
         safety_stop: Callable[[str], None],
+        check_flags: Callable[[], None] | None = None,
     ) -> None:
         self.link, self.opts, self.where = link, opts, where
         self._safety_stop = safety_stop
+        self._check_flags = check_flags
         #: Whether the rests are on a zero-velocity command (``rest``; "auto" turns to it
         #: when a hold swings).
         self.on_velocity = opts.rest == "velocity"
@@ -109,10 +116,25 @@ class StartPointRest:
     def wait(self, predicate: Callable[[], bool], what: str, deadline: float) -> None:
         """Wait until ``deadline`` (monotonic s) for ``predicate``; a telemetry loss is a
         safety stop, a timeout :class:`NotSettled`."""
-        if not self.link.wait_for(predicate, max(0.0, deadline - time.monotonic())):
+        if not self._wait_watched(predicate, max(0.0, deadline - time.monotonic())):
             if self.fresh() is None:
                 self._safety_stop("telemetry lost while flying to the start point")
             raise NotSettled(f"{self.where}: not {what} within {self.opts.reset_timeout_s:g} s")
+
+    def _wait_watched(self, predicate: Callable[[], bool], timeout: float) -> bool:
+        """``link.wait_for(predicate, timeout)``, ended early by a flag of the link (then
+        ``check_flags`` stops the flight)."""
+        link = self.link
+        if self._check_flags is None:
+            return link.wait_for(predicate, timeout)
+
+        def flagged() -> bool:
+            return link.telemetry_lost or link.fence_breach is not None
+
+        done = link.wait_for(lambda: flagged() or predicate(), timeout)
+        if flagged():
+            self._check_flags()
+        return done
 
     def _rested_on_hold(self, target_ned: np.ndarray, deadline: float) -> bool:
         """Wait for the position hold to rest within ``settle_tolerance_m`` of ``target_ned``
@@ -121,7 +143,7 @@ class StartPointRest:
         o = self.opts
         held = self._at_rest(target_ned, None, [])
         if o.rest == "auto" and deadline - time.monotonic() > o.hold_rest_s:
-            if self.link.wait_for(held, o.hold_rest_s):
+            if self._wait_watched(held, o.hold_rest_s):
                 return True
             if self.fresh() is None:  # not a hold that swings: a lost link
                 self._safety_stop("telemetry lost while resting at the start point")

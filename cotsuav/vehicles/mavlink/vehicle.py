@@ -24,9 +24,10 @@ import warnings
 
 import numpy as np
 
-from ...errors import ConfigError, SafetyStop, VehicleError
+from ...errors import SafetyStop, VehicleError
 from ..base import State, Vehicle, as_batch
 from .autopilot import Flavour, flavour_of, is_armed
+from .fence import Fence
 from .frames import enu_to_ned, ned_to_enu
 from .link import Link
 from .options import MavlinkOptions
@@ -82,7 +83,10 @@ class MavlinkVehicle(Vehicle):
             source_system=self.opts.source_system,
             source_component=self.opts.source_component,
         )
-        self._rest = StartPointRest(self.link, self.opts, f"mavlink:{url}", self._safety_stop)
+        self._fence = Fence(self.opts)
+        self._rest = StartPointRest(
+            self.link, self.opts, f"mavlink:{url}", self._safety_stop, self._check_flags
+        )
         atexit.register(self.close)
         try:
             self._connect()
@@ -115,11 +119,11 @@ class MavlinkVehicle(Vehicle):
             target = as_batch(position, 1)[0].copy()
             if target[2] < self.opts.min_height_m:
                 target[2] = self.opts.altitude_m
-        self._check_in_fence(target)
+        self._fence.check_start(target)
         if not self._flying:
             self._take_off()
             self._request_rates()
-        self.link.clear_flags()
+        self.link.clear_telemetry_lost()
         self.command(np.zeros(3))
         target_ned = self._origin_ned + enu_to_ned(target)
         self._rest(target_ned)
@@ -149,18 +153,15 @@ class MavlinkVehicle(Vehicle):
         link.stream_velocity(enu_to_ned(self.commanded[0]))
         if not link.wait_slot(k, timeout=self.dt + self.opts.telemetry_timeout_s + 0.5):
             self._safety_stop("setpoint stream stalled (the link thread is not sending)")
-        if link.telemetry_lost:
-            self._safety_stop(
-                f"telemetry lost: no LOCAL_POSITION_NED for {self.opts.telemetry_timeout_s:g} s"
-            )
-        if link.fence_breach is not None:
-            where = ned_to_enu(link.fence_breach - self._origin_ned)
-            o = self.opts
-            self._safety_stop(
-                "geofence breach at ENU ({:.2f}, {:.2f}, {:.2f}) m (box +-{:g} m, heights "
-                "{:g}-{:g} m)".format(*where, o.fence_xy_m, o.min_height_m, o.fence_height_m)
-            )
+        self._check_flags()
         return self.read()
+
+    def hold(self) -> None:
+        """Hold the position the vehicle is at (a position setpoint there) until the next
+        command or reset: between two runs a zero velocity is no hold on PX4 (its soft z loop
+        sank 1.1-1.6 m in 6 s after a 1.2 m/s descent, held 0.4-0.5 m)."""
+        self._check_usable()
+        self.link.stream_position(self._telemetry().position_ned)
 
     def read(self) -> State:
         """The newest measured state (ENU, relative to the origin; t since the last reset)."""
@@ -411,7 +412,7 @@ class MavlinkVehicle(Vehicle):
                 f"mavlink:{self.url}: did not reach {o.altitude_m:g} m within "
                 f"{o.takeoff_timeout_s:g} s"
             )
-        self._set_fence()
+        self.link.fence_ned = self._fence.ned_box(self._origin_ned)
 
     def _set_mode(self, mode: str) -> int | None:
         assert self.flavour is not None
@@ -443,25 +444,17 @@ class MavlinkVehicle(Vehicle):
                 )
             self.link.wait_for(lambda: False, _RETRY_S)
 
-    def _fence_box(self) -> tuple[np.ndarray, np.ndarray]:
-        """The geofence box (ENU from the start point, m): low and high corners."""
-        lo, hi = self.opts.fence_box_m
-        return np.array(lo), np.array(hi)
-
-    def _set_fence(self) -> None:
-        lo, hi = self._fence_box()
-        a, b = self._origin_ned + enu_to_ned(lo), self._origin_ned + enu_to_ned(hi)
-        self.link.fence_ned = (np.minimum(a, b), np.maximum(a, b))
-
-    def _check_in_fence(self, p: np.ndarray) -> None:
-        lo, hi = self._fence_box()
-        if np.any(p < lo) or np.any(p > hi):
-            raise ConfigError(
-                f"mavlink: start point {tuple(np.round(p, 2).tolist())} m is outside the "
-                f"geofence (+-{self.opts.fence_xy_m:g} m, heights {lo[2]:g}-{hi[2]:g} m)"
-            )
-
     # -- safety ---------------------------------------------------------------------
+    def _check_flags(self) -> None:
+        """Safety-stop on a telemetry loss or a geofence breach the link has flagged."""
+        link = self.link
+        if link.telemetry_lost:
+            self._safety_stop(
+                f"telemetry lost: no LOCAL_POSITION_NED for {self.opts.telemetry_timeout_s:g} s"
+            )
+        if link.fence_breach is not None:
+            self._safety_stop(self._fence.breach(link.fence_breach, self._origin_ned))
+
     def _safety_stop(self, reason: str) -> None:
         """Hold (zero velocity), land, and raise :class:`SafetyStop`."""
         self._stopped = reason
