@@ -158,8 +158,9 @@ class MavlinkVehicle(Vehicle):
 
     def hold(self) -> None:
         """Hold the position the vehicle is at (a position setpoint there) until the next
-        command or reset: between two runs a zero velocity is no hold on PX4 (its soft z loop
-        sank 1.1-1.6 m in 6 s after a 1.2 m/s descent, held 0.4-0.5 m)."""
+        command or reset: between two runs a zero velocity is no hold on PX4 (a soft z loop
+        sank 0.6-1.6 m in 6 s after a 1.1-1.3 m/s descent and stayed there; held, it went
+        0.4 m past the point and came back)."""
         self._check_usable()
         self.link.stream_position(self._telemetry().position_ned)
 
