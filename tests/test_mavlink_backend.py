@@ -11,7 +11,7 @@ import time
 import numpy as np
 import pytest
 
-from cotsuav.errors import ConfigError, SafetyStop, VehicleError
+from cotsuav.errors import ConfigError, NotSettled, SafetyStop, VehicleError
 from cotsuav.vehicles import make_vehicle
 from cotsuav.vehicles.mavlink import MavlinkOptions, MavlinkVehicle, key_from_text
 from cotsuav.vehicles.mavlink.frames import TYPE_MASK_VELOCITY_YAW
@@ -200,6 +200,33 @@ def test_a_breach_while_resting_on_zero_velocity_stops_the_flight_then():
         out = t[np.argmax(pos[:, 0] - pos[0, 0] > 1.0)]
         landing = t[modes.index("land")]
         assert 0.0 < landing - out < 0.2 + 0.5  # the hold before landing, and one poll
+
+
+def test_a_range_finder_under_the_floor_stops_the_flight_whatever_the_estimate_says():
+    # PX4 SIH's height estimate drifted 2.2 m above its truth over a 20 min flight, and a z
+    # run ended on the ground with the estimate at 2.1 m. The peer's estimate climbs away from
+    # its truth at 0.3 m/s from arming; holding 1.0 m on its estimate, the vehicle sinks.
+    with peer(height_drift_mps=0.3, range_finder=True) as sim:
+        v = make_vehicle(f"mavlink:{sim.url}", **FAST)
+        with v, pytest.raises(SafetyStop, match=r"range finder reads 0\.[34]\d m") as stop:
+            v.reset()
+            for _ in range(200):
+                v.step()
+        t, pos, _, modes, _ = truth(sim)
+    said = float(str(stop.value).split("estimate says ")[1].split(" m")[0])
+    assert said > 0.9  # the estimate's height: in the fence
+    landing = t[modes.index("land")]
+    # Stopped (three 10 Hz readings under 0.5 m, the hold before landing) at 0.3-0.5 m true.
+    assert 0.3 < pos[np.searchsorted(t, landing), 2] < 0.5
+    # Without a range finder the estimate alone is held: no stop; the vehicle sits on the
+    # ground while its estimate climbs, "not at rest at the start point" (PX4 SIH's symptom).
+    with peer(height_drift_mps=0.3) as sim:
+        with make_vehicle(f"mavlink:{sim.url}", **FAST) as v:
+            with pytest.raises(NotSettled):
+                v.reset()
+            _, pos, _, modes, _ = truth(sim)
+            assert v.read().position[0, 2] > 2.0  # its estimate, in the fence
+    assert pos[-1, 2] == 0.0 and "land" not in modes  # on the ground, before any landing
 
 
 def test_a_breach_between_two_runs_is_not_forgotten_by_the_next_reset():

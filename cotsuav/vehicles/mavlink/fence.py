@@ -13,6 +13,10 @@ import numpy as np
 from ...errors import ConfigError
 from .frames import enu_to_ned, ned_to_enu
 from .options import MavlinkOptions
+from .wire import mav
+
+#: Downward range readings in a row under the fence floor that breach it (a glitch is one).
+LOW_RANGES = 3
 
 
 class Fence:
@@ -42,10 +46,50 @@ class Fence:
         a, b = origin_ned + enu_to_ned(self.lo), origin_ned + enu_to_ned(self.hi)
         return np.minimum(a, b), np.maximum(a, b)
 
-    def breach(self, where_ned: np.ndarray, origin_ned: np.ndarray) -> str:
-        """The safety stop's reason for a breach at ``where_ned`` (NED, m)."""
+    def breach(
+        self, where_ned: np.ndarray, origin_ned: np.ndarray, range_m: float | None = None
+    ) -> str:
+        """The safety stop's reason for a breach at ``where_ned`` (NED, m), or for a downward
+        range of ``range_m`` (m) under the floor."""
         x, y, z = ned_to_enu(where_ned - origin_ned)
+        if range_m is not None:
+            return (
+                f"geofence floor breach: the range finder reads {range_m:.2f} m to the ground, "
+                f"under the {self.lo[2]:g} m floor, where the position estimate says {z:.2f} m "
+                "above the start point"
+            )
         return (
             f"geofence breach at ENU ({x:.2f}, {y:.2f}, {z:.2f}) m (box +-{self.xy_m:g} m, "
             f"heights {self.lo[2]:g}-{self.hi[2]:g} m)"
         )
+
+
+class RangeFloor:
+    """The fence floor held on a downward range finder (DISTANCE_SENSOR, PITCH_270): a reading
+    under ``floor_m`` on :data:`LOW_RANGES` readings in a row breaches it, whatever the
+    position estimate says (PX4 SIH's height estimate wandered 2.2 m above its truth, and a z
+    run ended on the ground with the estimate at 2.1 m). Readings outside the sensor's own
+    range are none; a tilted vehicle reads its slant range, a little more than its height."""
+
+    def __init__(self) -> None:
+        #: The floor (m above the ground); None until the fence is set (after the take-off).
+        self.floor_m: float | None = None
+        #: The newest range (m), and the reading that breached the floor (m) if one did.
+        self.range_m: float | None = None
+        self.breach_m: float | None = None
+        self._low = 0
+
+    def read(self, msg) -> bool:
+        """Take one DISTANCE_SENSOR; True when it makes the breach."""
+        if int(msg.orientation) != mav.MAV_SENSOR_ROTATION_PITCH_270:
+            return False
+        cm = int(msg.current_distance)
+        if not int(msg.min_distance) <= cm <= int(msg.max_distance):
+            return False
+        self.range_m = cm / 100.0
+        low = self.floor_m is not None and self.range_m < self.floor_m
+        self._low = self._low + 1 if low else 0
+        if self._low >= LOW_RANGES and self.breach_m is None:
+            self.breach_m = self.range_m
+            return True
+        return False

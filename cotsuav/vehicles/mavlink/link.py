@@ -18,7 +18,9 @@ through one lock. It
   the vehicle then is (a zero-velocity stream, the rest's or the landing's, stays one);
   telemetry older than ``telemetry_timeout_s`` or a position outside the fence box sends
   zero velocity at once and raises a flag the vehicle turns into
-  :class:`~cotsuav.errors.SafetyStop`.
+  :class:`~cotsuav.errors.SafetyStop`; so does a downward range finder's reading under the
+  fence floor (DISTANCE_SENSOR, where the autopilot streams one), the estimate
+  notwithstanding.
 
 Its commands, parameters and message intervals (a request and the answer the thread records)
 are in :mod:`.commands`; pymavlink and its constants come from :mod:`.wire`.
@@ -36,13 +38,14 @@ import numpy as np
 from ...errors import VehicleError
 from .clock import ClockOffset
 from .commands import Exchanges
+from .fence import RangeFloor
 from .frames import (
     FRAME_LOCAL_NED,
     TYPE_MASK_POSITION_YAW,
     TYPE_MASK_VELOCITY,
     TYPE_MASK_VELOCITY_YAW,
 )
-from .wire import AUTOPILOT_ARDUPILOT, AUTOPILOT_PX4, mav, mavutil
+from .wire import AUTOPILOT_ARDUPILOT, AUTOPILOT_PX4, mav, open_connection
 
 #: Default span (s) of the telemetry and setpoint recording buffers.
 RECORD_S = 1200.0
@@ -68,25 +71,6 @@ class Echo:
     time_boot_ms: int
     velocity_ned: np.ndarray
     position_held: bool
-
-
-def open_connection(url: str, source_system: int, source_component: int):
-    """Open a pymavlink connection, turning its failures into one-line errors."""
-    try:
-        return mavutil.mavlink_connection(
-            url,
-            source_system=source_system,
-            source_component=source_component,
-            autoreconnect=False,
-            retries=1,
-            reconnect_delay=0.2,
-        )
-    except ModuleNotFoundError as exc:
-        raise VehicleError(
-            f"mavlink:{url}: needs the module {exc.name!r} (pip install pyserial)"
-        ) from None
-    except (OSError, ValueError) as exc:
-        raise VehicleError(f"mavlink:{url}: cannot connect ({exc})") from None
 
 
 class Link(Exchanges):
@@ -175,6 +159,8 @@ class Link(Exchanges):
         self.last_sent_ned = np.zeros(3)
         self.telemetry_lost = False
         self.fence_breach: np.ndarray | None = None
+        #: The fence floor held on a downward range finder's readings (:class:`.fence.RangeFloor`).
+        self.range_floor = RangeFloor()
         self.error: BaseException | None = None
         self._thread = threading.Thread(target=self._run, name="cotsuav-mavlink", daemon=True)
         self._thread.start()
@@ -355,6 +341,8 @@ class Link(Exchanges):
                 self._on_telemetry(msg)
             elif kind == "ATTITUDE":
                 self.yaw_rad = float(msg.yaw)
+            elif kind == "DISTANCE_SENSOR":
+                self._on_range(msg)
             elif kind == "POSITION_TARGET_LOCAL_NED":
                 vel = np.nan_to_num(np.array([msg.vx, msg.vy, msg.vz], float))
                 held = bool(np.isfinite([msg.x, msg.y, msg.z]).any())
@@ -408,6 +396,10 @@ class Link(Exchanges):
                 np.any(tel.position_ned < lo) or np.any(tel.position_ned > hi)
             ):
                 self.fence_breach = tel.position_ned.copy()
+
+    def _on_range(self, msg) -> None:
+        if self.range_floor.read(msg) and self.fence_breach is None and self.telemetry:
+            self.fence_breach = self.telemetry.position_ned.copy()
 
     def _next_slot_local(self) -> float:
         if self._slot_ap is not None and self._offset is not None:

@@ -101,6 +101,7 @@ class SimulatedAutopilot:
         self._setpoint_ms = -1e9
         self._used: tuple[str, np.ndarray, np.ndarray] = ("none", np.zeros(3), np.zeros(3))
         self._velocity_since_ms = 0
+        self._armed_ms: int | None = None  # the estimate's height drift counts from here
         self._recent_setpoints: deque[int] = deque(maxlen=50)
         self._target_enu = self.home_enu.copy()
         self._stop = threading.Event()
@@ -258,7 +259,10 @@ class SimulatedAutopilot:
         c, p = int(msg.command), _params(msg)
         ready = self.time_boot_ms >= 1e3 * self.cfg.estimate_after_s
         if c == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
-            if int(p[0]) not in (32, 30, 85) or (int(p[0]) == 85 and not self.cfg.echoes_setpoints):
+            if int(p[0]) not in (32, 30, 85, 132) or (
+                (int(p[0]) == 85 and not self.cfg.echoes_setpoints)
+                or (int(p[0]) == 132 and not self.cfg.range_finder)
+            ):
                 return _UNSUPPORTED
             self._intervals[int(p[0])] = p[1] / 1e6 if p[1] > 0 else 0.0
             return _ACCEPTED
@@ -275,12 +279,13 @@ class SimulatedAutopilot:
                 self._text("Arm: mode not armable")
                 return _FAILED
             self.armed = True
+            self._armed_ms = self.time_boot_ms
             self._target_enu = self._position()
             return _ACCEPTED
         if c == mav.MAV_CMD_NAV_TAKEOFF and not self.px4:
             if not (self.armed and self.mode == "guided"):
                 return _FAILED
-            self._target_enu = self._position() + np.array([0.0, 0.0, p[6]])
+            self._target_enu = self._estimate() + np.array([0.0, 0.0, p[6]])
             self.mode = "takeoff"
             return _ACCEPTED
         if c == mav.MAV_CMD_NAV_LAND:
@@ -304,7 +309,7 @@ class SimulatedAutopilot:
                 self._text("Switching to Offboard is currently not possible")
                 return _DENIED
         if name == "hold":
-            self._target_enu = self._position()
+            self._target_enu = self._estimate()
         self.mode = name
         return _ACCEPTED
 
@@ -316,10 +321,22 @@ class SimulatedAutopilot:
     def _position(self) -> np.ndarray:
         return self.vehicle.true_position[0].copy()
 
+    def _estimate(self) -> np.ndarray:
+        """The autopilot's position estimate (ENU, m)."""
+        return self._position() + self._estimate_error()
+
+    def _estimate_error(self) -> np.ndarray:
+        """The position estimate minus the truth (ENU, m): ``height_drift_mps`` since arming."""
+        if self._armed_ms is None:
+            return np.zeros(3)
+        return np.array(
+            [0.0, 0.0, self.cfg.height_drift_mps * (self.time_boot_ms - self._armed_ms) / 1e3]
+        )
+
     def _physics(self) -> None:
         v = self.vehicle
-        pos = self._position()
-        on_ground = pos[2] <= 1e-3
+        on_ground = self._position()[2] <= 1e-3
+        pos = self._estimate()  # the autopilot flies on its estimate
         cmd = np.zeros(3)
         following = self.armed and self.mode in ("guided", "offboard")
         if not self.armed:
@@ -405,12 +422,17 @@ class SimulatedAutopilot:
                 self._next_send[msg_id] = t + interval
             if msg_id == 32 and not self.telemetry_paused:
                 state = self.vehicle.read()
-                p, v = state.position[0], state.velocity[0]
+                p, v = state.position[0] + self._estimate_error(), state.velocity[0].copy()
+                if self._armed_ms is not None:  # the estimate's velocity has its drift too
+                    v[2] += self.cfg.height_drift_mps
                 self._send(m.local_position_ned_encode(t_ms, p[1], p[0], -p[2], v[1], v[0], -v[2]))
             elif msg_id == 30:
                 self._send(m.attitude_encode(t_ms, 0.0, 0.0, self.yaw, 0.0, 0.0, 0.0))
             elif msg_id == 85 and not self.echo_paused:
                 self._send(self._setpoint_echo(m, t_ms))
+            elif msg_id == 132:  # DISTANCE_SENSOR, downward (PITCH_270), cm: the true height
+                cm = int(round(100 * max(self._position()[2], 0.0)))
+                self._send(m.distance_sensor_encode(t_ms, 0, 4000, cm, 0, 0, 25, 0))
 
     def _setpoint_echo(self, m, t_ms: int):
         """POSITION_TARGET_LOCAL_NED of the setpoint this tick used, as PX4 fills it from its

@@ -56,6 +56,12 @@ class PeerConfig:
     #: ``clock_rate_period_s`` (s of real time).
     clock_rates: tuple[float, ...] = (1.0,)
     clock_rate_period_s: float = 2.0
+    #: A position estimate whose height drifts from the truth at this rate (m/s) from arming
+    #: on (PX4 SIH's wandered -0.8 to +2.2 m from its truth over a flight): the autopilot
+    #: flies, and reports, its estimate.
+    height_drift_mps: float = 0.0
+    #: Whether it streams a downward DISTANCE_SENSOR of the true height when asked (PX4 SIH's).
+    range_finder: bool = False
     #: Whether it streams POSITION_TARGET_LOCAL_NED when asked (PX4's echo of its setpoint).
     echoes_setpoints: bool = True
     setpoint_timeout_s: float | None = None  # default: ArduPilot 3 s, PX4 1 s

@@ -40,6 +40,8 @@ HEARTBEAT_LOSS_S = 3.0
 #: Largest gap (s) between the autopilot's echoes of its setpoint over a run for them to time
 #: the run's commands (:meth:`MavlinkVehicle.recorded`); else the setpoints sent do.
 ECHO_MAX_GAP_S = 0.1
+#: DISTANCE_SENSOR rate asked for (Hz), where the autopilot has a range finder.
+RANGE_HZ = 10.0
 
 
 class MavlinkVehicle(Vehicle):
@@ -349,6 +351,8 @@ class MavlinkVehicle(Vehicle):
         ):
             if self.link.request_interval(msg_id, rate) is None:
                 raise VehicleError(self._no_ack_reason("SET_MESSAGE_INTERVAL"))
+        # Optional: a downward range finder holds the fence floor too (PX4 SIH has one).
+        self.link.request_interval(mav.MAVLINK_MSG_ID_DISTANCE_SENSOR, RANGE_HZ)
         if self.flavour is not None and self.flavour.commands_by_echo:
             # Optional: refused or unanswered, the sent setpoints time the commands.
             echo = mav.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED
@@ -414,6 +418,7 @@ class MavlinkVehicle(Vehicle):
                 f"{o.takeoff_timeout_s:g} s"
             )
         self.link.fence_ned = self._fence.ned_box(self._origin_ned)
+        self.link.range_floor.floor_m = self.opts.min_height_m
 
     def _set_mode(self, mode: str) -> int | None:
         assert self.flavour is not None
@@ -454,7 +459,9 @@ class MavlinkVehicle(Vehicle):
                 f"telemetry lost: no LOCAL_POSITION_NED for {self.opts.telemetry_timeout_s:g} s"
             )
         if link.fence_breach is not None:
-            self._safety_stop(self._fence.breach(link.fence_breach, self._origin_ned))
+            self._safety_stop(
+                self._fence.breach(link.fence_breach, self._origin_ned, link.range_floor.breach_m)
+            )
 
     def _safety_stop(self, reason: str) -> None:
         """Hold (zero velocity), land, and raise :class:`SafetyStop`."""
