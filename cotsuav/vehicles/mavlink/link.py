@@ -161,6 +161,8 @@ class Link(Exchanges):
         self.fence_breach: np.ndarray | None = None
         #: The fence floor held on a downward range finder's readings (:class:`.fence.RangeFloor`).
         self.range_floor = RangeFloor()
+        #: The range (m) whose reading made the breach, when the range finder made it.
+        self.breach_range_m: float | None = None
         self.error: BaseException | None = None
         self._thread = threading.Thread(target=self._run, name="cotsuav-mavlink", daemon=True)
         self._thread.start()
@@ -400,6 +402,7 @@ class Link(Exchanges):
     def _on_range(self, msg) -> None:
         if self.range_floor.read(msg) and self.fence_breach is None and self.telemetry:
             self.fence_breach = self.telemetry.position_ned.copy()
+            self.breach_range_m = self.range_floor.breach_m
 
     def _next_slot_local(self) -> float:
         if self._slot_ap is not None and self._offset is not None:

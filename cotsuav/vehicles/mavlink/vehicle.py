@@ -460,7 +460,7 @@ class MavlinkVehicle(Vehicle):
             )
         if link.fence_breach is not None:
             self._safety_stop(
-                self._fence.breach(link.fence_breach, self._origin_ned, link.range_floor.breach_m)
+                self._fence.breach(link.fence_breach, self._origin_ned, link.breach_range_m)
             )
 
     def _safety_stop(self, reason: str) -> None:
