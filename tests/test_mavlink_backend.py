@@ -461,3 +461,23 @@ def test_clock_offset_restarts_once_when_a_slow_autopilot_pauses():
     )
     assert [b for b, r in zip(boot, restarts, strict=True) if r] == [20.0]
     assert np.abs(errors[boot >= 27.0]).max() < 0.01  # the rate is taken again 5 s on
+
+
+def test_integer_parameters_travel_as_their_bits_to_px4_and_as_values_to_ardupilot():
+    from cotsuav.vehicles.mavlink.commands import decode_param, encode_param
+    from cotsuav.vehicles.mavlink.wire import mav
+
+    int32, uint8, real = (
+        mav.MAV_PARAM_TYPE_INT32,
+        mav.MAV_PARAM_TYPE_UINT8,
+        mav.MAV_PARAM_TYPE_REAL32,
+    )
+    # PX4 (bytewise): EKF2_RNG_CTRL=1 goes as the float whose bits are the int32 1.
+    assert encode_param(1, int32, bytewise=True) == pytest.approx(1.401298464324817e-45, rel=1e-6)
+    assert encode_param(0, int32, bytewise=True) == 0.0
+    for v, kind in ((1, int32), (-1, int32), (7, int32), (250, uint8), (123456, int32)):
+        assert decode_param(encode_param(v, kind, True), kind, True) == v
+    assert decode_param(encode_param(2.53, real, True), real, True) == pytest.approx(2.53)
+    # ArduPilot (cast): the value itself, whatever the type.
+    assert encode_param(7, int32, bytewise=False) == 7.0
+    assert decode_param(7.0, int32, bytewise=False) == 7.0

@@ -3,16 +3,51 @@ its COMMAND_ACK, a parameter set or read and its PARAM_VALUE, a message interval
 
 Each sends through the link's send lock and waits on the link's condition for what its I/O
 thread records (``_acks``: command -> (result, local time received); ``_params``: name ->
-(value, local time received)); an answer counts only if it came after the request it answers.
+(value, local time received, MAV_PARAM_TYPE)); an answer counts only if it came after the
+request it answers.
+
+Parameter values travel as a float. ArduPilot casts an integer parameter's value to it; PX4
+sends its bits (MAVLink's "bytewise" encoding: an INT32 0 is 0.0, a 1 is 1.4e-45), so an
+integer PX4 parameter is encoded so, with its own type (PX4 does not answer a PARAM_SET of the
+wrong type): see :func:`encode_param`.
 """
 
 from __future__ import annotations
 
+import struct
 import time
 from collections.abc import Callable
 
 from ...errors import VehicleError
 from .wire import RESULT_IN_PROGRESS, mav
+
+_INT_FORMATS = {
+    mav.MAV_PARAM_TYPE_INT8: "<b",
+    mav.MAV_PARAM_TYPE_UINT8: "<B",
+    mav.MAV_PARAM_TYPE_INT16: "<h",
+    mav.MAV_PARAM_TYPE_UINT16: "<H",
+    mav.MAV_PARAM_TYPE_INT32: "<i",
+    mav.MAV_PARAM_TYPE_UINT32: "<I",
+}
+
+
+def encode_param(value: float, param_type: int, bytewise: bool) -> float:
+    """The PARAM_SET float for ``value`` of a parameter of type ``param_type``: its bits for
+    an integer type under ``bytewise`` encoding (PX4), else the value itself."""
+    fmt = _INT_FORMATS.get(param_type)
+    if not bytewise or fmt is None:
+        return float(value)
+    raw = struct.pack(fmt, int(round(value))).ljust(4, b"\0")
+    return struct.unpack("<f", raw)[0]
+
+
+def decode_param(raw: float, param_type: int, bytewise: bool) -> float:
+    """The value a PARAM_VALUE float ``raw`` carries (inverse of :func:`encode_param`)."""
+    fmt = _INT_FORMATS.get(param_type)
+    if not bytewise or fmt is None:
+        return float(raw)
+    data = struct.pack("<f", raw)[: struct.calcsize(fmt)]
+    return float(struct.unpack(fmt, data)[0])
 
 
 class Exchanges:
@@ -24,7 +59,8 @@ class Exchanges:
     target_system: int | None
     target_component: int | None
     _acks: dict[int, tuple[int, float]]
-    _params: dict[str, tuple[float, float]]
+    _params: dict[str, tuple[float, float, int]]
+    bytewise_params: bool
     send: Callable[..., None]
     wait_for: Callable[..., bool]
 
@@ -61,11 +97,18 @@ class Exchanges:
         """Set autopilot parameter ``name`` (PARAM_SET) and wait for its PARAM_VALUE echo.
 
         Resent every 0.5 s until the echo comes; returns the value the autopilot reports
-        (it may round). ``param_type`` defaults to MAV_PARAM_TYPE_REAL32. Raises
-        :class:`VehicleError` when no echo comes within ``timeout`` s (unknown parameter?).
+        (it may round). ``param_type`` defaults to the parameter's own (read first; REAL32
+        when it does not answer). Raises :class:`VehicleError` when no echo comes within
+        ``timeout`` s (unknown parameter?).
         """
-        kind = mav.MAV_PARAM_TYPE_REAL32 if param_type is None else param_type
         deadline = time.monotonic() + timeout
+        kind = param_type
+        if kind is None:
+            if name not in self._params:
+                self.get_param(name, timeout=min(1.0, timeout / 2))
+            known = self._params.get(name)
+            kind = mav.MAV_PARAM_TYPE_REAL32 if known is None else known[2]
+        raw = encode_param(value, kind, self.bytewise_params)
         while True:
             sent = time.monotonic()
             self.send(
@@ -73,7 +116,7 @@ class Exchanges:
                 self.target_system,
                 self.target_component,
                 name.encode("ascii"),
-                float(value),
+                raw,
                 kind,
             )
 

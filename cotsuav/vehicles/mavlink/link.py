@@ -37,7 +37,7 @@ import numpy as np
 
 from ...errors import VehicleError
 from .clock import ClockOffset
-from .commands import Exchanges
+from .commands import Exchanges, decode_param
 from .fence import RangeFloor
 from .frames import (
     FRAME_LOCAL_NED,
@@ -143,7 +143,7 @@ class Link(Exchanges):
         self.statustexts: deque[str] = deque(maxlen=50)
         self.rejected = 0
         self._acks: dict[int, tuple[int, float]] = {}
-        self._params: dict[str, tuple[float, float]] = {}  # name -> (value, received)
+        self._params: dict[str, tuple[float, float, int]] = {}  # name -> (value, received, type)
         self._clock = ClockOffset()
         # what we stream
         self._mode: str | None = None  # None, "position" or "velocity"
@@ -171,6 +171,11 @@ class Link(Exchanges):
     def _offset(self) -> float | None:
         """The clock offset estimate (s, :mod:`.clock`): local time minus autopilot time."""
         return self._clock.value
+
+    @property
+    def bytewise_params(self) -> bool:
+        """Whether parameter values travel as their bits (PX4) rather than cast (ArduPilot)."""
+        return self.autopilot == AUTOPILOT_PX4
 
     # -- main-thread API ------------------------------------------------------------
     def wait_for(self, predicate, timeout: float) -> bool:
@@ -352,8 +357,9 @@ class Link(Exchanges):
             elif kind == "COMMAND_ACK":
                 self._acks[int(msg.command)] = (int(msg.result), time.monotonic())
             elif kind == "PARAM_VALUE":
-                name = str(msg.param_id).rstrip("\x00")
-                self._params[name] = (float(msg.param_value), time.monotonic())
+                name, kind = str(msg.param_id).rstrip("\x00"), int(msg.param_type)
+                value = decode_param(msg.param_value, kind, self.bytewise_params)
+                self._params[name] = (value, time.monotonic(), kind)
             elif kind == "STATUSTEXT":
                 self.statustexts.append(str(msg.text).rstrip("\x00"))
             else:
