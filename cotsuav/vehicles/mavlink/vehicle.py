@@ -31,15 +31,13 @@ from .fence import Fence
 from .frames import enu_to_ned, ned_to_enu
 from .link import Link
 from .options import MavlinkOptions
+from .recording import echoed_commands, sent_commands
 from .rest import StartPointRest
 from .wire import RESULT_ACCEPTED, mav
 
 _RETRY_S = 1.0
 #: No heartbeat for this long (s): the link is lost, and landing commands cannot get through.
 HEARTBEAT_LOSS_S = 3.0
-#: Largest gap (s) between the autopilot's echoes of its setpoint over a run for them to time
-#: the run's commands (:meth:`MavlinkVehicle.recorded`); else the setpoints sent do.
-ECHO_MAX_GAP_S = 0.1
 #: DISTANCE_SENSOR rate asked for (Hz), where the autopilot has a range finder.
 RANGE_HZ = 10.0
 
@@ -197,11 +195,12 @@ class MavlinkVehicle(Vehicle):
 
         Where the autopilot echoes the setpoint its position controller used (PX4,
         :attr:`~.autopilot.Flavour.commands_by_echo`) and the echoes cover the run (none more
-        than :data:`ECHO_MAX_GAP_S` apart), the command in force at a sample is the last one
-        echoed at or before it, as the autopilot took it: what it echoes on its own clock, and
-        zero while it held a position. Else it is the last one sent before it, on the clock
-        estimate, with a warning (:class:`RuntimeWarning`) that says why: once for a flight
-        whose autopilot did not echo, for each run whose echoes had a gap.
+        than :data:`~.recording.ECHO_MAX_GAP_S` apart), the command in force at a sample is
+        the last one echoed at or before it, as the autopilot took it: what it echoes on its
+        own clock, and zero while it held a position. Else it is the last one sent before it,
+        on the clock estimate, with a warning (:class:`RuntimeWarning`) that says why: once
+        for a flight whose autopilot did not echo, for each run whose echoes had a gap
+        (:mod:`~.recording`).
 
         Raises
         ------
@@ -219,7 +218,7 @@ class MavlinkVehicle(Vehicle):
         t = (tb - self._t0_ms) / 1e3
         vel = ned_to_enu(np.array([s.velocity_ned for s in samples]).reshape(n, 3))
         if self.echoes_commands and n:
-            echoed, gap = self._echoed_commands(tb)
+            echoed, gap = echoed_commands(self.link.echoed_since(int(tb[0])), tb)
             if echoed is not None:
                 return t, echoed, vel
             self._warn_sent_stamps(f"its echo of the setpoint has {gap} over this run")
@@ -227,13 +226,7 @@ class MavlinkVehicle(Vehicle):
             answer = self._echo_answer
             why = "no answer" if answer is None else f"result {answer}"
             self._warn_sent_stamps(f"it did not echo its setpoint ({why})", once=True)
-        cmd = np.zeros((n, 3))
-        if sent:
-            sent_t = np.array([x[0] for x in sent])
-            sent_v = ned_to_enu(np.array([x[1] for x in sent]))
-            k = np.searchsorted(sent_t, tb / 1e3, side="right") - 1
-            cmd[k >= 0] = sent_v[k[k >= 0]]
-        return t, cmd, vel
+        return t, sent_commands(sent, tb), vel
 
     def _warn_sent_stamps(self, why: str, once: bool = False) -> None:
         """Say that a run's commands fall back to the sent stamps, and why."""
@@ -246,27 +239,6 @@ class MavlinkVehicle(Vehicle):
             RuntimeWarning,
             stacklevel=3,
         )
-
-    def _echoed_commands(self, tb: np.ndarray) -> tuple[np.ndarray | None, str]:
-        """The command in force at each sample time ``tb`` (ms) from the autopilot's echoes
-        (ENU, m/s), or None and what is missing where they do not cover the samples
-        (:meth:`recorded`)."""
-        echoes = self.link.echoed_since(int(tb[0]))
-        if not echoes:
-            return None, "no message"
-        if echoes[0].time_boot_ms > tb[0]:
-            late = (echoes[0].time_boot_ms - tb[0]) / 1e3
-            return None, f"no message in its first {late:.2f} s"
-        et = np.array([e.time_boot_ms for e in echoes], dtype=np.int64)
-        covered = et[(et >= tb[0]) & (et <= tb[-1])]
-        edges = np.concatenate([[et[0]], covered, [tb[-1]]])
-        gaps = np.diff(edges)
-        if gaps.max() > 1e3 * ECHO_MAX_GAP_S:
-            at = (edges[np.argmax(gaps)] - tb[0]) / 1e3
-            return None, f"a gap of {gaps.max() / 1e3:.2f} s at {max(at, 0.0):.2f} s"
-        vel = np.array([np.zeros(3) if e.position_held else e.velocity_ned for e in echoes])
-        k = np.searchsorted(et, tb, side="right") - 1
-        return ned_to_enu(vel[k]), ""
 
     def set_payload(self, mass_kg: np.ndarray | float) -> None:
         """No effect: a real vehicle carries what it really carries (a mission's simulated
