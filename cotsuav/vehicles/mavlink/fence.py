@@ -74,22 +74,18 @@ class RangeFloor:
     def __init__(self) -> None:
         #: The floor (m above the ground); None until the fence is set (after the take-off).
         self.floor_m: float | None = None
-        #: The newest range (m), and the reading that breached the floor (m) if one did.
+        #: The newest range (m).
         self.range_m: float | None = None
-        self.breach_m: float | None = None
         self._low = 0
 
-    def read(self, msg) -> bool:
-        """Take one DISTANCE_SENSOR; True when it makes the breach."""
+    def read(self, msg) -> float | None:
+        """Take one DISTANCE_SENSOR; its range (m) when it breaches the floor, else None."""
         if int(msg.orientation) != mav.MAV_SENSOR_ROTATION_PITCH_270:
-            return False
+            return None
         cm = int(msg.current_distance)
         if not int(msg.min_distance) <= cm <= int(msg.max_distance):
-            return False
+            return None
         self.range_m = cm / 100.0
         low = self.floor_m is not None and self.range_m < self.floor_m
         self._low = self._low + 1 if low else 0
-        if self._low >= LOW_RANGES and self.breach_m is None:
-            self.breach_m = self.range_m
-            return True
-        return False
+        return self.range_m if self._low >= LOW_RANGES else None

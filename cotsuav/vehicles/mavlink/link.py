@@ -406,9 +406,10 @@ class Link(Exchanges):
                 self.fence_breach = tel.position_ned.copy()
 
     def _on_range(self, msg) -> None:
-        if self.range_floor.read(msg) and self.fence_breach is None and self.telemetry:
+        low_m = self.range_floor.read(msg)
+        if low_m is not None and self.fence_breach is None and self.telemetry:
             self.fence_breach = self.telemetry.position_ned.copy()
-            self.breach_range_m = self.range_floor.breach_m
+            self.breach_range_m = low_m
 
     def _next_slot_local(self) -> float:
         if self._slot_ap is not None and self._offset is not None:
