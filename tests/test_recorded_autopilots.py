@@ -267,6 +267,23 @@ def test_arducopter_sitl_x_keeps_its_shaper_where_the_authority_bends_the_sines(
     assert without["accel_limit_mps2"] is None and without["authority_up_mps2"] is not None
 
 
+def test_arducopter_sitl_heavy_z_keeps_its_shaper_where_a_refit_through_it_beats_the_authority():
+    # Recorded by `acquire` on ArduCopter SITL with mass_kg=4.36, WPNAV_ACCEL_Z=98,
+    # PSC_JERK_Z=7.2, PSC_VELZ_P=5.47, 1.7 m/s wind from 171 deg, turbulence 0.32 (a seeded
+    # random tune, quick x/y/z, z kept; 2026-12-22). Behind a jerk ramp this short (a / j
+    # 0.14 s) the shaper and a bound on the vehicle's own acceleration make nearly the same
+    # steps: the authority (+-1.01 m/s^2, symmetric: a rate bound, no thrust's) beat the
+    # second order kept through the shaper by 0.73 and replaced it, and the limit was lost;
+    # the first order led by the steps through the shaper, not kept, explains them better
+    # still, so the shaper stays.
+    e, v = _identified("arducopter_sitl_z_heavy", "z")
+    err = e["step_error"]
+    assert err["steps_led"] < err["authority"] < 0.9 * err[e["structure"]]
+    assert e["accel_limit_mps2"] == pytest.approx(0.98, rel=0.05)  # WPNAV_ACCEL_Z
+    assert e.get("authority_up_mps2") is None
+    assert v["mean_mapd_pct"] <= 4.0 and v["max_mapd_pct"] <= 5.0
+
+
 def test_through_arducopters_limiter_the_pair_is_judged_before_its_joint_fits(monkeypatch):
     # ArduCopter SITL's steps are shaped by its limiter, which the pair's fits leave out (for
     # their cost): the steps' own pair, judged through the limiter, does not beat the order,

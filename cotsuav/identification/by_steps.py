@@ -154,7 +154,13 @@ def structure_by_steps(
         if sat is not None:
             errors["authority"] = step_error(sat[0], data, sat[1])
             on_sines = sat[0].mse <= max(AUTHORITY_SINE_COST**2 * first.mse, SINE_FLOOR_LOG**2)
-            if on_sines and errors["authority"] < AUTHORITY_OVER_SHAPER * fit_error:
+            # ... and below every structure tried through the shaper, kept or not: one that
+            # explains the steps better says the shaper is there (ArduCopter SITL's z at
+            # 4.4 kg: +-1.01 m/s^2, a symmetric bound, on a shaper of 0.99 for 0.98
+            # configured, beat the second order kept by 0.73 and not the steps-led refit)
+            through = min(v for k, v in errors.items() if k != "authority" and _is_error(v))
+            best = errors["authority"] < min(AUTHORITY_OVER_SHAPER * fit_error, through)
+            if on_sines and best:
                 return sat[0], errors, sat[1]
         return fit, errors, {}
     # No shaping found: a first order saturating its own acceleration (:mod:`.authority`) ...
@@ -183,6 +189,11 @@ def structure_by_steps(
         if errors["dipole_authority"] >= DIPOLE_STEP_GAIN * errors["authority"]:
             best = ("authority", sat)
     return best[1][0], errors, best[1][1]
+
+
+def _is_error(value: object) -> bool:
+    """Whether an entry of the step errors is one (not a list of the runs set aside)."""
+    return isinstance(value, float) and bool(np.isfinite(value))
 
 
 def _dipole_authority(start: Fit | None, data: list, sines: tuple) -> tuple[Fit, dict] | None:
