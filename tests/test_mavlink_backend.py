@@ -227,6 +227,13 @@ def test_a_range_finder_under_the_floor_stops_the_flight_whatever_the_estimate_s
             _, pos, _, modes, _ = truth(sim)
             assert v.read().position[0, 2] > 2.0  # its estimate, in the fence
     assert pos[-1, 2] == 0.0 and "land" not in modes  # on the ground, before any landing
+    # Turned off (range_floor=0: a mission's grips onto real bricks), the same: no stop.
+    with peer(height_drift_mps=0.3, range_finder=True) as sim:
+        with make_vehicle(f"mavlink:{sim.url}?range_floor=0", **FAST) as v:
+            with pytest.raises(NotSettled):
+                v.reset()
+            _, pos, _, modes, _ = truth(sim)
+    assert pos[-1, 2] == 0.0 and "land" not in modes
 
 
 def test_a_breach_between_two_runs_is_not_forgotten_by_the_next_reset():

@@ -40,6 +40,16 @@ def test_launched_simulator_gets_a_fence_that_fits_unless_the_user_set_one():
     assert fence_options("builtin", scene, DEFAULT_PATTERN, CFG) == {}
 
 
+def test_a_real_vehicle_flies_the_mission_without_its_range_floor_a_simulator_with_it():
+    # Over a real brick the downward range finder reads to the brick's top, under any floor:
+    # the first grip would stop the flight. A launched simulator flies over bare ground.
+    scene = default_scene()
+    fenced = "mavlink:tcp:127.0.0.1:9?fence_xy_m=50&min_height_m=0.05"
+    assert fence_options(fenced, scene, DEFAULT_PATTERN, CFG) == {"range_floor": False}
+    assert fence_options(fenced + "&range_floor=1", scene, DEFAULT_PATTERN, CFG) == {}
+    assert "range_floor" not in fence_options("px4-sih?instance=5", scene, DEFAULT_PATTERN, CFG)
+
+
 @pytest.mark.parametrize(
     ("vehicle", "option"),
     [

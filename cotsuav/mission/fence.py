@@ -143,7 +143,7 @@ def check_fence(
 
 def fence_options(
     vehicle: str, scene: Scene, pattern: tuple[str, ...], cfg: MissionConfig
-) -> dict[str, float]:
+) -> dict[str, float | bool]:
     """Fence options to add to a vehicle, after checking that the box fits the mission.
 
     Parameters
@@ -159,7 +159,10 @@ def fence_options(
     dict
         For ``sitl`` and ``px4-sih``: ``fence_xy_m`` (m) and ``min_height_m`` (m) chosen to fit
         the mission where the name does not set them (``fence_height_m`` is raised only if
-        its default is too low). Empty for the other vehicles.
+        its default is too low). For ``mavlink:`` (a real vehicle, over real bricks):
+        ``range_floor`` False where the name does not set it, since its range finder reads
+        to the top of the brick it grips, under any floor; a launched simulator's flies over
+        bare ground and keeps it. Empty for the other vehicles.
 
     Raises
     ------
@@ -180,7 +183,9 @@ def fence_options(
         return {}
     extent = mission_extent(scene, pattern, cfg)
     defaults = MavlinkOptions()
-    chosen: dict[str, float] = {}
+    chosen: dict[str, float | bool] = {}
+    if not launched and "range_floor" not in named:
+        chosen["range_floor"] = False
     if launched:
         if "fence_xy_m" not in named:
             chosen["fence_xy_m"] = max(extent.fence_xy_m, defaults.fence_xy_m)

@@ -53,6 +53,11 @@ class MavlinkOptions:
         The box's ceiling: the highest height above the start point allowed (m).
     min_height_m : float
         The box's floor: the lowest height above the start point allowed in flight (m).
+    range_floor : bool
+        Hold the floor on a downward range finder too, where the autopilot streams one
+        (DISTANCE_SENSOR): three readings in a row under ``min_height_m`` are a breach,
+        whatever the position estimate says. Off where the flight goes down onto things
+        (a mission's grips on a real vehicle: over a brick the range is to its top).
     telemetry_timeout_s : float
         Telemetry older than this (s) -> zero velocity, and the run stops.
     command_timeout_s : float
@@ -98,6 +103,7 @@ class MavlinkOptions:
     fence_xy_m: float = 20.0
     fence_height_m: float = 10.0
     min_height_m: float = 0.5
+    range_floor: bool = True
     telemetry_timeout_s: float = 0.5
     command_timeout_s: float = 0.5
     hold_before_land_s: float = 1.0

@@ -323,8 +323,8 @@ class MavlinkVehicle(Vehicle):
         ):
             if self.link.request_interval(msg_id, rate) is None:
                 raise VehicleError(self._no_ack_reason("SET_MESSAGE_INTERVAL"))
-        # Optional: a downward range finder holds the fence floor too (PX4 SIH has one).
-        self.link.request_interval(mav.MAVLINK_MSG_ID_DISTANCE_SENSOR, RANGE_HZ)
+        if self.opts.range_floor:  # optional: a downward range finder (PX4 SIH has one)
+            self.link.request_interval(mav.MAVLINK_MSG_ID_DISTANCE_SENSOR, RANGE_HZ)
         if self.flavour is not None and self.flavour.commands_by_echo:
             # Optional: refused or unanswered, the sent setpoints time the commands.
             echo = mav.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED
@@ -390,7 +390,8 @@ class MavlinkVehicle(Vehicle):
                 f"{o.takeoff_timeout_s:g} s"
             )
         self.link.fence_ned = self._fence.ned_box(self._origin_ned)
-        self.link.range_floor.floor_m = self.opts.min_height_m
+        if self.opts.range_floor:
+            self.link.range_floor.floor_m = self.opts.min_height_m
 
     def _set_mode(self, mode: str) -> int | None:
         assert self.flavour is not None
