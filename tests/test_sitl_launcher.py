@@ -6,19 +6,24 @@ import os
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from cotsuav.control import build_controller
+from cotsuav.dataset import read_dataset
 from cotsuav.errors import ConfigError
-from cotsuav.identification import paper_model
+from cotsuav.identification import ModelIdentifier, paper_model
 from cotsuav.simulation.fly import Environment, FlightPlan, fly_batch
 from cotsuav.stages import design_controller
 from cotsuav.vehicles import check_vehicle_name, keeps_session, make_vehicle
 from cotsuav.vehicles.launcher import ArduCopterSITL, wait_gone
 
 from .sitl_common import ARDUCOPTER, needs_arducopter, needs_px4, px4_name, sitl_name
+
+DATA = Path(__file__).parent / "data"
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
@@ -195,5 +200,25 @@ def test_pd_flies_to_the_target_and_lands_on_px4_sih(tmp_path):
 @needs_px4
 def test_smc_flies_to_the_target_and_lands_on_px4_sih():
     m, _ = _fly(px4_name(2), "smc", PX4_PLAN)
+    assert m["landed"], m
+    assert max(m["max_abs_error_after_settle_m"].values()) <= PX4_PLAN.band_m
+
+
+@needs_px4
+def test_smc_designed_on_px4_sihs_own_dipole_model_lands_there():
+    # The whole method on the autopilot: x and z identified from campaigns acquired on PX4 SIH
+    # at its defaults (tests/data; y as x), both first order with a slow dipole (its velocity
+    # integrator's creep), the SMC designed on them and flown on PX4 SIH.
+    df = pd.concat(
+        [read_dataset(DATA / f"px4_sih_{a}.parquet") for a in ("x_echo", "z_quick")],
+        ignore_index=True,
+    )
+    model = ModelIdentifier(n_bootstrap=0).fit(df).model_
+    model["axes"]["y"] = model["axes"]["x"]
+    assert {model["axes"][a]["structure"] for a in "xz"} == {"first_order_dipole"}
+    ctrl = design_controller(model, tune_pd_on=None, seed=0)
+    with make_vehicle(px4_name(2)) as v:
+        smc = build_controller(ctrl, "smc", dt=v.dt)
+        m = fly_batch(v, smc, PX4_PLAN, Environment(seed=0)).metrics[0]
     assert m["landed"], m
     assert max(m["max_abs_error_after_settle_m"].values()) <= PX4_PLAN.band_m
