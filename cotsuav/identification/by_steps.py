@@ -158,7 +158,8 @@ def structure_by_steps(
             # explains the steps better says the shaper is there (ArduCopter SITL's z at
             # 4.4 kg: +-1.01 m/s^2, a symmetric bound, on a shaper of 0.99 for 0.98
             # configured, beat the second order kept by 0.73 and not the steps-led refit)
-            through = min(v for k, v in errors.items() if k != "authority" and _is_error(v))
+            tried = (v for k, v in errors.items() if k != "authority" and _is_error(v))
+            through = min(tried, default=np.inf)
             best = errors["authority"] < min(AUTHORITY_OVER_SHAPER * fit_error, through)
             if on_sines and best:
                 return sat[0], errors, sat[1]
