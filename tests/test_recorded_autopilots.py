@@ -246,13 +246,53 @@ def test_px4_sih_x_on_a_stiff_tune_saturates_its_own_tilt_not_a_shaper(monkeypat
     assert validate({"x": before}, df)[0]["axes"]["x"]["mean_mapd_pct"] > 5.0
 
 
+def test_px4_sih_x_with_a_weak_integrator_creeps_behind_its_tilt_a_dipole_not_a_shaper():
+    # Recorded by `acquire` on PX4 SIH with mass_kg=1.14, SIH_WIND_N=-2.4, SIH_WIND_E=-0.1,
+    # MPC_XY_VEL_P_ACC=2.51, MPC_XY_VEL_I_ACC=0.39, MPC_XY_VEL_D_ACC=0.22, MPC_TILTMAX_AIR=40
+    # (a seeded random tune, quick x/z, x kept; 2026-12-22). Its 2-4.5 m/s steps rise to
+    # 0.8 of the command within 1 s and creep to 0.9-0.97 over 8 s (the weak integrator); the
+    # 4.5 m/s one saturates the tilt, read as a shaper. Through it the first order led by the
+    # steps validated at 5.8 / 7.3 % (the whole x/z campaign) and the bounded first order tied
+    # with it; the dipole behind the bound explains the steps 3.8 x better.
+    e, v = _identified("px4_sih_x_low_integrator", "x")
+    err = e["step_error"]
+    assert e["structure"] == "first_order_dipole", err
+    assert e["accel_limit_mps2"] is None and e["limits_evidence"]["shaper_found_mps2"] > 5.0
+    assert 5.0 < e["authority_up_mps2"] < 10.0 and 5.0 < e["authority_down_mps2"] < 10.0
+    assert err["dipole_authority"] < 0.3 * min(err["steps_led"], err["authority"])
+    assert e["dipole_zero_s"] / e["dipole_pole_s"] < 0.9  # a lag: the creep
+    assert v["mean_mapd_pct"] <= 3.5 and v["max_mapd_pct"] <= 4.0
+
+
+def test_arducopter_sitl_z_keeps_its_shaper_whose_jerk_ramp_a_bound_takes_as_dead_time(
+    monkeypatch,
+):
+    # Recorded by `acquire` on ArduCopter SITL with mass_kg=3.31, WPNAV_ACCEL_Z=175,
+    # PSC_JERK_Z=3.7, PSC_VELZ_P=6.42, PSC_POSZ_P=1.75, 1.6 m/s wind, turbulence 0.31 (a
+    # seeded random tune, quick x/y/z, z kept; 2026-12-22). The dipole behind the vehicle's
+    # own bound explains its steps better than the second order through the shaper, but only
+    # with a dead time 0.1 s longer than the sines': the shaper's jerk ramp
+    # (AUTHORITY_DELAY_MARGIN_S); taken, z lost its acceleration limit.
+    import cotsuav.identification.by_steps as by_steps
+
+    e, v = _identified("arducopter_sitl_z_jerk_onset", "z")
+    assert e["accel_limit_mps2"] == pytest.approx(1.75, rel=0.06)  # WPNAV_ACCEL_Z
+    assert e.get("authority_up_mps2") is None
+    assert v["mean_mapd_pct"] <= 2.0 and v["max_mapd_pct"] <= 2.5
+    monkeypatch.setattr(by_steps, "AUTHORITY_DELAY_MARGIN_S", float("inf"))
+    without = _identified("arducopter_sitl_z_jerk_onset", "z")[0]
+    assert without["structure"] == "first_order_dipole" and without["accel_limit_mps2"] is None
+    assert without["delay_s"] > e["delay_s"] + 0.1
+
+
 def test_arducopter_sitl_x_keeps_its_shaper_where_the_authority_bends_the_sines(monkeypatch):
     # Recorded by `acquire` on ArduCopter SITL with WPNAV_ACCEL=200, WPNAV_ACCEL_Z=80,
     # PSC_JERK_XY=4 (quick x/z, x kept; 2026-12-21): the tune of tests/test_sitl_acquire.py.
     # Behind the vehicle's own authority its steps are as well explained as through the
     # shaper by the tracking loop (0.92 x here; in one CI flight of this tune, below 0.9 x,
     # and the authority replaced the shaper: the limit was lost), but only with a dead time of
-    # 0.28 s where the sines ask 0.16: the sines' rms error 11 x theirs (AUTHORITY_SINE_COST).
+    # 0.28 s where the sines ask 0.16: the sines' rms error 11 x theirs (AUTHORITY_SINE_COST),
+    # and 0.13 s more dead time than theirs (AUTHORITY_DELAY_MARGIN_S), each enough alone.
     import cotsuav.identification.by_steps as by_steps
 
     df = read_dataset(DATA / "arducopter_sitl_x_retuned.parquet")
@@ -262,7 +302,10 @@ def test_arducopter_sitl_x_keeps_its_shaper_where_the_authority_bends_the_sines(
     assert e["accel_limit_mps2"] == pytest.approx(2.0, rel=0.05)  # WPNAV_ACCEL 200 cm/s^2
     assert 0.8 < e["step_error"]["authority"] / e["step_error"]["tracking_loop"] < 1.1
     assert e.get("authority_up_mps2") is None
-    monkeypatch.setattr(by_steps, "AUTHORITY_SINE_COST", 1e9)  # no look at the sines
+    monkeypatch.setattr(by_steps, "AUTHORITY_SINE_COST", 1e9)  # no look at the sines ...
+    onset = _model(df)["axes"]["x"]
+    assert onset["accel_limit_mps2"] == pytest.approx(2.0, rel=0.05)  # ... the onset's delay
+    monkeypatch.setattr(by_steps, "AUTHORITY_DELAY_MARGIN_S", float("inf"))  # nor at that
     without = _model(df)["axes"]["x"]
     assert without["accel_limit_mps2"] is None and without["authority_up_mps2"] is not None
 

@@ -57,6 +57,12 @@ AUTHORITY_OVER_SHAPER = STEP_ORDER_GAIN
 #: x and y behind its shaper: 4.9-11.3 x (at ``WPNAV_ACCEL=200``, ``PSC_JERK_XY=4``: d 0.16 ->
 #: 0.28 s, 11.3 x, its step error at 0.92-1.0 of the tracking loop's).
 AUTHORITY_SINE_COST = 3.5
+#: ... and its dead time is at most this much (s) longer than the sines' first order's: a
+#: shaper's jerk ramp delays a step's onset, a bound on the vehicle's acceleration does not.
+#: Over every recording on hand where a shaper was found, the authority's dead time less the
+#: sines' (s): PX4 SIH -0.06 to -0.03 (its dipole behind the authority -0.05 to -0.03);
+#: ArduCopter SITL -0.13 to +0.29, and its dipole behind the authority +0.09 to +0.27.
+AUTHORITY_DELAY_MARGIN_S = 0.03
 #: The pair ``(b in s, a / b)`` a bounded first order starts its dipole from: a creep of a
 #: sixth over some seconds (PX4 SIH's z velocity integrator on its drag).
 PAIR_START = (3.0, 0.85)
@@ -149,20 +155,10 @@ def structure_by_steps(
         # ... or the steps' slowness is the vehicle's own, no shaper's: a stabilizer that
         # saturates its tilt behind a raw setpoint (PX4's offboard velocity) is "limited" too
         # (not on x and y's first pass either: the tracking loop is not tried there)
-        first = full["first_order"]
-        sat = fit_authority(first, data, sines) if with_limits else None
-        if sat is not None:
-            errors["authority"] = step_error(sat[0], data, sat[1])
-            on_sines = sat[0].mse <= max(AUTHORITY_SINE_COST**2 * first.mse, SINE_FLOOR_LOG**2)
-            # ... and below every structure tried through the shaper, kept or not: one that
-            # explains the steps better says the shaper is there (ArduCopter SITL's z at
-            # 4.4 kg: +-1.01 m/s^2, a symmetric bound, on a shaper of 0.99 for 0.98
-            # configured, beat the second order kept by 0.73 and not the steps-led refit)
-            tried = (v for k, v in errors.items() if k != "authority" and _is_error(v))
-            through = min(tried, default=np.inf)
-            best = errors["authority"] < min(AUTHORITY_OVER_SHAPER * fit_error, through)
-            if on_sines and best:
-                return sat[0], errors, sat[1]
+        if with_limits:
+            kept = _authority_over_shaper(full["first_order"], data, sines, errors, fit_error)
+            if kept is not None:
+                return kept[0], errors, kept[1]
         return fit, errors, {}
     # No shaping found: a first order saturating its own acceleration (:mod:`.authority`) ...
     first = fit if fit.structure == "first_order" else full["first_order"]
@@ -190,6 +186,45 @@ def structure_by_steps(
         if errors["dipole_authority"] >= DIPOLE_STEP_GAIN * errors["authority"]:
             best = ("authority", sat)
     return best[1][0], errors, best[1][1]
+
+
+def _authority_over_shaper(
+    first: Fit, data: list, sines: tuple, errors: dict, fit_error: float
+) -> tuple[Fit, dict] | None:
+    """Where a shaper was found: the first order behind the vehicle's own authority, without
+    the shaper, or the dipole behind it (a velocity integrator's creep after a saturated
+    tilt: PX4 SIH's x at ``MPC_XY_VEL_I_ACC=0.39``) where it cuts the step error by
+    :data:`DIPOLE_STEP_GAIN`; kept in place of the structure fitted through the shaper (error
+    ``fit_error``) where its step error is below :data:`AUTHORITY_OVER_SHAPER` of that one's
+    and below every other's tried through the shaper, it costs the sines at most
+    :data:`AUTHORITY_SINE_COST` and its dead time is within
+    :data:`AUTHORITY_DELAY_MARGIN_S` of the sines'. Adds its errors to ``errors``; returns
+    the fit and its authority fields, or None (the shaper stays)."""
+    # Every structure tried through the shaper, kept or not: one that explains the steps
+    # better says the shaper is there (ArduCopter SITL's z at 4.4 kg: +-1.01 m/s^2, a
+    # symmetric bound, on a shaper of 0.99 for 0.98 configured, beat the second order kept by
+    # 0.73 and not the steps-led refit).
+    through = min((v for v in errors.values() if _is_error(v)), default=np.inf)
+    sat = fit_authority(first, data, sines)
+    if sat is None:
+        return None
+    errors["authority"] = step_error(sat[0], data, sat[1])
+
+    def onset_ok(fit: Fit) -> bool:
+        return fit.params["delay"] <= first.params["delay"] + AUTHORITY_DELAY_MARGIN_S
+
+    if not onset_ok(sat[0]):
+        return None
+    error = errors["authority"]
+    paired = _dipole_authority(with_pair(sat[0], *PAIR_START), data, sines)
+    if paired is not None:
+        errors["dipole_authority"] = step_error(paired[0], data, paired[1])
+        if errors["dipole_authority"] < DIPOLE_STEP_GAIN * error:
+            sat, error = paired, errors["dipole_authority"]
+    on_sines = sat[0].mse <= max(AUTHORITY_SINE_COST**2 * first.mse, SINE_FLOOR_LOG**2)
+    if on_sines and onset_ok(sat[0]) and error < min(AUTHORITY_OVER_SHAPER * fit_error, through):
+        return sat
+    return None
 
 
 def _is_error(value: object) -> bool:
