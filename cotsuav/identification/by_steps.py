@@ -80,11 +80,10 @@ def structure_by_steps(
     other order of ``full``, also fitted on the sines alone), then it or the slow dipole they show,
     whichever their error prefers (:mod:`.slow_pair`); through a limiter, then the tracking
     loop led by the steps when they prefer it by :data:`TRACKING_STEP_GAIN`
-    (:func:`.steps_led.tracking_led`); the first order (or, without a shaper, the dipole)
-    behind its own authority in its place (:mod:`.authority`, without the shaper) when the
-    steps prefer it by
-    :data:`STEP_ORDER_GAIN`, or where a shaper was found by :data:`AUTHORITY_OVER_SHAPER`
-    (the caller then drops the shaper). Returns the fit, the step errors (with the runs set
+    (:func:`.steps_led.tracking_led`); the first order (or the dipole) behind its own
+    authority in its place (:mod:`.authority`, without the shaper) when the steps prefer it
+    by :data:`STEP_ORDER_GAIN`, or where a shaper was found as :func:`_authority_over_shaper`
+    says (the caller then drops the shaper). Returns the fit, the step errors (with the runs set
     aside) and the authority's entry fields ({} without one)."""
     shaping = {k: limits.get(k) for k in ("accel_limit_mps2", "jerk_limit_mps3")}
     steps, nonlinear = step_gate(steps)
