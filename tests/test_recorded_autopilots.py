@@ -4,8 +4,6 @@ what was flown and what the rule it pins down got wrong before."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 
 from cotsuav.dataset import read_dataset
@@ -14,19 +12,7 @@ from cotsuav.identification.by_steps import LED_OVER_ORDER_GAIN
 from cotsuav.identification.limits import linear_lag
 from cotsuav.validation import validate
 
-DATA = Path(__file__).parent / "data"
-
-
-def _model(df):
-    return ModelIdentifier(n_bootstrap=0).fit(df).model_
-
-
-def _identified(name: str, axis: str) -> tuple[dict, dict]:
-    """The axis entry identified from ``tests/data/<name>.parquet``, and its validation on
-    the same file's steps."""
-    df = read_dataset(DATA / f"{name}.parquet")
-    model = _model(df)
-    return model["axes"][axis], validate(model, df)[0]["axes"][axis]
+from .recorded import DATA, identified, model_of
 
 
 def test_arducopter_sitl_z_the_steps_choose_the_second_order_the_led_first_order_the_loop():
@@ -41,7 +27,7 @@ def test_arducopter_sitl_z_the_steps_choose_the_second_order_the_led_first_order
     # the shaper's lag (0.24 s, a / j 0.22 s).
     path = DATA / "arducopter_sitl_z_quick.parquet"
     df = read_dataset(path)
-    model = _model(df)
+    model = model_of(df)
     e = model["axes"]["z"]
     cv, err = e["held_out_error"], e["step_error"]
     assert cv["second_order"] > 0.8 * cv["first_order"]  # the sines alone would keep the first
@@ -65,7 +51,7 @@ def test_arducopter_sitl_slow_tune_z_the_zero_then_the_tracking_loop_validate():
     # order followed it with zeta 0.17 and its steps rang (7.1 / 8.7 % MAPD). The second order
     # with a zero validated at 3.5 / 4.9 %; the tracking loop led by the steps at 1.7 / 2.45 %.
     df = read_dataset(DATA / "arducopter_sitl_z_slow_tune.parquet")
-    model = _model(df)
+    model = model_of(df)
     e = model["axes"]["z"]
     assert e["step_error"]["second_order_zero"] < 0.9 * e["step_error"]["second_order"]
     assert e["step_error"]["tracking_loop"] < 0.2 * e["step_error"]["second_order_zero"]
@@ -87,7 +73,7 @@ def test_arducopter_sitl_z_in_turbulence_validates_per_step():
     # by 0.03-0.07 m/s around any model: scored from the run's start level, the reversals'
     # samples near zero (their response passed through it) put it at 6.2 % mean.
     df = read_dataset(DATA / "arducopter_sitl_z_turbulence.parquet")
-    model = _model(df)
+    model = model_of(df)
     e = model["axes"]["z"]
     v = validate(model, df, floor=True)[0]["axes"]["z"]
     assert v["mean_mapd_pct"] <= 5.0 and v["max_mapd_pct"] <= 10.0
@@ -104,7 +90,7 @@ def test_px4_sih_z_is_its_velocity_loops_dipole_and_validates_per_step():
     # validated at 5.5 / 7.7 % (DIPOLE_STEP_GAIN). Led by its steps (STEP_LEAD) with the
     # pole free, the pole went to 8.3 s on the 5 s hold and K to 1.08; held within the hold,
     # that fit ends at its bound and is set aside.
-    e, v = _identified("px4_sih_z_quick", "z")
+    e, v = identified("px4_sih_z_quick", "z")
     assert e["structure"] == "first_order_dipole", e["step_error"]
     assert e["gain"] == pytest.approx(1.0, abs=0.03)  # the integrator's
     assert 0.8 < e["dipole_zero_s"] / e["dipole_pole_s"] < 0.95
@@ -117,7 +103,7 @@ def test_px4_sih_z_on_another_tune_is_led_by_its_steps_where_the_sines_disagree(
     # z kept; 2026-12-20). The sines' phase at 8 rad/s asks for a delay of 0.066 s, the
     # steps' rise for 0.026 s: fitted on both as their residuals come, the dipole
     # validated at 5.1 / 6.5 %; led by the steps (STEP_LEAD), at 2.7 / 3.1 %.
-    e, v = _identified("px4_sih_z_tune", "z")
+    e, v = identified("px4_sih_z_tune", "z")
     assert e["structure"] == "first_order_dipole", e["step_error"]
     assert e["delay_s"] < 0.045
     assert e["gain"] == pytest.approx(1.0, abs=0.05)  # the integrator's
@@ -130,7 +116,7 @@ def test_px4_sih_x_on_a_light_tune_gets_its_pair_from_the_steps_leading():
     # MPC_XY_VEL_P_ACC=2.4, MPC_Z_VEL_P_ACC=3.0, echo-timed (quick x/z, x kept; 2026-12-20),
     # after the steps-led candidate was written, on other data: before it, no candidate kept
     # a pair, and the first order (K 0.78) validated at 6.5 / 7.2 %.
-    e, v = _identified("px4_sih_x_light_tune", "x")
+    e, v = identified("px4_sih_x_light_tune", "x")
     assert e["structure"] == "first_order_dipole", e["step_error"]
     assert e["step_error"]["first_order_dipole"] < 0.3 * e["step_error"]["first_order"]
     assert 0.6 < e["dipole_zero_s"] / e["dipole_pole_s"] < 0.9
@@ -144,7 +130,7 @@ def test_a_close_pair_that_cuts_the_step_error_is_kept_px4_sih_x_on_another_tune
     # led by the steps 1/1.10, kept as the best on the steps: 2.95 % against 4.0 % for the
     # turns), yet it cuts their error by more than half; the first order in its place
     # (K 0.90) validated at 7.0 / 7.9 %.
-    e, v = _identified("px4_sih_x_other_tune", "x")
+    e, v = identified("px4_sih_x_other_tune", "x")
     assert e["structure"] == "first_order_dipole", e["step_error"]
     assert 1.0 < e["dipole_pole_s"] / e["dipole_zero_s"] < 1.2
     assert e["step_error"]["first_order_dipole"] < 0.8 * e["step_error"]["first_order"]
@@ -159,172 +145,12 @@ def test_px4_sih_x_keeps_the_steps_pair_when_the_sines_pull_it_to_the_bound():
     # pair and a first order of K 0.74 that validated at 10.1 / 10.7 %.
     from cotsuav.identification.slow_pair import AT_BOUND, SLOWEST_POLE_HOLDS
 
-    e, v = _identified("px4_sih_x_echo", "x")
+    e, v = identified("px4_sih_x_echo", "x")
     assert e["structure"] == "first_order_dipole", e["step_error"]
     assert 5.0 < e["dipole_pole_s"] < AT_BOUND * SLOWEST_POLE_HOLDS * 10.0
     assert 0.5 < e["dipole_zero_s"] / e["dipole_pole_s"] < 0.8
     assert e["step_error"]["first_order_dipole"] < 0.2 * e["step_error"]["first_order"]
     assert v["mean_mapd_pct"] <= 5.0 and v["max_mapd_pct"] <= 10.0
-
-
-def test_px4_sih_z_creeps_behind_its_thrust_bound_a_dipole_behind_the_authority(monkeypatch):
-    # Recorded by `acquire` on PX4 SIH with mass_kg=1.39, MPC_Z_VEL_P_ACC=4.78,
-    # MPC_Z_VEL_I_ACC=2.66 (the seeded tune of px4_sih_x_stiff_tune, z kept; 2026-12-21).
-    # Its climbs ride a bound of about 3.5 m/s^2 (the thrust), and every step then creeps
-    # on by a tenth over seconds (the velocity integrator on SIH's drag): the first order
-    # behind the bounds left the creep (3.06 / 3.37 %), the dipole alone the bound.
-    import cotsuav.identification.by_steps as by_steps
-    import cotsuav.identification.slow_pair as slow_pair
-
-    df = read_dataset(DATA / "px4_sih_z_creep_and_thrust.parquet")
-    e = _model(df)["axes"]["z"]
-    v = validate({"z": e}, df)[0]["axes"]["z"]
-    assert e["structure"] == "first_order_dipole", e["step_error"]
-    assert 3.0 < e["authority_up_mps2"] < 4.5 and 7.0 < e["authority_down_mps2"] < 10.0
-    assert 0.8 < e["dipole_zero_s"] / e["dipole_pole_s"] < 1 / 1.1  # a significant lag pair
-    assert e["gain"] == pytest.approx(1.0, abs=0.1)  # the integrator's
-    errors = e["step_error"]
-    assert errors["dipole_authority"] < by_steps.DIPOLE_STEP_GAIN * errors["authority"]
-    assert errors["dipole_authority"] < by_steps.DIPOLE_STEP_GAIN * errors["first_order_dipole"]
-    assert v["mean_mapd_pct"] <= 2.9 and v["max_mapd_pct"] <= 4.0
-    monkeypatch.setattr(by_steps, "_dipole_authority", lambda *a: None)  # no dipole behind it
-    alone = _model(df)["axes"]["z"]  # the dipole's step error beats the bound's by < 0.9 x
-    assert alone["structure"] == "first_order_dipole" and not alone.get("authority_up_mps2")
-    assert validate({"z": alone}, df)[0]["axes"]["z"]["max_mapd_pct"] > 5.0  # the big climb
-    monkeypatch.setattr(slow_pair, "LED_POLE_HOLDS", 1.0)  # ... and the pair held as before
-    before = _model(df)["axes"]["z"]
-    assert before["structure"] == "first_order" and before["authority_up_mps2"] is not None
-    assert validate({"z": before}, df)[0]["axes"]["z"]["mean_mapd_pct"] > 3.0
-
-
-def test_px4_sih_z_on_a_soft_tune_creeps_past_its_hold_and_keeps_its_pair(monkeypatch):
-    # Recorded by `acquire` on PX4 SIH with mass_kg=1.09, SIH_WIND_N=1.8, SIH_WIND_E=-1.3,
-    # MPC_Z_VEL_P_ACC=3.09, MPC_Z_VEL_I_ACC=1.31 (a seeded random tune, z kept; 2026-12-21).
-    # A soft z loop: its steps reach 0.86 of the command and creep on over the 4 s holds
-    # toward the integrator's 1 with a pole near 5 s. Led by the steps, the pole held within
-    # one hold ended at that bound and was set aside, and the first order (K 0.88) validated
-    # at 4.58 / 5.11 %; held within LED_POLE_HOLDS (1.5) holds, the pair is kept.
-    import cotsuav.identification.slow_pair as slow_pair
-
-    df = read_dataset(DATA / "px4_sih_z_low_gain_tune.parquet")
-    e = _model(df)["axes"]["z"]
-    v = validate({"z": e}, df)[0]["axes"]["z"]
-    assert e["structure"] == "first_order_dipole", e["step_error"]
-    assert 4.0 < e["dipole_pole_s"] <= slow_pair.LED_POLE_HOLDS * 4.0
-    assert e["gain"] == pytest.approx(1.0, abs=0.05)
-    assert e["step_error"]["first_order_dipole"] < 0.5 * e["step_error"]["first_order"]
-    assert v["mean_mapd_pct"] <= 3.0 and v["max_mapd_pct"] <= 4.0
-    monkeypatch.setattr(slow_pair, "LED_POLE_HOLDS", 1.0)  # the rule before
-    before = _model(df)["axes"]["z"]
-    assert before["structure"] == "first_order"
-    assert validate({"z": before}, df)[0]["axes"]["z"]["mean_mapd_pct"] > 4.0
-
-
-def test_px4_sih_x_on_a_stiff_tune_saturates_its_own_tilt_not_a_shaper(monkeypatch):
-    # Recorded by `acquire` on PX4 SIH with mass_kg=1.39, SIH_WIND_N=-0.6, SIH_WIND_E=-2.2,
-    # MPC_XY_VEL_P_ACC=2.74, MPC_XY_VEL_I_ACC=1.39, MPC_ACC_HOR=4.5 (a seeded random tune;
-    # quick x/z, x kept; 2026-12-21). Its 2-4.5 m/s steps ask up to 16 m/s^2 and peak at
-    # 5.5-7.5: PX4 passes an offboard velocity setpoint to its loop unshaped, which then
-    # saturates its tilt. Read as a command shaper (8.3 m/s^2, 25 m/s^3) before a second
-    # order, x validated at 5.6 / 6.6 %; the first order behind its own authority explains
-    # the steps better by far (AUTHORITY_OVER_SHAPER) and validates within 4 %.
-    import cotsuav.identification.by_steps as by_steps
-
-    df = read_dataset(DATA / "px4_sih_x_stiff_tune.parquet")
-    e = _model(df)["axes"]["x"]
-    v = validate({"x": e}, df)[0]["axes"]["x"]
-    assert e["structure"] == "first_order", e["step_error"]
-    assert e["accel_limit_mps2"] is None and e["jerk_limit_mps3"] is None
-    assert e["limits_evidence"]["shaper_found_mps2"] > 5.0  # found, then set aside
-    assert 6.0 < e["authority_up_mps2"] < 10.0 and 5.0 < e["authority_down_mps2"] < 10.0
-    kept_before = min(e["step_error"][k] for k in ("first_order", "second_order"))
-    assert e["step_error"]["authority"] < by_steps.AUTHORITY_OVER_SHAPER * kept_before
-    assert v["mean_mapd_pct"] <= 4.0 and v["max_mapd_pct"] <= 5.0
-    monkeypatch.setattr(by_steps, "AUTHORITY_OVER_SHAPER", 0.0)  # the rule before
-    before = _model(df)["axes"]["x"]
-    assert before["accel_limit_mps2"] is not None and before.get("authority_up_mps2") is None
-    assert validate({"x": before}, df)[0]["axes"]["x"]["mean_mapd_pct"] > 5.0
-
-
-def test_px4_sih_x_with_a_weak_integrator_creeps_behind_its_tilt_a_dipole_not_a_shaper():
-    # Recorded by `acquire` on PX4 SIH with mass_kg=1.14, SIH_WIND_N=-2.4, SIH_WIND_E=-0.1,
-    # MPC_XY_VEL_P_ACC=2.51, MPC_XY_VEL_I_ACC=0.39, MPC_XY_VEL_D_ACC=0.22, MPC_TILTMAX_AIR=40
-    # (a seeded random tune, quick x/z, x kept; 2026-12-22). Its 2-4.5 m/s steps rise to
-    # 0.8 of the command within 1 s and creep to 0.9-0.97 over 8 s (the weak integrator); the
-    # 4.5 m/s one saturates the tilt, read as a shaper. Through it the first order led by the
-    # steps validated at 5.8 / 7.3 % (the whole x/z campaign) and the bounded first order tied
-    # with it; the dipole behind the bound explains the steps 3.8 x better.
-    e, v = _identified("px4_sih_x_low_integrator", "x")
-    err = e["step_error"]
-    assert e["structure"] == "first_order_dipole", err
-    assert e["accel_limit_mps2"] is None and e["limits_evidence"]["shaper_found_mps2"] > 5.0
-    assert 5.0 < e["authority_up_mps2"] < 10.0 and 5.0 < e["authority_down_mps2"] < 10.0
-    assert err["dipole_authority"] < 0.3 * min(err["steps_led"], err["authority"])
-    assert e["dipole_zero_s"] / e["dipole_pole_s"] < 0.9  # a lag: the creep
-    assert v["mean_mapd_pct"] <= 3.5 and v["max_mapd_pct"] <= 4.0
-
-
-def test_arducopter_sitl_z_keeps_its_shaper_whose_jerk_ramp_a_bound_takes_as_dead_time(
-    monkeypatch,
-):
-    # Recorded by `acquire` on ArduCopter SITL with mass_kg=3.31, WPNAV_ACCEL_Z=175,
-    # PSC_JERK_Z=3.7, PSC_VELZ_P=6.42, PSC_POSZ_P=1.75, 1.6 m/s wind, turbulence 0.31 (a
-    # seeded random tune, quick x/y/z, z kept; 2026-12-22). The dipole behind the vehicle's
-    # own bound explains its steps better than the second order through the shaper, but only
-    # with a dead time 0.1 s longer than the sines': the shaper's jerk ramp
-    # (AUTHORITY_DELAY_MARGIN_S); taken, z lost its acceleration limit.
-    import cotsuav.identification.by_steps as by_steps
-
-    e, v = _identified("arducopter_sitl_z_jerk_onset", "z")
-    assert e["accel_limit_mps2"] == pytest.approx(1.75, rel=0.06)  # WPNAV_ACCEL_Z
-    assert e.get("authority_up_mps2") is None
-    assert v["mean_mapd_pct"] <= 2.0 and v["max_mapd_pct"] <= 2.5
-    monkeypatch.setattr(by_steps, "AUTHORITY_DELAY_MARGIN_S", float("inf"))
-    without = _identified("arducopter_sitl_z_jerk_onset", "z")[0]
-    assert without["structure"] == "first_order_dipole" and without["accel_limit_mps2"] is None
-    assert without["delay_s"] > e["delay_s"] + 0.1
-
-
-def test_arducopter_sitl_x_keeps_its_shaper_where_the_authority_bends_the_sines(monkeypatch):
-    # Recorded by `acquire` on ArduCopter SITL with WPNAV_ACCEL=200, WPNAV_ACCEL_Z=80,
-    # PSC_JERK_XY=4 (quick x/z, x kept; 2026-12-21): the tune of tests/test_sitl_acquire.py.
-    # Behind the vehicle's own authority its steps are as well explained as through the
-    # shaper by the tracking loop (0.92 x here; in one CI flight of this tune, below 0.9 x,
-    # and the authority replaced the shaper: the limit was lost), but only with a dead time of
-    # 0.28 s where the sines ask 0.16: the sines' rms error 11 x theirs (AUTHORITY_SINE_COST),
-    # and 0.13 s more dead time than theirs (AUTHORITY_DELAY_MARGIN_S), each enough alone.
-    import cotsuav.identification.by_steps as by_steps
-
-    df = read_dataset(DATA / "arducopter_sitl_x_retuned.parquet")
-    monkeypatch.setattr(by_steps, "AUTHORITY_OVER_SHAPER", 1.0)  # the steps alone: a tie
-    e = _model(df)["axes"]["x"]
-    assert e["structure"] == "tracking_loop", e["step_error"]
-    assert e["accel_limit_mps2"] == pytest.approx(2.0, rel=0.05)  # WPNAV_ACCEL 200 cm/s^2
-    assert 0.8 < e["step_error"]["authority"] / e["step_error"]["tracking_loop"] < 1.1
-    assert e.get("authority_up_mps2") is None
-    monkeypatch.setattr(by_steps, "AUTHORITY_SINE_COST", 1e9)  # no look at the sines ...
-    onset = _model(df)["axes"]["x"]
-    assert onset["accel_limit_mps2"] == pytest.approx(2.0, rel=0.05)  # ... the onset's delay
-    monkeypatch.setattr(by_steps, "AUTHORITY_DELAY_MARGIN_S", float("inf"))  # nor at that
-    without = _model(df)["axes"]["x"]
-    assert without["accel_limit_mps2"] is None and without["authority_up_mps2"] is not None
-
-
-def test_arducopter_sitl_heavy_z_keeps_its_shaper_where_a_refit_through_it_beats_the_authority():
-    # Recorded by `acquire` on ArduCopter SITL with mass_kg=4.36, WPNAV_ACCEL_Z=98,
-    # PSC_JERK_Z=7.2, PSC_VELZ_P=5.47, 1.7 m/s wind from 171 deg, turbulence 0.32 (a seeded
-    # random tune, quick x/y/z, z kept; 2026-12-22). Behind a jerk ramp this short (a / j
-    # 0.14 s) the shaper and a bound on the vehicle's own acceleration make nearly the same
-    # steps: the authority (+-1.01 m/s^2, symmetric: a rate bound, no thrust's) beat the
-    # second order kept through the shaper by 0.73 and replaced it, and the limit was lost;
-    # the first order led by the steps through the shaper, not kept, explains them better
-    # still, so the shaper stays.
-    e, v = _identified("arducopter_sitl_z_heavy", "z")
-    err = e["step_error"]
-    assert err["steps_led"] < err["authority"] < 0.9 * err[e["structure"]]
-    assert e["accel_limit_mps2"] == pytest.approx(0.98, rel=0.05)  # WPNAV_ACCEL_Z
-    assert e.get("authority_up_mps2") is None
-    assert v["mean_mapd_pct"] <= 4.0 and v["max_mapd_pct"] <= 5.0
 
 
 def test_through_arducopters_limiter_the_pair_is_judged_before_its_joint_fits(monkeypatch):
@@ -339,11 +165,11 @@ def test_through_arducopters_limiter_the_pair_is_judged_before_its_joint_fits(mo
     joint = slow_pair._joint
     monkeypatch.setattr(slow_pair, "_joint", lambda *a: calls.append(1) or joint(*a))
     df = read_dataset(DATA / "arducopter_sitl_z_quick.parquet")
-    judged = _model(df)["axes"]["z"]
+    judged = model_of(df)["axes"]["z"]
     assert judged["accel_limit_mps2"] is not None and calls == []
     fit_pair = by_steps.fit_slow_pair
     monkeypatch.setattr(by_steps, "fit_slow_pair", lambda *a: fit_pair(*a[:4]))
-    unjudged = _model(df)["axes"]["z"]
+    unjudged = model_of(df)["axes"]["z"]
     assert len(calls) >= 2  # the joint fits ran
     assert unjudged["structure"] == judged["structure"]
     for key in ("num", "den", "delay_s", "accel_limit_mps2", "jerk_limit_mps3"):
@@ -356,7 +182,7 @@ def test_arducopter_sitl_fast_z_tune_gets_its_limits_from_all_its_steps():
     # are S-curves of the jerk limit, their peaks 0.81-0.84 of the linear model's: none was
     # limited, the one limited sine left the limit unreached, and without a limiter the first
     # order validated at 13.5 / 14.8 %.
-    e, v = _identified("arducopter_sitl_z_fast_tune", "z")
+    e, v = identified("arducopter_sitl_z_fast_tune", "z")
     assert e["accel_limit_mps2"] == pytest.approx(3.0, rel=0.10)  # WPNAV_ACCEL_Z 300 cm/s^2
     assert e["jerk_limit_mps3"] == pytest.approx(5.0, rel=0.25)  # PSC_JERK_Z
     fitted = sorted(e["limits_evidence"]["fitted_runs"])
@@ -372,7 +198,7 @@ def test_arducopter_sitl_x_through_its_limiter_is_led_by_its_steps():
     # its gain is the position-holding loop's 1 and the steps validate at 1.6 %. The tracking
     # loop led by them (velocity gain 2.03 1/s for PSC_VELXY_P 2, the reference lag 1.0 s for
     # a / j 0.95 s) halves that refit's step error: 0.95 / 1.13 -> 0.68 / 0.85 %.
-    e, v = _identified("arducopter_sitl_x_fast_tune", "x")
+    e, v = identified("arducopter_sitl_x_fast_tune", "x")
     assert e["structure"] == "tracking_loop"
     assert e["step_error"]["steps_led"] < 0.5 * e["step_error"]["first_order"]
     assert e["step_error"]["tracking_loop"] < 0.9 * e["step_error"]["steps_led"]
@@ -392,7 +218,7 @@ def test_arducopter_sitl_limiter_lag_is_held_within_the_linear_parts():
     # old grid's floor. Held within the small-signal lag of the linear part (1.06 s), the
     # jerk is ArduCopter's and the limit moves toward the configured one.
     df = read_dataset(DATA / "arducopter_sitl_xy_jerk_tune.parquet")
-    model = _model(df)
+    model = model_of(df)
     scores = validate(model, df)[0]["axes"]
     assert model["xy_shared"]
     e = model["axes"]["x"]
@@ -411,7 +237,7 @@ def test_arducopter_sitl_led_first_order_replaces_the_second_order_it_beats_by_f
     # at 3.2-3.3 %; the first order led by the steps cuts that order's step error 3.5 x
     # (1.1 / 1.2 %, 0.9 / 1.05 %), and the tracking loop led by them a little more.
     df = read_dataset(DATA / "arducopter_sitl_xy_big_step.parquet")
-    model = _model(df)
+    model = model_of(df)
     scores = validate(model, df)[0]["axes"]
     e = model["axes"]["x"]
     assert model["xy_shared"] and e["structure"] == "tracking_loop"
@@ -429,7 +255,7 @@ def test_arducopter_sitl_z_limit_barely_reached_is_still_searched_for():
     # wind from 80 deg, turbulence 0.3), its shipped z steps and sines. The steps' peaks are
     # 0.91-0.92 of the linear model's: under a search threshold of 0.9 no limit was fitted, and
     # without one z came out a first-order dipole of K 1.21 that validated at 12.3 %.
-    e, v = _identified("arducopter_sitl_z_high_accel", "z")
+    e, v = identified("arducopter_sitl_z_high_accel", "z")
     assert e["accel_limit_mps2"] == pytest.approx(3.5, rel=0.2)  # WPNAV_ACCEL_Z 350 cm/s^2
     assert e["jerk_limit_mps3"] == pytest.approx(5.0, rel=0.2)  # PSC_JERK_Z
     assert e["gain"] == pytest.approx(1.0, abs=0.05)
@@ -445,14 +271,14 @@ def test_arducopter_sitl_z_reversal_reaches_a_high_limit_the_symmetric_steps_can
     # authority, below, z validated at 7.3 / 8.5 %).
     df = read_dataset(DATA / "arducopter_sitl_z_reversal.parquet")
     run = "z-stairs-2.5-back-1.5"
-    model = _model(df)
+    model = model_of(df)
     e, v = model["axes"]["z"], validate(model, df)[0]["axes"]["z"]
     assert run not in e["step_error"].get("steps_out_of_linear_range", {})
     assert e["accel_limit_mps2"] == pytest.approx(4.5, rel=0.12)  # WPNAV_ACCEL_Z 450 cm/s^2
     assert e["jerk_limit_mps3"] == pytest.approx(5.0, rel=0.3)  # PSC_JERK_Z
     assert v["mean_mapd_pct"] <= 2.5 and v["max_mapd_pct"] <= 3.0
     symmetric = df[df["run"] != run]
-    without = _model(symmetric)
+    without = model_of(symmetric)
     limit = without["axes"]["z"]["accel_limit_mps2"]
     assert limit is None or limit < 0.8 * 4.5
     # Without the run no shaping is found and the vehicle's authority stands in (1.05 m/s^2
@@ -469,7 +295,7 @@ def test_arducopter_sitl_x_limits_fitted_with_the_linear_part_read_the_configure
     # holding them, stopped at tau 0.945 s, 5.29 m/s^2 and 5.3 m/s^3 (-12 %); fitted together
     # (steps_led), tau 1.02 s, 6.14 and 6.1. The tracking loop led by the steps keeps them
     # (its reference lag, 1.02 s, is the first order's tau: the loop has no mean lag).
-    e, v = _identified("arducopter_sitl_x_high_accel", "x")
+    e, v = identified("arducopter_sitl_x_high_accel", "x")
     assert e["structure"] == "tracking_loop"
     assert e["accel_limit_mps2"] == pytest.approx(6.0, rel=0.06)  # WPNAV_ACCEL 600 cm/s^2
     assert e["jerk_limit_mps3"] == pytest.approx(6.0, rel=0.1)  # PSC_JERK_XY
@@ -508,7 +334,7 @@ def test_arducopter_sitl_xy_fast_jerk_limits_are_not_read_as_a_rate_limit():
     # (WPNAV_ACCEL_Z=220, PSC_JERK_Z=4, mass 3.2 kg, 5 m/s wind from 300 deg, turbulence
     # 0.6), quick x/y/z, its x and y runs. With the limits held while the led first order was
     # refitted, a rate limit alone explained the steps best: 7.11 m/s^2 (+29 %), no jerk.
-    e, v = _identified("arducopter_sitl_xy_fast_jerk", "x")
+    e, v = identified("arducopter_sitl_xy_fast_jerk", "x")
     assert e["structure"] == "tracking_loop"  # led first order 1.16 / 1.45 %
     assert e["accel_limit_mps2"] == pytest.approx(5.5, rel=0.08)  # WPNAV_ACCEL 550 cm/s^2
     assert e["jerk_limit_mps3"] == pytest.approx(7.0, rel=0.2)  # PSC_JERK_XY

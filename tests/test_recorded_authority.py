@@ -1,0 +1,173 @@
+"""The vehicle's own bound (its authority) against a command shaper, on campaigns recorded on
+the shipped autopilots (tests/data): which explains a recording's steps, and the guards that
+keep an autopilot's shaper (its acceleration limit) where the bound only mimics it. Each test
+says what was flown and what the rule it pins down got wrong before."""
+
+from __future__ import annotations
+
+import pytest
+
+from cotsuav.dataset import read_dataset
+from cotsuav.validation import validate
+
+from .recorded import DATA, identified, model_of
+
+
+def test_px4_sih_z_creeps_behind_its_thrust_bound_a_dipole_behind_the_authority(monkeypatch):
+    # Recorded by `acquire` on PX4 SIH with mass_kg=1.39, MPC_Z_VEL_P_ACC=4.78,
+    # MPC_Z_VEL_I_ACC=2.66 (the seeded tune of px4_sih_x_stiff_tune, z kept; 2026-12-21).
+    # Its climbs ride a bound of about 3.5 m/s^2 (the thrust), and every step then creeps
+    # on by a tenth over seconds (the velocity integrator on SIH's drag): the first order
+    # behind the bounds left the creep (3.06 / 3.37 %), the dipole alone the bound.
+    import cotsuav.identification.by_steps as by_steps
+    import cotsuav.identification.slow_pair as slow_pair
+
+    df = read_dataset(DATA / "px4_sih_z_creep_and_thrust.parquet")
+    e = model_of(df)["axes"]["z"]
+    v = validate({"z": e}, df)[0]["axes"]["z"]
+    assert e["structure"] == "first_order_dipole", e["step_error"]
+    assert 3.0 < e["authority_up_mps2"] < 4.5 and 7.0 < e["authority_down_mps2"] < 10.0
+    assert 0.8 < e["dipole_zero_s"] / e["dipole_pole_s"] < 1 / 1.1  # a significant lag pair
+    assert e["gain"] == pytest.approx(1.0, abs=0.1)  # the integrator's
+    errors = e["step_error"]
+    assert errors["dipole_authority"] < by_steps.DIPOLE_STEP_GAIN * errors["authority"]
+    assert errors["dipole_authority"] < by_steps.DIPOLE_STEP_GAIN * errors["first_order_dipole"]
+    assert v["mean_mapd_pct"] <= 2.9 and v["max_mapd_pct"] <= 4.0
+    monkeypatch.setattr(by_steps, "_dipole_authority", lambda *a: None)  # no dipole behind it
+    alone = model_of(df)["axes"]["z"]  # the dipole's step error beats the bound's by < 0.9 x
+    assert alone["structure"] == "first_order_dipole" and not alone.get("authority_up_mps2")
+    assert validate({"z": alone}, df)[0]["axes"]["z"]["max_mapd_pct"] > 5.0  # the big climb
+    monkeypatch.setattr(slow_pair, "LED_POLE_HOLDS", 1.0)  # ... and the pair held as before
+    before = model_of(df)["axes"]["z"]
+    assert before["structure"] == "first_order" and before["authority_up_mps2"] is not None
+    assert validate({"z": before}, df)[0]["axes"]["z"]["mean_mapd_pct"] > 3.0
+
+
+def test_px4_sih_z_on_a_soft_tune_creeps_past_its_hold_and_keeps_its_pair(monkeypatch):
+    # Recorded by `acquire` on PX4 SIH with mass_kg=1.09, SIH_WIND_N=1.8, SIH_WIND_E=-1.3,
+    # MPC_Z_VEL_P_ACC=3.09, MPC_Z_VEL_I_ACC=1.31 (a seeded random tune, z kept; 2026-12-21).
+    # A soft z loop: its steps reach 0.86 of the command and creep on over the 4 s holds
+    # toward the integrator's 1 with a pole near 5 s. Led by the steps, the pole held within
+    # one hold ended at that bound and was set aside, and the first order (K 0.88) validated
+    # at 4.58 / 5.11 %; held within LED_POLE_HOLDS (1.5) holds, the pair is kept.
+    import cotsuav.identification.slow_pair as slow_pair
+
+    df = read_dataset(DATA / "px4_sih_z_low_gain_tune.parquet")
+    e = model_of(df)["axes"]["z"]
+    v = validate({"z": e}, df)[0]["axes"]["z"]
+    assert e["structure"] == "first_order_dipole", e["step_error"]
+    assert 4.0 < e["dipole_pole_s"] <= slow_pair.LED_POLE_HOLDS * 4.0
+    assert e["gain"] == pytest.approx(1.0, abs=0.05)
+    assert e["step_error"]["first_order_dipole"] < 0.5 * e["step_error"]["first_order"]
+    assert v["mean_mapd_pct"] <= 3.0 and v["max_mapd_pct"] <= 4.0
+    monkeypatch.setattr(slow_pair, "LED_POLE_HOLDS", 1.0)  # the rule before
+    before = model_of(df)["axes"]["z"]
+    assert before["structure"] == "first_order"
+    assert validate({"z": before}, df)[0]["axes"]["z"]["mean_mapd_pct"] > 4.0
+
+
+def test_px4_sih_x_on_a_stiff_tune_saturates_its_own_tilt_not_a_shaper(monkeypatch):
+    # Recorded by `acquire` on PX4 SIH with mass_kg=1.39, SIH_WIND_N=-0.6, SIH_WIND_E=-2.2,
+    # MPC_XY_VEL_P_ACC=2.74, MPC_XY_VEL_I_ACC=1.39, MPC_ACC_HOR=4.5 (a seeded random tune;
+    # quick x/z, x kept; 2026-12-21). Its 2-4.5 m/s steps ask up to 16 m/s^2 and peak at
+    # 5.5-7.5: PX4 passes an offboard velocity setpoint to its loop unshaped, which then
+    # saturates its tilt. Read as a command shaper (8.3 m/s^2, 25 m/s^3) before a second
+    # order, x validated at 5.6 / 6.6 %; the first order behind its own authority explains
+    # the steps better by far (AUTHORITY_OVER_SHAPER) and validates within 4 %.
+    import cotsuav.identification.by_steps as by_steps
+
+    df = read_dataset(DATA / "px4_sih_x_stiff_tune.parquet")
+    e = model_of(df)["axes"]["x"]
+    v = validate({"x": e}, df)[0]["axes"]["x"]
+    assert e["structure"] == "first_order", e["step_error"]
+    assert e["accel_limit_mps2"] is None and e["jerk_limit_mps3"] is None
+    assert e["limits_evidence"]["shaper_found_mps2"] > 5.0  # found, then set aside
+    assert 6.0 < e["authority_up_mps2"] < 10.0 and 5.0 < e["authority_down_mps2"] < 10.0
+    kept_before = min(e["step_error"][k] for k in ("first_order", "second_order"))
+    assert e["step_error"]["authority"] < by_steps.AUTHORITY_OVER_SHAPER * kept_before
+    assert v["mean_mapd_pct"] <= 4.0 and v["max_mapd_pct"] <= 5.0
+    monkeypatch.setattr(by_steps, "AUTHORITY_OVER_SHAPER", 0.0)  # the rule before
+    before = model_of(df)["axes"]["x"]
+    assert before["accel_limit_mps2"] is not None and before.get("authority_up_mps2") is None
+    assert validate({"x": before}, df)[0]["axes"]["x"]["mean_mapd_pct"] > 5.0
+
+
+def test_px4_sih_x_with_a_weak_integrator_creeps_behind_its_tilt_a_dipole_not_a_shaper():
+    # Recorded by `acquire` on PX4 SIH with mass_kg=1.14, SIH_WIND_N=-2.4, SIH_WIND_E=-0.1,
+    # MPC_XY_VEL_P_ACC=2.51, MPC_XY_VEL_I_ACC=0.39, MPC_XY_VEL_D_ACC=0.22, MPC_TILTMAX_AIR=40
+    # (a seeded random tune, quick x/z, x kept; 2026-12-22). Its 2-4.5 m/s steps rise to
+    # 0.8 of the command within 1 s and creep to 0.9-0.97 over 8 s (the weak integrator); the
+    # 4.5 m/s one saturates the tilt, read as a shaper. Through it the first order led by the
+    # steps validated at 5.8 / 7.3 % (the whole x/z campaign) and the bounded first order tied
+    # with it; the dipole behind the bound explains the steps 3.8 x better.
+    e, v = identified("px4_sih_x_low_integrator", "x")
+    err = e["step_error"]
+    assert e["structure"] == "first_order_dipole", err
+    assert e["accel_limit_mps2"] is None and e["limits_evidence"]["shaper_found_mps2"] > 5.0
+    assert 5.0 < e["authority_up_mps2"] < 10.0 and 5.0 < e["authority_down_mps2"] < 10.0
+    assert err["dipole_authority"] < 0.3 * min(err["steps_led"], err["authority"])
+    assert e["dipole_zero_s"] / e["dipole_pole_s"] < 0.9  # a lag: the creep
+    assert v["mean_mapd_pct"] <= 3.5 and v["max_mapd_pct"] <= 4.0
+
+
+def test_arducopter_sitl_z_keeps_its_shaper_whose_jerk_ramp_a_bound_takes_as_dead_time(
+    monkeypatch,
+):
+    # Recorded by `acquire` on ArduCopter SITL with mass_kg=3.31, WPNAV_ACCEL_Z=175,
+    # PSC_JERK_Z=3.7, PSC_VELZ_P=6.42, PSC_POSZ_P=1.75, 1.6 m/s wind, turbulence 0.31 (a
+    # seeded random tune, quick x/y/z, z kept; 2026-12-22). The dipole behind the vehicle's
+    # own bound explains its steps better than the second order through the shaper, but only
+    # with a dead time 0.1 s longer than the sines': the shaper's jerk ramp
+    # (AUTHORITY_DELAY_MARGIN_S); taken, z lost its acceleration limit.
+    import cotsuav.identification.by_steps as by_steps
+
+    e, v = identified("arducopter_sitl_z_jerk_onset", "z")
+    assert e["accel_limit_mps2"] == pytest.approx(1.75, rel=0.06)  # WPNAV_ACCEL_Z
+    assert e.get("authority_up_mps2") is None
+    assert v["mean_mapd_pct"] <= 2.0 and v["max_mapd_pct"] <= 2.5
+    monkeypatch.setattr(by_steps, "AUTHORITY_DELAY_MARGIN_S", float("inf"))
+    without = identified("arducopter_sitl_z_jerk_onset", "z")[0]
+    assert without["structure"] == "first_order_dipole" and without["accel_limit_mps2"] is None
+    assert without["delay_s"] > e["delay_s"] + 0.1
+
+
+def test_arducopter_sitl_x_keeps_its_shaper_where_the_authority_bends_the_sines(monkeypatch):
+    # Recorded by `acquire` on ArduCopter SITL with WPNAV_ACCEL=200, WPNAV_ACCEL_Z=80,
+    # PSC_JERK_XY=4 (quick x/z, x kept; 2026-12-21): the tune of tests/test_sitl_acquire.py.
+    # Behind the vehicle's own authority its steps are as well explained as through the
+    # shaper by the tracking loop (0.92 x here; in one CI flight of this tune, below 0.9 x,
+    # and the authority replaced the shaper: the limit was lost), but only with a dead time of
+    # 0.28 s where the sines ask 0.16: the sines' rms error 11 x theirs (AUTHORITY_SINE_COST),
+    # and 0.13 s more dead time than theirs (AUTHORITY_DELAY_MARGIN_S), each enough alone.
+    import cotsuav.identification.by_steps as by_steps
+
+    df = read_dataset(DATA / "arducopter_sitl_x_retuned.parquet")
+    monkeypatch.setattr(by_steps, "AUTHORITY_OVER_SHAPER", 1.0)  # the steps alone: a tie
+    e = model_of(df)["axes"]["x"]
+    assert e["structure"] == "tracking_loop", e["step_error"]
+    assert e["accel_limit_mps2"] == pytest.approx(2.0, rel=0.05)  # WPNAV_ACCEL 200 cm/s^2
+    assert 0.8 < e["step_error"]["authority"] / e["step_error"]["tracking_loop"] < 1.1
+    assert e.get("authority_up_mps2") is None
+    monkeypatch.setattr(by_steps, "AUTHORITY_SINE_COST", 1e9)  # no look at the sines ...
+    onset = model_of(df)["axes"]["x"]
+    assert onset["accel_limit_mps2"] == pytest.approx(2.0, rel=0.05)  # ... the onset's delay
+    monkeypatch.setattr(by_steps, "AUTHORITY_DELAY_MARGIN_S", float("inf"))  # nor at that
+    without = model_of(df)["axes"]["x"]
+    assert without["accel_limit_mps2"] is None and without["authority_up_mps2"] is not None
+
+
+def test_arducopter_sitl_heavy_z_keeps_its_shaper_where_a_refit_through_it_beats_the_authority():
+    # Recorded by `acquire` on ArduCopter SITL with mass_kg=4.36, WPNAV_ACCEL_Z=98,
+    # PSC_JERK_Z=7.2, PSC_VELZ_P=5.47, 1.7 m/s wind from 171 deg, turbulence 0.32 (a seeded
+    # random tune, quick x/y/z, z kept; 2026-12-22). Behind a jerk ramp this short (a / j
+    # 0.14 s) the shaper and a bound on the vehicle's own acceleration make nearly the same
+    # steps: the authority (+-1.01 m/s^2, symmetric: a rate bound, no thrust's) beat the
+    # second order kept through the shaper by 0.73 and replaced it, and the limit was lost;
+    # the first order led by the steps through the shaper, not kept, explains them better
+    # still, so the shaper stays.
+    e, v = identified("arducopter_sitl_z_heavy", "z")
+    err = e["step_error"]
+    assert err["steps_led"] < err["authority"] < 0.9 * err[e["structure"]]
+    assert e["accel_limit_mps2"] == pytest.approx(0.98, rel=0.05)  # WPNAV_ACCEL_Z
+    assert e.get("authority_up_mps2") is None
+    assert v["mean_mapd_pct"] <= 4.0 and v["max_mapd_pct"] <= 5.0
