@@ -212,7 +212,7 @@ def _authority_over_shaper(
     def onset_ok(fit: Fit) -> bool:
         return fit.params["delay"] <= first.params["delay"] + AUTHORITY_DELAY_MARGIN_S
 
-    if not onset_ok(sat[0]):
+    if not onset_ok(sat[0]):  # its dipole's dead time is the same within 0.03 s (README)
         return None
     error = errors["authority"]
     paired = _dipole_authority(with_pair(sat[0], *PAIR_START), data, sines)
