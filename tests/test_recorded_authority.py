@@ -128,7 +128,10 @@ def test_arducopter_sitl_z_keeps_its_shaper_whose_jerk_ramp_a_bound_takes_as_dea
     monkeypatch.setattr(by_steps, "AUTHORITY_DELAY_MARGIN_S", float("inf"))
     without = identified("arducopter_sitl_z_jerk_onset", "z")[0]
     assert without["structure"] == "first_order_dipole" and without["accel_limit_mps2"] is None
-    assert without["delay_s"] > e["delay_s"] + 0.1
+    # The bound takes the shaper's jerk ramp as dead time: at least the ramp's mean delay,
+    # half its length a / j, over the kept structure's own.
+    ramp_s = e["accel_limit_mps2"] / e["jerk_limit_mps3"]
+    assert without["delay_s"] > e["delay_s"] + 0.5 * ramp_s
 
 
 def test_arducopter_sitl_x_keeps_its_shaper_where_the_authority_bends_the_sines(monkeypatch):
