@@ -6,10 +6,10 @@ some of its constants set otherwise: what a change of rule moves, recording by r
 
 Each ``--set MODULE.NAME=VALUE`` (a module of ``cotsuav.identification``) is applied for a
 second pass beside the first. One line per recording and axis: the structure, the shaper's
-acceleration limit, the authority up / down (m/s^2), the step errors of the authority and
-the least of the other structures', and the mean / max MAPD of ``validate`` on the
-recording's own steps; with ``--set``, the set pass's line below it, and lines that differ
-marked ``*``.
+acceleration limit, the authority up / down (m/s^2) and its drag (1/s), the step errors of
+the authority and the least of the other structures', and the mean / max MAPD of
+``validate`` on the recording's own steps; with ``--set``, the set pass's line below it,
+and lines that differ marked ``*``.
 """
 
 from __future__ import annotations
@@ -36,6 +36,7 @@ def _rows(path: str) -> dict[str, str]:
         rows[axis] = (
             f"{e['structure']:<18} limit {_num(e.get('accel_limit_mps2'))} "
             f"authority {_num(e.get('authority_up_mps2'))}/{_num(e.get('authority_down_mps2'))} "
+            f"drag {_num(e.get('authority_drag_per_s'))} "
             f"step error authority {_num(errors.get('authority'), '.2g')} "
             f"least other {_num(min(others, default=None), '.2g')} "
             f"MAPD {report[axis]['mean_mapd_pct']:.2f} / {report[axis]['max_mapd_pct']:.2f} %"

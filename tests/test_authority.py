@@ -42,18 +42,21 @@ def test_a_saturated_first_order_rises_and_falls_at_its_bounds_then_is_the_first
     assert np.all(np.abs(free - y) <= 1.9 + 1e-9) and np.max(np.abs(free - y)) > 0.5
 
 
-def clipped_recursion(drive, c, x0, rise, fall):
-    """The authority's recursion in numpy, a clip per sample (what the loop in Python floats
-    must equal bit for bit)."""
+def clipped_recursion(drive, c, x0, rise, fall, spent=0.0):
+    """The authority's recursion in numpy, a clip per sample, its bounds less ``spent`` times
+    the state (what the loop in Python floats must equal bit for bit)."""
     y, x = np.empty_like(drive), np.array(x0, dtype=float)
     for k in range(len(drive)):
         y[k] = x
-        x = x + np.clip(drive[k] - c * x, fall, rise)
+        x = x + np.clip(drive[k] - c * x, fall - spent * x, rise - spent * x)
     return y
 
 
-@pytest.mark.parametrize(("up", "down"), [(2.5, 8.0), (None, 1.0), (0.7, None), (None, None)])
-def test_the_saturated_first_order_is_the_clipped_recursion_bit_for_bit(up, down):
+@pytest.mark.parametrize(
+    ("up", "down", "drag"),
+    [(2.5, 8.0, None), (None, 1.0, None), (0.7, None, None), (None, None, None), (2.5, 8.0, 0.8)],
+)
+def test_the_saturated_first_order_is_the_clipped_recursion_bit_for_bit(up, down, drag):
     from cotsuav.identification.hammerstein import _saturated_first_order
 
     dt, tau, g = 0.02, 0.4, 0.95
@@ -61,16 +64,42 @@ def test_the_saturated_first_order_is_the_clipped_recursion_bit_for_bit(up, down
     u = np.cumsum(rng.normal(size=(900, 5)), axis=0) * 0.08
     u[400:, 4] = np.nan  # a NaN carries on in its column alone, as through np.clip
     y0 = rng.normal(size=5)
-    y = _saturated_first_order(np.array([0.0, g]), np.array([tau, 1.0]), dt, u, y0, up, down)
+    first = (np.array([0.0, g]), np.array([tau, 1.0]))
+    y = _saturated_first_order(*first, dt, u, y0, up, down, drag)
     pole = np.exp(-dt / tau)
     rise = np.inf if up is None else up * dt
     fall = -np.inf if down is None else -down * dt
-    ref = clipped_recursion((1.0 - pole) * g * u, 1.0 - pole, g * y0, rise, fall)
+    spent = 0.0 if drag is None else drag * dt
+    ref = clipped_recursion((1.0 - pole) * g * u, 1.0 - pole, g * y0, rise, fall, spent)
     assert np.array_equal(y, ref, equal_nan=True)
     assert np.isnan(y[401:, 4]).all() and np.isfinite(y[:, :4]).all()
     moves = np.diff(y[:, :4], axis=0)
-    if up is not None:  # the bound is reached, not only respected
+    if up is not None and drag is None:  # the bound is reached, not only respected
         assert moves.max() == pytest.approx(up * dt, rel=1e-12)
+
+
+def test_a_drag_levels_a_step_where_it_spends_the_bound_and_brakes_the_reversal():
+    # Up 3 and down 7.4 m/s^2 at rest less 0.79 /s of drag: a 5 m/s step (its first order
+    # asks 5) levels at up / c = 3.80 m/s, and the reversal to -1 m/s brakes at first at
+    # down + c v = 7.4 + 3.0 = 10.4 m/s^2 (the drag helps it), then at 7.4 - 0.79 |v|
+    # past rest... bounded by down + c v whatever the sign of v.
+    dt = 0.005
+    t = np.arange(0.0, 16.0, dt)
+    u = np.where(t >= 1.0, 5.0, 0.0) - np.where(t >= 11.0, 6.0, 0.0)
+    entry = {"num": [1.0], "den": [0.45, 1.0], "gain": 1.0, "delay_s": 0.0}
+    entry.update(authority_up_mps2=3.0, authority_down_mps2=7.4, authority_drag_per_s=0.79)
+    y = simulate_axis(entry, t, u)
+    assert y[t < 11.0][-1] == pytest.approx(3.0 / 0.79, rel=2e-3)
+    assert y.max() <= 3.0 / 0.79 + 1e-9
+    a = np.diff(y) / dt
+    v = y[:-1]
+    assert np.all(a <= 3.0 - 0.79 * v + 1e-9) and np.all(a >= -7.4 - 0.79 * v - 1e-9)
+    after = t[:-1] >= 11.0
+    assert -a[after].min() == pytest.approx(7.4 + 3.0, rel=2e-3)
+    # without the drag the same step rides 3 m/s^2 on to the first order's 5 m/s
+    plain = simulate_axis({**entry, "authority_drag_per_s": None}, t, u)
+    assert plain[t < 11.0][-1] == pytest.approx(5.0, rel=1e-3)
+    assert -np.min(np.diff(plain)) / dt == pytest.approx(7.4, rel=1e-9)
 
 
 def test_a_dipole_behind_its_authority_creeps_as_the_dipole_and_rises_at_its_bound():
@@ -115,6 +144,10 @@ def test_an_authority_needs_a_first_order_and_positive_bounds():
         simulate_axis(second, t, u)  # (a first-order dipole takes one: above)
     with pytest.raises(ModelError, match="positive"):
         simulate_axis({**FIRST, "authority_down_mps2": -1.0}, t, u)
+    with pytest.raises(ModelError, match="needs an authority"):
+        simulate_axis({**FIRST, "authority_drag_per_s": 0.8}, t, u)
+    with pytest.raises(ModelError, match="positive"):
+        simulate_axis({**FIRST, "authority_up_mps2": 2.0, "authority_drag_per_s": -0.8}, t, u)
     lagged = {**FIRST, "accel_limit_mps2": 2.0, "jerk_limit_mps3": 5.0, "authority_up_mps2": 3.0}
     with pytest.raises(ModelError, match="jerk"):
         simulate_axis(lagged, t, u)
@@ -145,10 +178,43 @@ def test_a_thrust_bound_vehicle_gets_its_bounds_and_its_first_order_back():
     assert e["authority_down_mps2"] == pytest.approx(8.0, rel=0.1)
     assert e["gain"] == pytest.approx(0.95, rel=0.02)
     assert e["time_constant_s"] == pytest.approx(0.15, rel=0.1)
+    assert e.get("authority_drag_per_s") is None  # its bounds do not fall with its speed
     v = validate(model, df)[0]["axes"]["z"]
     assert v["mean_mapd_pct"] <= 1.5
     linear = {**e, "authority_up_mps2": None, "authority_down_mps2": None}
     assert validate({"axes": {"z": linear}}, df)[0]["axes"]["z"]["mean_mapd_pct"] > 3.0
+
+
+def test_a_tilt_bound_vehicle_in_drag_gets_its_drag_and_its_bounds_at_rest_back():
+    # A first order (K 1, tau 0.45 s, dead time 0.15 s) whose tilt gives 3.0 m/s^2 up and
+    # 7.4 down at rest, less 0.79 /s of drag (PX4 SIH's SIH_KDV over its 1.27 kg): its
+    # largest steps level at 3.8 m/s and its reversals brake at up to 10.4 m/s^2.
+    truth = {"num": [1.0], "den": [0.45, 1.0], "gain": 1.0, "delay_s": 0.15}
+    truth.update(authority_up_mps2=3.0, authority_down_mps2=7.4, authority_drag_per_s=0.79)
+    df = campaign_flown_by(truth, "x", noise_mps=0.02, seed=3)
+    model = ModelIdentifier(n_bootstrap=0).fit(df).model_
+    e = model["axes"]["x"]
+    assert e["structure"] == "first_order" and e["accel_limit_mps2"] is None
+    within = {"gain": 0.02, "time_constant_s": 0.05, "authority_drag_per_s": 0.05}
+    within.update(authority_up_mps2=0.05, authority_down_mps2=0.05)
+    for key, rel in within.items():
+        assert e[key] == pytest.approx(truth[key] if key != "time_constant_s" else 0.45, rel=rel)
+    assert e["delay_s"] == pytest.approx(0.15, abs=0.02)
+    v = validate(model, df)[0]["axes"]["x"]
+    assert v["authority_drag_per_s"] == e["authority_drag_per_s"]
+    assert v["mean_mapd_pct"] <= 1.5 and v["max_mapd_pct"] <= 2.0
+    # the same model without its drag misses the levels and the brakes (7.2 / 18.7 % here)
+    still = {**e, "authority_drag_per_s": None}
+    assert validate({"axes": {"x": still}}, df)[0]["axes"]["x"]["max_mapd_pct"] > 10.0
+    # a run's own chain fits its drag: the 4.5 m/s step flown with 0.5 /s of drag
+    from cotsuav.validation.floor import run_floor
+
+    run = next(r for r in iter_runs(df) if r.run == "x-step-4.5")
+    less = {**truth, "authority_drag_per_s": 0.5}
+    run = replace(run, vel=simulate_axis(less, run.t, run.cmd, y0=run.cmd[0]))
+    floor = run_floor({**truth, "structure": "first_order", "time_constant_s": 0.45}, run)
+    assert floor["floor_fit"]["authority_drag_per_s"] == pytest.approx(0.5, rel=0.02)
+    assert floor["floor_mapd_pct"] < 0.2
 
 
 def test_the_linear_built_in_vehicle_takes_no_authority():
@@ -202,6 +268,11 @@ def test_the_design_brakes_within_the_authority_and_the_floor_fits_it():
     braked = design_smc(model)["profiles"]["unladen"]["z"]["a_brake"]
     assert braked == pytest.approx(PROFILES["unladen"].f_brake * 2.5) and braked != plain
     assert authority_cell(model["axes"]["z"]) == "2.50 / -"
+    # a drag only helps the brakes (down + c v, up + c |v|): the bound at rest stands
+    model["axes"]["z"]["authority_drag_per_s"] = 0.8
+    assert design_smc(model)["profiles"]["unladen"]["z"]["a_brake"] == braked
+    assert authority_cell(model["axes"]["z"]) == "2.50 / -, less 0.80 1/s x v"
+    del model["axes"]["z"]["authority_drag_per_s"]
     # a run's own chain fits the authority too: a run flown with a lower climb bound
     df = _thrust_bound_campaign()
     run = next(r for r in iter_runs(df) if r.run == "z-step-1.25")

@@ -33,6 +33,16 @@ stabilizer that saturates behind an unshaped setpoint is slower than its linear 
 and the limits' estimator cannot tell where the bound sits (PX4 SIH's x at a stiff velocity
 loop: its tilt read as a shaper of 8.3 m/s^2 and 25 m/s^3).
 
+A tilt bound meets the air's drag as well: what the tilt gives is spent on the drag at
+speed, so a large step levels short of its command and the reversal after it brakes harder
+than it rose (:mod:`.hammerstein`: ``up - c v`` rising, ``down + c v`` falling). Where both
+bounds searched are reached, the fit is tried again with the drag ``c`` (a log, in
+:data:`DRAG_RANGE` from :data:`DRAG_START`) and kept where it is found inside its range, the
+bounds below the top of their search, and it cuts the steps' squared error below
+:data:`DRAG_GAIN` times the bounded fit's (a first order of K 1 and tau 0.45 s, bounds 3.0 /
+7.4 m/s^2 less 0.79 /s flown through the autopilot campaign: 0.59 / 0.72 % mean / max MAPD
+with its drag, 7.2 / 18.7 % without).
+
 A velocity loop with an integrator creeps on after the bound as well (:mod:`.slow_pair`): the
 dipole behind the authority (:func:`~.hammerstein.authority_parts`: the lead-lag first, the
 bound on the fast first order) is fitted the same way, from the dipole kept or from the
@@ -48,7 +58,7 @@ from scipy.optimize import least_squares
 from .bootstrap import Linearized
 from .entry import linear_entry
 from .fit import Fit, bounds, pack, sine_residual, unpack
-from .hammerstein import AUTHORITY_KEYS, simulate_runs
+from .hammerstein import AUTHORITY_KEYS, DRAG_KEY, simulate_runs
 from .slow_pair import FIT_TOL, STEP_LEAD, StepData, run_groups, step_residuals
 
 #: The bounds are searched from this many times the steps' peak acceleration (each way) ...
@@ -68,6 +78,11 @@ SATURATED = 0.8
 BOUND_GAIN = 0.9
 #: The linear parts an authority acts through (:func:`~.hammerstein.authority_parts`).
 STRUCTURES = ("first_order", "first_order_dipole")
+#: The drag that spends the bounds at speed (1/s) is searched in this range from DRAG_START,
+#: and kept where it cuts the bounded fit's squared step error below DRAG_GAIN times.
+DRAG_RANGE = (0.01, 5.0)
+DRAG_START = 0.3
+DRAG_GAIN = 0.7
 #: The starting bounds, as multiples of the peaks (a saturated first order's output peaks
 #: at its bound; a little above it the fit starts on the right side of a flat valley).
 START_PEAKS = 1.2
@@ -133,13 +148,14 @@ def fit_authority(
     hi = np.append(hi, top)
     start = np.append(x0, np.log(START_PEAKS * peaks[ways]))
 
-    def entry(x: np.ndarray) -> dict:
+    def entry(x: np.ndarray, names: tuple[str, ...] = keys) -> dict:
         e = linear_entry(Fit(fit.structure, unpack(fit.structure, x[:n]), 0.0), limits)
-        e.update(zip(keys, np.exp(x[n:]).tolist(), strict=True))
+        e.update(zip(names, np.exp(x[n:]).tolist(), strict=True))
         return e
 
-    def f(x: np.ndarray) -> np.ndarray:
-        return np.concatenate([sine_f(x[:n]), STEP_LEAD * step_residuals(entry(x), data)])
+    def f(x: np.ndarray, names: tuple[str, ...] = keys) -> np.ndarray:
+        steps = step_residuals(entry(x, names), data)
+        return np.concatenate([sine_f(x[:n]), STEP_LEAD * steps])
 
     # The same first order led by the steps without bounds: what the bounds must beat.
     led = least_squares(
@@ -176,6 +192,23 @@ def fit_authority(
         steps_with = step_residuals(entry(res.x), data)
     if np.sum(steps_with**2) >= BOUND_GAIN * np.sum(steps_without**2):
         return None  # the bounds do not explain the steps: the lead alone does as well
+    if reached.all():  # the drag that spends the bounds at speed, where it explains more
+        names = (*keys, DRAG_KEY)
+        lo_d, hi_d = np.append(lo, np.log(DRAG_RANGE[0])), np.append(hi, np.log(DRAG_RANGE[1]))
+        start_d = np.clip(np.append(res.x, np.log(DRAG_START)), lo_d + 1e-9, hi_d - 1e-9)
+        res_d = least_squares(
+            lambda x: f(x, names),
+            start_d,
+            bounds=(lo_d, hi_d),
+            diff_step=1e-3,
+            ftol=FIT_TOL,
+            xtol=FIT_TOL,
+        )
+        cut = np.sum((res_d.fun[m:] / STEP_LEAD) ** 2) / np.sum(steps_with**2)
+        inside = res_d.x[-1] > lo_d[-1] + AT_TOP and np.all(res_d.x[n:-1] < top - AT_TOP)
+        if inside and cut < DRAG_GAIN:
+            res, keys, lo, hi = res_d, names, lo_d, hi_d
+            values.update(zip(keys, np.exp(res.x[n:]).tolist(), strict=True))
     groups = run_groups(len(sines[0]), data)
     lin = Linearized(res.x, n, res.fun, np.asarray(res.jac), groups, len(sines[0]), lo, hi, keys)
     sine_mse = float(np.mean(sine_f(res.x[:n]) ** 2) * 2)  # real and imaginary parts

@@ -32,6 +32,14 @@ reference first, and the bound on its fast first order ``1 / (tau s + 1)``, the 
 (the same small-signal response: the parts commute while linear). Any other linear part
 takes none (:class:`~cotsuav.errors.ModelError`).
 
+A vehicle whose tilt saturates flies against its drag too: what the tilt gives is spent on
+the air at speed, so the entry's ``authority_drag_per_s`` (``c``, 1/s; None or absent: none)
+bounds the rate by ``up - c x`` rising and ``down + c x`` falling (``up`` and ``down`` at
+rest, where a steady wind's drag already is): a step past the speed where ``up - c x`` is
+nought levels there, short of its command, and the reversal after it brakes harder than it
+rose (PX4 SIH at ``MPC_TILTMAX_AIR=28`` in 3.3 m/s of wind: its first-order drag ``SIH_KDV``
+over its mass).
+
 The LTI part is the exact zero-order-hold discretisation of ``G(s)/K`` on the sample grid,
 the dead time a shift by ``d`` (linear interpolation between samples). A run whose time base
 is not uniform is simulated on a uniform grid of its median sample period (the command held
@@ -58,6 +66,11 @@ SMALL_SIGNAL = "small_signal"
 AFTER_LIMITER = "after_limiter"
 #: Entry keys of the vehicle's own acceleration authority (m/s^2): velocity rising, falling.
 AUTHORITY_KEYS = ("authority_up_mps2", "authority_down_mps2")
+#: Entry key of the drag that the authority spends at speed (1/s): rising at most
+#: ``up - c v``, falling at most ``down + c v`` (module docstring).
+DRAG_KEY = "authority_drag_per_s"
+#: Every entry key of the authority: what a model without it leaves out.
+AUTHORITY_FIELDS = (*AUTHORITY_KEYS, DRAG_KEY)
 
 
 def _positive_or_none(entry: dict, key: str) -> float | None:
@@ -90,8 +103,23 @@ def axis_limits(entry: dict) -> tuple[float | None, float | None]:
     return accel, (jerk if accel is not None else None)
 
 
+def axis_drag(entry: dict) -> float | None:
+    """The drag the entry's authority spends at speed (1/s, :data:`DRAG_KEY`); None where it
+    has none.
+
+    Raises
+    ------
+    ModelError
+        If it is not a positive number, or the entry has it without an authority.
+    """
+    drag = _positive_or_none(entry, DRAG_KEY)
+    if drag is not None and axis_authority(entry) == (None, None):
+        raise ModelError(f"axis entry: {DRAG_KEY} needs an authority (authority_up_mps2 or down)")
+    return drag
+
+
 def axis_authority(entry: dict) -> tuple[float | None, float | None]:
-    """The entry's acceleration authority up and down (m/s^2); None where it has none.
+    """The entry's acceleration authority up and down (m/s^2) at rest; None where it has none.
 
     Raises
     ------
@@ -262,6 +290,7 @@ def _simulate_grid(
     num = np.asarray(entry["num"], dtype=float) / gain
     den = np.asarray(entry["den"], dtype=float)
     up, down = axis_authority(entry)
+    drag = axis_drag(entry)  # (checked here: a drag without an authority is refused)
     lag = shaper_lag(entry, a_arr, j_arr)
     if up is not None or down is not None:
         if lag is not None:  # limits given per run (a limit fit's candidates) with a jerk
@@ -269,7 +298,8 @@ def _simulate_grid(
         g, tau, lead_lag = authority_parts(num, den)
         if lead_lag is not None:  # the integrator's creep first, the thrust's bound last
             ref = _lti(np.array([lead_lag[0], 1.0]), np.array([lead_lag[1], 1.0]), dt, ref, y0)
-        y = _saturated_first_order(np.array([g]), np.array([tau, 1.0]), dt, ref, y0, up, down)
+        first = (np.array([g]), np.array([tau, 1.0]))
+        y = _saturated_first_order(*first, dt, ref, y0, up, down, drag)
         return _delay(y, float(entry.get("delay_s") or 0.0) / dt, y0)
     y = _lti(num, den, dt, ref, y0)
     if lag is not None:  # G (1 + lag s): the shaper's own small-signal lag divided out
@@ -328,9 +358,11 @@ def _saturated_first_order(
     y0: np.ndarray,
     up: float | None,
     down: float | None,
+    drag: float | None = None,
 ) -> np.ndarray:
     """The first order ``num/den`` (ZOH on ``dt``, as :func:`_lti`) driven by ``u`` (T, n),
-    its state moving by at most ``up * dt`` up and ``down * dt`` down a sample."""
+    its state ``x`` moving by at most ``(up - drag x) dt`` up and ``(down + drag x) dt`` down
+    a sample."""
     num = np.trim_zeros(num, "f")
     den = np.trim_zeros(den, "f")
     g, tau = num[0] / den[1], den[0] / den[1]
@@ -344,16 +376,18 @@ def _saturated_first_order(
     # several times the arithmetic (the same IEEE operations; a NaN fails both tests and
     # carries, as through np.clip).
     c, rise, fall = float(1.0 - pole), float(rise), float(fall)
+    spent = 0.0 if drag is None else float(drag * dt)
     for j in range(u.shape[1]):
         x = float(start[j])
         column = drive[:, j].tolist()
         for k, d in enumerate(column):  # the state before sample k's input acts (lfilter's)
             column[k] = x
             move = d - c * x
-            if move > rise:
-                move = rise
-            elif move < fall:
-                move = fall
+            loss = spent * x  # the drag at this speed: less to rise by, more to fall by
+            if move > rise - loss:
+                move = rise - loss
+            elif move < fall - loss:
+                move = fall - loss
             x = x + move
         y[:, j] = column
     return y

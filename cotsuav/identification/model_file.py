@@ -24,7 +24,12 @@ ACCEL_BOUND_KEYS = ("accel_limit_mps2", "authority_up_mps2", "authority_down_mps
 
 def accel_bound(entry: dict) -> float | None:
     """The least acceleration (m/s^2) an axis entry allows either way: the smallest of its
-    command shaping's limit and its authority up and down; None where it has none."""
+    command shaping's limit and its authority up and down; None where it has none.
+
+    The authority is taken at rest: where it has a drag (``authority_drag_per_s``) that is
+    the least it has when braking, which the drag helps either way (``down + c v`` slowing
+    from ``v > 0``, ``up + c |v|`` from ``v < 0``).
+    """
     values = [float(entry[k]) for k in ACCEL_BOUND_KEYS if entry.get(k) is not None]
     return min(values) if values else None
 
@@ -125,8 +130,11 @@ class AxisModel:
     accel_limit_mps2, jerk_limit_mps3 : float or None
         The command shaping's limits in vehicle-velocity units (None: none identified).
     authority_up_mps2, authority_down_mps2 : float or None
-        The vehicle's own acceleration authority, velocity rising and falling (m/s^2; None:
-        none identified).
+        The vehicle's own acceleration authority at rest, velocity rising and falling (m/s^2;
+        None: none identified).
+    authority_drag_per_s : float or None
+        The drag that spends the authority at speed ``v`` (1/s): rising at most
+        ``up - c v``, falling at most ``down + c v`` (None: none identified).
     """
 
     tf: ct.TransferFunction
@@ -135,6 +143,7 @@ class AxisModel:
     jerk_limit_mps3: float | None
     authority_up_mps2: float | None = None
     authority_down_mps2: float | None = None
+    authority_drag_per_s: float | None = None
 
 
 def load_axes(path: str | os.PathLike[str]) -> dict[str, AxisModel]:
@@ -149,6 +158,7 @@ def load_axes(path: str | os.PathLike[str]) -> dict[str, AxisModel]:
             jerk_limit_mps3=entry.get("jerk_limit_mps3"),
             authority_up_mps2=entry.get("authority_up_mps2"),
             authority_down_mps2=entry.get("authority_down_mps2"),
+            authority_drag_per_s=entry.get("authority_drag_per_s"),
         )
         for axis, entry in model["axes"].items()
     }

@@ -28,11 +28,15 @@ def with_ci(e: dict, key: str, fmt: str = ".3f") -> str:
 
 
 def authority_cell(e: dict) -> str:
-    """``up [lo, hi] / down [lo, hi]`` of an entry's authority; ``-`` without one."""
+    """``up [lo, hi] / down [lo, hi]`` of an entry's authority (at rest, with the drag that
+    spends it at speed where it has one: ``less c [lo, hi] 1/s x v``); ``-`` without one."""
     keys = ("authority_up_mps2", "authority_down_mps2")
     if all(e.get(k) is None for k in keys):
         return "-"
-    return " / ".join(with_ci(e, k, ".2f") for k in keys)
+    cell = " / ".join(with_ci(e, k, ".2f") for k in keys)
+    if e.get("authority_drag_per_s") is None:
+        return cell
+    return cell + ", less " + with_ci(e, "authority_drag_per_s", ".2f") + " 1/s x v"
 
 
 def shape_cell(e: dict) -> str:

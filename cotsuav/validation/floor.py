@@ -25,12 +25,13 @@ from scipy.optimize import least_squares
 from ..dataset import Run, step_levels
 from ..identification.entry import FIELDS, fit_params, linear_entry, named
 from ..identification.fit import MAX_DELAY_S, Fit, bounds, pack, unpack
-from ..identification.hammerstein import AUTHORITY_KEYS, simulate_runs
+from ..identification.hammerstein import AUTHORITY_FIELDS, DRAG_KEY, simulate_runs
 from .mapd import NEAR_ZERO_FRACTION, step_mapd, step_responses
 
-#: Ranges (m/s^2, m/s^3) the limits are fitted in.
+#: Ranges (m/s^2, m/s^3, 1/s) the limits and the authority's drag are fitted in.
 ACCEL_RANGE = (0.05, 50.0)
 JERK_RANGE = (0.1, 1000.0)
+DRAG_RANGE = (0.005, 10.0)
 #: Relative tolerance of the fit: the step's error is noise below it.
 FIT_TOL = 1e-6
 
@@ -47,9 +48,9 @@ class _Chain:
         else:  # a hand-made linear part: its gain and dead time only
             x = np.array([np.log(float(entry["gain"])), float(entry.get("delay_s") or 0.0)])
             lo, hi = [-np.inf, 0.0], [np.inf, MAX_DELAY_S]
-        keys = ("accel_limit_mps2", "jerk_limit_mps3", *AUTHORITY_KEYS)
+        keys = ("accel_limit_mps2", "jerk_limit_mps3", *AUTHORITY_FIELDS)
         self.limits = [k for k in keys if entry.get(k)]
-        ranges = {"jerk_limit_mps3": JERK_RANGE}
+        ranges = {"jerk_limit_mps3": JERK_RANGE, DRAG_KEY: DRAG_RANGE}
         for key in self.limits:
             x = np.append(x, np.log(float(entry[key])))
             low, high = ranges.get(key, ACCEL_RANGE)
@@ -120,7 +121,7 @@ def run_floor(entry: dict, run: Run, near_zero: float = NEAR_ZERO_FRACTION) -> d
     fitted = _run_mapd(own, run, near_zero)
     floor = min(fitted, _run_mapd(entry, run, near_zero))
     keys = ("gain", "delay_s", *FIELDS.get(entry.get("structure"), {}).values())
-    keys += ("accel_limit_mps2", "jerk_limit_mps3", *AUTHORITY_KEYS)
+    keys += ("accel_limit_mps2", "jerk_limit_mps3", *AUTHORITY_FIELDS)
     return {
         "floor_mapd_pct": float(floor),
         "floor_fit": {k: float(own[k]) for k in keys if own.get(k) is not None},

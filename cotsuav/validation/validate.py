@@ -30,7 +30,14 @@ import pandas as pd
 
 from ..dataset import START_WINDOW_S, Run, iter_runs, step_levels  # noqa: F401 (documented here)
 from ..errors import DataError, ModelError
-from ..identification.hammerstein import AUTHORITY_KEYS, axis_authority, axis_limits, simulate_runs
+from ..identification.hammerstein import (
+    AUTHORITY_FIELDS,
+    DRAG_KEY,
+    axis_authority,
+    axis_drag,
+    axis_limits,
+    simulate_runs,
+)
 from .floor import run_floor
 from .mapd import NEAR_ZERO_FRACTION, mapd, nrmse_fit, step_mapd
 
@@ -153,6 +160,7 @@ def validate(
     for a, g in table.groupby("axis"):
         accel, jerk = axis_limits(entries[str(a)]) if limits else (None, None)
         up, down = axis_authority(entries[str(a)]) if limits else (None, None)
+        drag = axis_drag(entries[str(a)]) if limits else None
         axes[str(a)] = {
             "mean_mapd_pct": float(g["mapd_pct"].mean()),
             "max_mapd_pct": float(g["mapd_pct"].max()),
@@ -163,6 +171,7 @@ def validate(
             "jerk_limit_mps3": jerk,
             "authority_up_mps2": up,
             "authority_down_mps2": down,
+            DRAG_KEY: drag,
             "delay_s": float(entries[str(a)].get("delay_s") or 0.0),
         }
         if floor:
@@ -186,5 +195,5 @@ def validate(
 
 def _linear(entry: dict) -> dict:
     """The entry without its limits and authority (what ``limits=False`` simulates)."""
-    drop = ("accel_limit_mps2", "jerk_limit_mps3", *AUTHORITY_KEYS)
+    drop = ("accel_limit_mps2", "jerk_limit_mps3", *AUTHORITY_FIELDS)
     return {k: v for k, v in entry.items() if k not in drop}
