@@ -15,6 +15,7 @@ from ..dataset import Run, check_run, runs_to_frame
 from ..errors import ConfigError, DataError, NotSettled, SafetyStop
 from ..vehicles import BATCHED, Vehicle, keeps_session, make_vehicle
 from .campaign import Campaign, Experiment
+from .fence_guard import FenceGuard
 
 Progress = Callable[[int, int], None]
 #: Called before each run of a session as ``(index, total, label)``: the run's position in
@@ -65,7 +66,12 @@ def fly_batch(
     ]
 
 
-def fly_timed(vehicle: Vehicle, experiment: Experiment, progress: Progress | None = None) -> Run:
+def fly_timed(
+    vehicle: Vehicle,
+    experiment: Experiment,
+    progress: Progress | None = None,
+    note: Note | None = None,
+) -> Run:
     """Fly one experiment on a real-time vehicle, recording the measured time base.
 
     ``vehicle.reset()`` (to the experiment's start point, if it has one) starts the run clock;
@@ -79,7 +85,9 @@ def fly_timed(vehicle: Vehicle, experiment: Experiment, progress: Progress | Non
     with its velocity estimate (PX4 SIH, mass 1.3 kg in wind: 1.2-7.7 m of height over the x
     runs of one flight, and in another the 10 m fence ceiling was breached during an x sine;
     held, 2.0-7.8 m over a whole x/z campaign). Only the run's axis is recorded; the hold is a
-    slow outer loop on the other axes.
+    slow outer loop on the other axes. On a vehicle with a geofence (``fence_box_m``) the
+    run's command toward a wall is cut to zero where the vehicle could no longer stop before
+    it (:mod:`.fence_guard`), and ``note`` (default: a warning) says where.
 
     A vehicle that records its telemetry (a ``recorded()`` method, as the MAVLink backend
     has) gives every sample since the reset up to ``duration_s``, each with the command in
@@ -96,6 +104,8 @@ def fly_timed(vehicle: Vehicle, experiment: Experiment, progress: Progress | Non
     t0 = state.t
     hold = None if e.start_m is None else np.array(state.position[0], dtype=float)
     off_axes = np.arange(3) != axis
+    box = getattr(vehicle, "fence_box_m", None)
+    guard = None if box is None or hold is None else FenceGuard(box[0][axis], box[1][axis])
     full = np.zeros((1, 3))
     ts: list[float] = []
     cmds: list[float] = []
@@ -105,6 +115,9 @@ def fly_timed(vehicle: Vehicle, experiment: Experiment, progress: Progress | Non
         if hold is not None:
             full[0, off_axes] = _off_axis_hold(state.position[0], hold)[off_axes]
         full[0, axis] = float(e.command(tk))
+        if guard is not None:
+            p, v = state.position[0, axis], state.velocity[0, axis]
+            full[0, axis] = guard(tk, float(p), float(v), full[0, axis])
         vehicle.command(full)
         sent = np.asarray(getattr(vehicle, "commanded", full))[0, axis]
         if not ts or tk > ts[-1]:
@@ -120,6 +133,13 @@ def fly_timed(vehicle: Vehicle, experiment: Experiment, progress: Progress | Non
         hold()
     if progress is not None:
         progress(1000, 1000)
+    if guard is not None and guard.cuts:
+        where = ", ".join(f"{t:.1f} s at {p:.1f} m" for t, p in guard.cuts)
+        (note or _warn)(
+            f"run {e.run}: its command toward the geofence was cut to zero where the vehicle "
+            f"could no longer stop inside it ({e.axis} {where}; fence {box[0][axis]:g} to "
+            f"{box[1][axis]:g} m)"
+        )
     if recorded is not None:
         t, cmd, vel = recorded()
         keep = (t >= t0 - 1e-9) & (t <= t0 + e.duration_s + 1e-9)
@@ -303,7 +323,7 @@ def _fly_checked(
         if on_run is not None:
             on_run(i, total, e.run + (f" (retry {attempt})" if attempt else ""))
         try:  # a vehicle that did not settle at the start is still flying: again
-            run = fly_timed(v, e, sub)
+            run = fly_timed(v, e, sub, tell)
             check_run(run, "acquire")
         except (DataError, NotSettled) as exc:
             if attempt < retries:

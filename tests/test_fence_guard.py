@@ -1,0 +1,106 @@
+"""A session run's command toward the geofence is cut where the vehicle could no longer stop
+inside it: a vehicle that falls short of its command one way and not the other (PX4 SIH at
+28 deg of tilt in wind) drifts across an out-and-back step and breached the fence."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cotsuav.experiments import Campaign, fly_timed
+from cotsuav.experiments.fence_guard import FenceGuard, stopping_point
+from cotsuav.vehicles import State
+
+
+class _TiltBoundVehicle:
+    """A real-time vehicle whose velocity follows ``gain`` times its command (``gains``:
+    positive and negative commands) at up to ``accel`` m/s^2, in a fence of +-20 m."""
+
+    n, dt = 1, 0.02
+    fence_box_m = ((-20.0, -20.0, 0.5), (20.0, 20.0, 10.0))
+
+    def __init__(self, gains: tuple[float, float], accel: float) -> None:
+        self.gains, self.accel = gains, accel
+        self.low = np.inf  # the least x flown (m)
+
+    def _state(self) -> State:
+        return State(self.t, self.pos[None].copy(), self.vel[None].copy())
+
+    def reset(self, position=None) -> State:
+        self.t = 0.0
+        self.pos = np.zeros(3) if position is None else np.array(position, dtype=float)
+        self.vel = np.zeros(3)
+        self.cmd = np.zeros(3)
+        return self._state()
+
+    def command(self, velocity) -> None:
+        self.cmd = np.asarray(velocity, dtype=float).reshape(-1)[:3].copy()
+
+    def step(self) -> State:
+        gain = np.where(self.cmd >= 0, self.gains[0], self.gains[1])
+        change = np.clip(gain * self.cmd - self.vel, -self.accel * self.dt, self.accel * self.dt)
+        self.vel = self.vel + change
+        self.pos = self.pos + self.vel * self.dt
+        self.low = min(self.low, float(self.pos[0]))
+        self.t += self.dt
+        return self._state()
+
+
+def _fly_and_stop(v: _TiltBoundVehicle, e, notes: list[str]):
+    """Fly ``e`` on ``v``, then brake it to rest on a zero command (the hold after a run)."""
+    run = fly_timed(v, e, note=notes.append)
+    v.command(np.zeros(3))
+    while np.abs(v.vel).max() > 1e-9:
+        v.step()
+    return run
+
+
+def _big_step():
+    """The autopilot campaign's 4.5 m/s x step: out from x = -15 m and back, 6.6 s each way."""
+    return next(e for e in Campaign.for_autopilot(axes=("x",)).experiments() if e.amplitude == 4.5)
+
+
+def test_a_vehicle_that_falls_short_out_is_cut_before_the_fence_on_its_way_back():
+    e = _big_step()
+    assert e.start_m[0] == pytest.approx(-15.0, abs=0.5)
+    # 0.8 of the command out (3.6 m/s) and 1.05 back (4.7 m/s): 7 m further back than out
+    short = _TiltBoundVehicle((0.8, 1.05), accel=8.0)
+    notes: list[str] = []
+    run = _fly_and_stop(short, e, notes)
+    # cut where it stops 0.5 m inside at 4 m/s^2 after 0.3 s: -15.3 m; at 8 it stops at -16.7
+    assert -17.0 < short.low < -16.4
+    assert len(notes) == 1 and "x-step-4.5" in notes[0] and "cut to zero" in notes[0]
+    # the command as flown: the way out whole, the way back cut to zero and held there
+    back = np.flatnonzero(run.cmd < 0)
+    cut = back[-1] + 1
+    assert np.all(run.cmd[cut:] == 0.0) and run.t[cut] < e.duration_s - 0.5
+    assert np.sum(run.cmd > 0) * short.dt == pytest.approx(6.6, abs=0.1)
+    # the same vehicle without a fence stops past -20 m (at -20.08)
+    free = _TiltBoundVehicle((0.8, 1.05), accel=8.0)
+    free.fence_box_m = None
+    run_free = _fly_and_stop(free, e, notes)
+    assert free.low < -20.0 and len(notes) == 1
+    assert np.sum(run_free.cmd < 0) > len(back)
+
+
+def test_a_vehicle_that_follows_the_campaign_is_never_cut():
+    # Gain 1 both ways at ArduCopter's default 2.5 m/s^2 ... 8: the campaign's 15 m from its
+    # centre at 4.5 m/s stops 3.9 m on by the guard's reckoning, inside its 4.5 m.
+    for accel in (2.5, 8.0):
+        v = _TiltBoundVehicle((1.0, 1.0), accel=accel)
+        notes: list[str] = []
+        run = _fly_and_stop(v, _big_step(), notes)
+        assert -20.0 < v.low < -14.0
+        assert notes == [] and np.sum(run.cmd < 0) * v.dt == pytest.approx(6.6, abs=0.1)
+    assert stopping_point(15.0, 4.5) == pytest.approx(15.0 + 1.35 + 4.5**2 / 8.0)
+
+
+def test_the_guard_holds_its_cut_while_the_command_points_at_the_wall():
+    guard = FenceGuard(-20.0, 20.0)
+    assert guard(0.0, 18.0, 3.0, 3.0) == 0.0  # stops at 18 + 0.9 + 1.1 = 20.0: past 19.5
+    assert guard(0.1, 18.5, 0.0, 3.0) == 0.0  # at rest, still toward the wall: held
+    assert guard(0.2, 18.5, 0.0, -1.0) == -1.0  # away from it: free again
+    assert guard(0.3, 18.0, -1.0, 0.5) == 0.5  # toward it again, and it can stop in time
+    assert guard(0.4, -19.2, -1.0, -1.0) == 0.0  # the other wall: -19.625 past -19.5
+    assert [t for t, _ in guard.cuts] == [0.0, 0.4]
+    assert guard(0.5, np.nan, 1.0, 2.0) == 2.0  # a lost state: the vehicle's own guards
