@@ -174,3 +174,30 @@ def test_arducopter_sitl_heavy_z_keeps_its_shaper_where_a_refit_through_it_beats
     assert e["accel_limit_mps2"] == pytest.approx(0.98, rel=0.05)  # WPNAV_ACCEL_Z
     assert e.get("authority_up_mps2") is None
     assert v["mean_mapd_pct"] <= 4.0 and v["max_mapd_pct"] <= 5.0
+
+
+def test_px4_sih_x_at_a_low_tilt_in_wind_spends_its_authority_on_the_drag(monkeypatch):
+    # Recorded by `acquire` on PX4 SIH with mass_kg=1.27, SIH_WIND_N=2.4, SIH_WIND_E=2.3,
+    # MPC_XY_VEL_P_ACC=1.68, MPC_XY_VEL_I_ACC=1.4, MPC_XY_VEL_D_ACC=0.21,
+    # MPC_TILTMAX_AIR=28, MPC_ACC_HOR=4.2 (a seeded random tune; quick x/z, x kept;
+    # 2026-12-24). Its 4.5 m/s step levels at 3.8 m/s and the reversal after it reaches
+    # -4.6: at 28 deg the tilt gives g tan 28 = 5.2 m/s^2, less SIH's linear drag (SIH_KDV
+    # 1 N s/m over 1.27 kg: 0.79 /s) times the airspeed. A constant bound each way left the
+    # big step 11 % off (6.6 / 11.0 % on x); the bound less its drag follows it.
+    import cotsuav.identification.authority as authority
+
+    df = read_dataset(DATA / "px4_sih_x_tilt_drag.parquet")
+    e = model_of(df)["axes"]["x"]
+    v = validate({"x": e}, df)[0]["axes"]["x"]
+    assert e["structure"] == "first_order" and e["accel_limit_mps2"] is None, e["step_error"]
+    assert 0.7 < e["authority_drag_per_s"] < 1.0  # SIH's 0.79 /s (0.88 here)
+    # at rest the tilt's 5.2 m/s^2 either way, shifted by the wind's drag: their sum is
+    # 2 g tan 28 = 10.4 m/s^2 (9.8 here), their difference twice the drag at rest
+    up, down = e["authority_up_mps2"], e["authority_down_mps2"]
+    assert up + down == pytest.approx(2 * 9.81 * 0.5317, rel=0.1) and up < down
+    assert v["mean_mapd_pct"] <= 3.5 and v["max_mapd_pct"] <= 5.0
+    monkeypatch.setattr(authority, "DRAG_GAIN", 0.0)  # no drag: the rule before
+    before = model_of(df)["axes"]["x"]
+    assert before.get("authority_drag_per_s") is None and before["authority_up_mps2"] < up
+    after = validate({"x": before}, df)[0]["axes"]["x"]
+    assert after["mean_mapd_pct"] > 5.0 and after["max_mapd_pct"] > 10.0
