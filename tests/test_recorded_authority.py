@@ -201,3 +201,28 @@ def test_px4_sih_x_at_a_low_tilt_in_wind_spends_its_authority_on_the_drag(monkey
     assert before.get("authority_drag_per_s") is None and before["authority_up_mps2"] < up
     after = validate({"x": before}, df)[0]["axes"]["x"]
     assert after["mean_mapd_pct"] > 5.0 and after["max_mapd_pct"] > 10.0
+
+
+def test_px4_sih_x_at_a_low_tilt_in_the_other_wind_is_a_shaper_no_more(monkeypatch):
+    # Recorded by `acquire` on PX4 SIH with mass_kg=1.4, SIH_WIND_N=-2.0, SIH_WIND_E=-2.8,
+    # MPC_XY_VEL_P_ACC=2.2, MPC_XY_VEL_I_ACC=1.0, MPC_XY_VEL_D_ACC=0.2, MPC_TILTMAX_AIR=25,
+    # MPC_ACC_HOR=5 (quick x; 2026-12-24): the wind the other way, so the bound at rest is
+    # the larger one rising. Without the drag its steps read as a shaper of 2.75 m/s^2 and
+    # x validated at 10.9 / 17.5 %; the dipole behind the bounds less the drag explains them.
+    import cotsuav.identification.authority as authority
+
+    df = read_dataset(DATA / "px4_sih_x_tilt_drag_other_wind.parquet")
+    e = model_of(df)["axes"]["x"]
+    v = validate({"x": e}, df)[0]["axes"]["x"]
+    assert e["accel_limit_mps2"] is None and e["limits_evidence"]["shaper_found_mps2"] > 2.0
+    assert e["structure"] == "first_order_dipole", e["step_error"]
+    assert 0.55 < e["authority_drag_per_s"] < 0.85  # SIH's 1 / 1.4 = 0.71 /s (0.67 here)
+    up, down = e["authority_up_mps2"], e["authority_down_mps2"]
+    assert up > 2 * down  # the wind's drag at rest helps it rise: 5.6 / 2.2 here
+    assert up + down == pytest.approx(2 * 9.81 * 0.4663, rel=0.2)  # 2 g tan 25: 9.1
+    assert v["mean_mapd_pct"] <= 3.5 and v["max_mapd_pct"] <= 4.0
+    monkeypatch.setattr(authority, "DRAG_GAIN", 0.0)  # no drag: the rule before
+    before = model_of(df)["axes"]["x"]
+    assert before["accel_limit_mps2"] is not None  # the shaper again
+    after = validate({"x": before}, df)[0]["axes"]["x"]
+    assert after["mean_mapd_pct"] > 8.0 and after["max_mapd_pct"] > 12.0
