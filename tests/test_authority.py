@@ -3,6 +3,7 @@ no command shaping is found (cotsuav.identification.authority)."""
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import replace
 from pathlib import Path
 
@@ -268,9 +269,16 @@ def test_the_design_brakes_within_the_authority_and_the_floor_fits_it():
     braked = design_smc(model)["profiles"]["unladen"]["z"]["a_brake"]
     assert braked == pytest.approx(PROFILES["unladen"].f_brake * 2.5) and braked != plain
     assert authority_cell(model["axes"]["z"]) == "2.50 / -"
-    # a drag only helps the brakes (down + c v, up + c |v|): the bound at rest stands
+    # a drag only helps the brakes (down + c v, up + c |v|): the bound at rest stands, and
+    # 2.5 m/s^2 spent on 0.8 /s of drag at 3.1 m/s is above z's 1.5 m/s saturation: no word
     model["axes"]["z"]["authority_drag_per_s"] = 0.8
-    assert design_smc(model)["profiles"]["unladen"]["z"]["a_brake"] == braked
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert design_smc(model)["profiles"]["unladen"]["z"]["a_brake"] == braked
+    model["axes"]["z"]["authority_drag_per_s"] = 2.0  # spent at 1.25 m/s: said
+    with pytest.warns(UserWarning, match=r"z: .* spent on its drag at 1\.25 m/s"):
+        design_smc(model)
+    model["axes"]["z"]["authority_drag_per_s"] = 0.8
     assert authority_cell(model["axes"]["z"]) == "2.50 / -, less 0.80 1/s x v"
     del model["axes"]["z"]["authority_drag_per_s"]
     # a run's own chain fits the authority too: a run flown with a lower climb bound

@@ -28,6 +28,9 @@ model identified elsewhere. ``DesignSpec(delay_s=...)`` sets ``d`` outright.
   ``a_brake = f_brake * a_lim``. Far from the target the surface brakes at ``a_brake``
   instead of asking for ``lambda |e'|`` (see :mod:`cotsuav.control.smc`), so the reaching law
   never fights the autopilot's own limiter nor asks for thrust the vehicle does not have.
+  Where the authority has a drag, the bounds at rest are the least it has when braking, and
+  a warning says so where it is all spent below the command saturation ``u_max``
+  (:func:`~cotsuav.identification.model_file.top_speed`).
 
 Profiles (``f_lambda``, ``f_q``, ``f_brake``, command-rate bound ``a_max``):
 
@@ -48,7 +51,7 @@ import control
 import numpy as np
 
 from ..errors import ModelError
-from ..identification.model_file import accel_bound
+from ..identification.model_file import accel_bound, top_speed
 
 AXES = ("x", "y", "z")
 DEFAULT_DELAY_S = 0.1
@@ -210,6 +213,14 @@ def design_smc(model: dict, spec: DesignSpec | None = None) -> dict:
         gain, tau = dominant_first_order(entry, axis)
         delay = loop_delay(entry, spec)
         accel = accel_bound(entry)
+        top = top_speed(entry)
+        if top is not None and top < spec.u_max[axis]:
+            warnings.warn(
+                f"{axis}: the model's authority is spent on its drag at {top:.2f} m/s, below "
+                f"the command saturation of {spec.u_max[axis]:g} m/s: the vehicle flies no "
+                "faster than that, and a far target is reached later than designed",
+                stacklevel=2,
+            )
         for name, prof in PROFILES.items():
             profiles[name][axis] = smc_axis_gains(gain, tau, delay, prof, axis, spec, accel)
     return {"default_profile": "unladen", "profiles": profiles}

@@ -34,6 +34,17 @@ def accel_bound(entry: dict) -> float | None:
     return min(values) if values else None
 
 
+def top_speed(entry: dict) -> float | None:
+    """The least speed (m/s) at which an axis entry's authority is all spent on its drag,
+    either way (``up / c`` rising, ``down / c`` falling); None without a drag."""
+    drag = entry.get("authority_drag_per_s")
+    bounds = [entry.get(k) for k in ("authority_up_mps2", "authority_down_mps2")]
+    bounds = [float(b) for b in bounds if b is not None]
+    if not drag or not bounds:
+        return None
+    return min(bounds) / float(drag)
+
+
 def write_model(model: dict, path: str | os.PathLike[str]) -> Path:
     """Write a model dict atomically as JSON."""
     return write_json(path, model)
