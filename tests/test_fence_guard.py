@@ -1,6 +1,7 @@
-"""A session run's command toward the geofence is cut where the vehicle could no longer stop
-inside it: a vehicle that falls short of its command one way and not the other (PX4 SIH at
-28 deg of tilt in wind) drifts across an out-and-back step and breached the fence."""
+"""A session run ends where its command toward the geofence would take the vehicle past
+where it could stop inside it: a vehicle that falls short of its command one way and not
+the other (PX4 SIH at 28 deg of tilt in wind) drifts across an out-and-back step and
+breached the fence."""
 
 from __future__ import annotations
 
@@ -21,7 +22,7 @@ class _TiltBoundVehicle:
 
     def __init__(self, gains: tuple[float, float], accel: float) -> None:
         self.gains, self.accel = gains, accel
-        self.low = np.inf  # the least x flown (m)
+        self.low, self.high = np.inf, -np.inf  # the least and the most x flown (m)
 
     def _state(self) -> State:
         return State(self.t, self.pos[None].copy(), self.vel[None].copy())
@@ -42,6 +43,7 @@ class _TiltBoundVehicle:
         self.vel = self.vel + change
         self.pos = self.pos + self.vel * self.dt
         self.low = min(self.low, float(self.pos[0]))
+        self.high = max(self.high, float(self.pos[0]))
         self.t += self.dt
         return self._state()
 
@@ -69,18 +71,19 @@ def test_a_vehicle_that_falls_short_out_is_cut_before_the_fence_on_its_way_back(
     run = _fly_and_stop(short, e, notes)
     # cut where it stops 0.5 m inside at 4 m/s^2 after 0.3 s: -15.3 m; at 8 it stops at -16.7
     assert -17.0 < short.low < -16.4
-    assert len(notes) == 1 and "x-step-4.5" in notes[0] and "cut to zero" in notes[0]
-    # the command as flown: the way out whole, the way back cut to zero and held there
-    back = np.flatnonzero(run.cmd < 0)
-    cut = back[-1] + 1
-    assert np.all(run.cmd[cut:] == 0.0) and run.t[cut] < e.duration_s - 0.5
+    assert len(notes) == 1 and "x-step-4.5" in notes[0] and "could no longer stop" in notes[0]
+    # the run as flown, up to the cut: the way out whole, the way back to there, each sample
+    # with its own command
+    assert run.t[-1] < e.duration_s - 0.5 and f"ended at {run.t[-1] + short.dt:.1f} s" in notes[0]
     assert np.sum(run.cmd > 0) * short.dt == pytest.approx(6.6, abs=0.1)
+    assert np.all(run.cmd[run.t >= 7.6] == -4.5)
+    back = np.flatnonzero(run.cmd < 0)
     # the same vehicle without a fence stops past -20 m (at -20.08)
     free = _TiltBoundVehicle((0.8, 1.05), accel=8.0)
     free.fence_box_m = None
     run_free = _fly_and_stop(free, e, notes)
     assert free.low < -20.0 and len(notes) == 1
-    assert np.sum(run_free.cmd < 0) > len(back)
+    assert np.sum(run_free.cmd < 0) > len(back) and run_free.t[-1] == pytest.approx(e.duration_s)
 
 
 def test_a_vehicle_that_follows_the_campaign_is_never_cut():
@@ -90,9 +93,30 @@ def test_a_vehicle_that_follows_the_campaign_is_never_cut():
         v = _TiltBoundVehicle((1.0, 1.0), accel=accel)
         notes: list[str] = []
         run = _fly_and_stop(v, _big_step(), notes)
-        assert -20.0 < v.low < -14.0
+        # out 29.7 m less the lag of its rise, then on for the reversal: +14.3 to +14.9 m
+        assert 14.0 < v.high < 15.5
         assert notes == [] and np.sum(run.cmd < 0) * v.dt == pytest.approx(6.6, abs=0.1)
-    assert stopping_point(15.0, 4.5) == pytest.approx(15.0 + 1.35 + 4.5**2 / 8.0)
+    # the guard's reckoning at the far end: 4.5 m/s at 15 m stops at 18.88 m, 0.62 m short
+    # of its 19.5 m limit; counted on for 3.2 m/s^2 it would not be
+    assert 19.5 - stopping_point(15.0, 4.5) == pytest.approx(0.62, abs=0.01)
+    assert stopping_point(15.0, 4.5, brake_mps2=3.2) > 19.5
+
+
+def test_a_vehicle_that_brakes_slower_is_cut_earlier_where_it_says_so():
+    # 0.6 of the command out and 1.1 back at 2 m/s^2: counted on for 4 it overruns the
+    # prediction past -20 m (to -21.1), counted on for its own 2 it stops at -18.0 (free of
+    # the guard it would reach -23.0).
+    e = _big_step()
+    lows = {}
+    for brake in (None, 2.0):
+        v = _TiltBoundVehicle((0.6, 1.1), accel=2.0)
+        if brake is not None:
+            v.fence_brake_mps2 = brake
+        notes: list[str] = []
+        _fly_and_stop(v, e, notes)
+        lows[brake] = v.low
+        assert len(notes) == 1
+    assert lows[None] < -20.5 and -19.0 < lows[2.0] < -17.0
 
 
 def test_the_guard_holds_its_cut_while_the_command_points_at_the_wall():
@@ -103,4 +127,9 @@ def test_the_guard_holds_its_cut_while_the_command_points_at_the_wall():
     assert guard(0.3, 18.0, -1.0, 0.5) == 0.5  # toward it again, and it can stop in time
     assert guard(0.4, -19.2, -1.0, -1.0) == 0.0  # the other wall: -19.625 past -19.5
     assert [t for t, _ in guard.cuts] == [0.0, 0.4]
-    assert guard(0.5, np.nan, 1.0, 2.0) == 2.0  # a lost state: the vehicle's own guards
+    assert guard(0.5, -19.4, 0.0, 0.0) == 0.0  # a zero command clears the cut ...
+    assert guard(0.6, -19.4, 0.0, -0.1) == -0.1  # ... and a slow one can stop in time
+    assert guard(0.7, np.nan, -1.0, -2.0) == -2.0  # a lost state: the vehicle's own guards
+    assert guard(0.8, -19.2, 0.0, -0.1) == -0.1  # ... and it set no cut
+    assert len(guard.cuts) == 2
+    assert guard(1.0, 0.0, 0.0, np.nan) != guard(1.0, 0.0, 0.0, np.nan)  # NaN passes as NaN

@@ -15,7 +15,7 @@ from ..dataset import Run, check_run, runs_to_frame
 from ..errors import ConfigError, DataError, NotSettled, SafetyStop
 from ..vehicles import BATCHED, Vehicle, keeps_session, make_vehicle
 from .campaign import Campaign, Experiment
-from .fence_guard import FenceGuard
+from .fence_guard import BRAKE_MPS2, FenceGuard
 
 Progress = Callable[[int, int], None]
 #: Called before each run of a session as ``(index, total, label)``: the run's position in
@@ -86,8 +86,9 @@ def fly_timed(
     runs of one flight, and in another the 10 m fence ceiling was breached during an x sine;
     held, 2.0-7.8 m over a whole x/z campaign). Only the run's axis is recorded; the hold is a
     slow outer loop on the other axes. On a vehicle with a geofence (``fence_box_m``) the
-    run's command toward a wall is cut to zero where the vehicle could no longer stop before
-    it (:mod:`.fence_guard`), and ``note`` (default: a warning) says where.
+    run ends where its command toward a wall would take the vehicle past where it could stop
+    inside it (:mod:`.fence_guard`): it is kept up to there (the dataset checks then judge
+    it), the vehicle is held, and ``note`` (default: a warning) says where.
 
     A vehicle that records its telemetry (a ``recorded()`` method, as the MAVLink backend
     has) gives every sample since the reset up to ``duration_s``, each with the command in
@@ -105,7 +106,10 @@ def fly_timed(
     hold = None if e.start_m is None else np.array(state.position[0], dtype=float)
     off_axes = np.arange(3) != axis
     box = getattr(vehicle, "fence_box_m", None)
-    guard = None if box is None or hold is None else FenceGuard(box[0][axis], box[1][axis])
+    guard = None
+    if box is not None and hold is not None:
+        brake = getattr(vehicle, "fence_brake_mps2", BRAKE_MPS2)
+        guard = FenceGuard(box[0][axis], box[1][axis], brake)
     full = np.zeros((1, 3))
     ts: list[float] = []
     cmds: list[float] = []
@@ -117,7 +121,8 @@ def fly_timed(
         full[0, axis] = float(e.command(tk))
         if guard is not None:
             p, v = state.position[0, axis], state.velocity[0, axis]
-            full[0, axis] = guard(tk, float(p), float(v), full[0, axis])
+            if guard(tk, float(p), float(v), full[0, axis]) != full[0, axis]:
+                break  # it could no longer stop inside the fence: the run ends here
         vehicle.command(full)
         sent = np.asarray(getattr(vehicle, "commanded", full))[0, axis]
         if not ts or tk > ts[-1]:
@@ -133,16 +138,18 @@ def fly_timed(
         hold()
     if progress is not None:
         progress(1000, 1000)
+    end_s = e.duration_s
     if guard is not None and guard.cuts:
-        where = ", ".join(f"{t:.1f} s at {p:.1f} m" for t, p in guard.cuts)
+        end_s, where = guard.cuts[0]
         (note or _warn)(
-            f"run {e.run}: its command toward the geofence was cut to zero where the vehicle "
-            f"could no longer stop inside it ({e.axis} {where}; fence {box[0][axis]:g} to "
-            f"{box[1][axis]:g} m)"
+            f"run {e.run}: ended at {end_s:.1f} s of {e.duration_s:g} s at {e.axis} = "
+            f"{where:.1f} m, where the vehicle could no longer stop inside the geofence "
+            f"({box[0][axis]:g} to {box[1][axis]:g} m) on its command; kept up to there"
         )
+        end_s -= 1e-6  # the samples before the cut, each with the run's own command
     if recorded is not None:
         t, cmd, vel = recorded()
-        keep = (t >= t0 - 1e-9) & (t <= t0 + e.duration_s + 1e-9)
+        keep = (t >= t0 - 1e-9) & (t <= t0 + end_s + 1e-9)
         return Run(
             e.run, e.kind, e.axis, e.amplitude, e.omega,
             t[keep] - t0, cmd[keep, axis], vel[keep, axis],

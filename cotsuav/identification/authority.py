@@ -36,9 +36,9 @@ loop: its tilt read as a shaper of 8.3 m/s^2 and 25 m/s^3).
 A tilt bound meets the air's drag as well: what the tilt gives is spent on the drag at
 speed, so a large step levels short of its command and the reversal after it brakes harder
 than it rose (:mod:`.hammerstein`: ``up - c v`` rising, ``down + c v`` falling). Where both
-bounds searched are reached, the fit is tried again with the drag ``c`` (a log, in
-:data:`DRAG_RANGE` from :data:`DRAG_START`) and kept where it is found inside its range, the
-bounds below the top of their search, and it cuts the steps' squared error below
+bounds are searched and reached, the fit is tried again with the drag ``c`` (a log, in
+:data:`DRAG_RANGE` from :data:`DRAG_START`) and kept where it is found inside its range (at
+neither end), both bounds still reached (as above), and it cuts the steps' squared error below
 :data:`DRAG_GAIN` times the bounded fit's (a first order of K 1 and tau 0.45 s, bounds 3.0 /
 7.4 m/s^2 less 0.79 /s flown through the autopilot campaign: 0.59 / 0.72 % mean / max MAPD
 with its drag, 7.2 / 18.7 % without).
@@ -123,10 +123,11 @@ def fit_authority(
     Returns
     -------
     (Fit, dict) or None
-        The refit (its ``linearized`` carrying the bounds, for the bootstrap) and the axis
-        entry's ``authority_up_mps2`` / ``authority_down_mps2`` (m/s^2, None: not searched
-        or not reached); None for another structure, for steps that show no acceleration, or
-        where neither bound is reached.
+        The refit (its ``linearized`` carrying the bounds, and the drag where kept, for the
+        bootstrap) and the axis entry's ``authority_up_mps2`` / ``authority_down_mps2``
+        (m/s^2, None: not searched or not reached) and, where kept,
+        ``authority_drag_per_s`` (1/s); None for another structure, for steps that show no
+        acceleration, or where neither bound is reached.
     """
     if fit.structure not in STRUCTURES or not data:
         return None
@@ -192,7 +193,7 @@ def fit_authority(
         steps_with = step_residuals(entry(res.x), data)
     if np.sum(steps_with**2) >= BOUND_GAIN * np.sum(steps_without**2):
         return None  # the bounds do not explain the steps: the lead alone does as well
-    if reached.all():  # the drag that spends the bounds at speed, where it explains more
+    if len(ways) == 2 and reached.all():  # the drag that spends both bounds at speed
         names = (*keys, DRAG_KEY)
         lo_d, hi_d = np.append(lo, np.log(DRAG_RANGE[0])), np.append(hi, np.log(DRAG_RANGE[1]))
         start_d = np.clip(np.append(res.x, np.log(DRAG_START)), lo_d + 1e-9, hi_d - 1e-9)
@@ -205,8 +206,12 @@ def fit_authority(
             xtol=FIT_TOL,
         )
         cut = np.sum((res_d.fun[m:] / STEP_LEAD) ** 2) / np.sum(steps_with**2)
-        inside = res_d.x[-1] > lo_d[-1] + AT_TOP and np.all(res_d.x[n:-1] < top - AT_TOP)
-        if inside and cut < DRAG_GAIN:
+        inside = lo_d[-1] + AT_TOP < res_d.x[-1] < hi_d[-1] - AT_TOP  # not at either end
+        bounds_d = res_d.x[n:-1]
+        ridden = np.all(bounds_d < top - AT_TOP) and np.all(
+            peaks[ways] >= REACHED * np.exp(bounds_d)
+        )
+        if inside and ridden and cut < DRAG_GAIN:
             res, keys, lo, hi = res_d, names, lo_d, hi_d
             values.update(zip(keys, np.exp(res.x[n:]).tolist(), strict=True))
     groups = run_groups(len(sines[0]), data)

@@ -62,7 +62,7 @@ def model_table(model: dict) -> Table:
         "delay (s) [95 %]",
         "wn (rad/s) / zeta; loop",
         "accel limit (m/s^2)",
-        "authority up / down (m/s^2)",
+        "authority up / down (m/s^2), drag (1/s)",
         "paper's steps K / tau",
         "LTI",
     ):

@@ -96,7 +96,7 @@ def run_floor(entry: dict, run: Run, near_zero: float = NEAR_ZERO_FRACTION) -> d
     dict
         ``floor_mapd_pct`` (%), and ``floor_fit``: the gain, dead time (s), the structure's
         own fields (:data:`~cotsuav.identification.entry.FIELDS`), limits (m/s^2, m/s^3) and
-        authority (m/s^2) of the run's own fit (what the run says it is).
+        authority (m/s^2; its drag, 1/s) of the run's own fit (what the run says it is).
     """
     chain = _Chain(entry)
     # Searched as u = x - x0 + 1: least_squares' relative steps are then about 1e-3 of each

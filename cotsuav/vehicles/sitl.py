@@ -230,6 +230,11 @@ class SitlVehicle(Vehicle):
         return self.opts.fence_box_m
 
     @property
+    def fence_brake_mps2(self) -> float:
+        """The braking (m/s^2) a run's fence guard counts on (option ``fence_brake_mps2``)."""
+        return self.opts.fence_brake_mps2
+
+    @property
     def commanded(self) -> np.ndarray:
         """The last velocity command after clipping (ENU, m/s), shape ``(1, 3)``."""
         return self.vehicle.commanded if self.vehicle is not None else self._commanded

@@ -53,6 +53,12 @@ class MavlinkOptions:
         The box's ceiling: the highest height above the start point allowed (m).
     min_height_m : float
         The box's floor: the lowest height above the start point allowed in flight (m).
+    fence_brake_mps2 : float
+        The braking (m/s^2) a run's fence guard counts on: a run's command toward a wall is
+        cut where the vehicle, braking so after 0.3 s, would stop less than 0.5 m inside it
+        (:mod:`cotsuav.experiments.fence_guard`). Lower it for an autopilot that brakes
+        slower (ArduCopter's ``WPNAV_ACCEL`` under 400 cm/s^2), at the cost of the largest
+        steps' ends.
     range_floor : bool
         Hold the floor on a downward range finder too, where the autopilot streams one
         (DISTANCE_SENSOR): three readings in a row under ``min_height_m`` are a breach,
@@ -103,6 +109,7 @@ class MavlinkOptions:
     fence_xy_m: float = 20.0
     fence_height_m: float = 10.0
     min_height_m: float = 0.5
+    fence_brake_mps2: float = 4.0
     range_floor: bool = True
     telemetry_timeout_s: float = 0.5
     command_timeout_s: float = 0.5
@@ -140,6 +147,7 @@ class MavlinkOptions:
             "settle_tolerance_m",
             "hold_rest_s",
             "fence_xy_m",
+            "fence_brake_mps2",
         )
         for name in positive:
             if not getattr(self, name) > 0:

@@ -106,6 +106,11 @@ class MavlinkVehicle(Vehicle):
         """The geofence box (ENU from the start point, m): its low and high corners."""
         return self.opts.fence_box_m
 
+    @property
+    def fence_brake_mps2(self) -> float:
+        """The braking (m/s^2) a run's fence guard counts on (option ``fence_brake_mps2``)."""
+        return self.opts.fence_brake_mps2
+
     def reset(self, position: np.ndarray | None = None) -> State:
         """Take off if needed, fly to ``position`` (ENU from the start point, m; default
         ``(0, 0, altitude_m)``) on position setpoints, rest there for ``settle_s`` (on the
