@@ -226,3 +226,19 @@ def test_px4_sih_x_at_a_low_tilt_in_the_other_wind_is_a_shaper_no_more(monkeypat
     assert before["accel_limit_mps2"] is not None  # the shaper again
     after = validate({"x": before}, df)[0]["axes"]["x"]
     assert after["mean_mapd_pct"] > 8.0 and after["max_mapd_pct"] > 12.0
+
+
+def test_px4_sih_wind_parameters_point_where_the_wind_comes_from():
+    # SIH's drag is -SIH_KDV (v + SIH_WIND): at rest it pushes against SIH_WIND. The two
+    # low-tilt tunes above show it: SIH_WIND_E=+2.3 leaves less authority to speed up East
+    # than West (the drag at rest pushes West), SIH_WIND_E=-2.8 more. So a wind from the East
+    # (90 deg, blowing West) is a positive SIH_WIND_E; the px4-sih backend set the opposite.
+    from cotsuav.vehicles.sitl import sih_wind
+
+    east = model_of(read_dataset(DATA / "px4_sih_x_tilt_drag.parquet"))["axes"]["x"]
+    west = model_of(read_dataset(DATA / "px4_sih_x_tilt_drag_other_wind.parquet"))["axes"]["x"]
+    assert east["authority_up_mps2"] < 0.7 * east["authority_down_mps2"]
+    assert west["authority_up_mps2"] > 1.5 * west["authority_down_mps2"]
+    assert sih_wind(2.3, 90.0) == pytest.approx((0.0, 2.3), abs=1e-12)
+    assert sih_wind(2.0, 0.0) == pytest.approx((2.0, 0.0), abs=1e-12)  # from the North
+    assert sih_wind(1.5, 270.0) == pytest.approx((0.0, -1.5), abs=1e-12)  # the demo's West

@@ -17,7 +17,9 @@ What maps to what:
 * ArduCopter: wind speed -> ``SIM_WIND_SPD`` (m/s), wind direction -> ``SIM_WIND_DIR`` (deg,
   the direction it blows **from**, like cotsuav's), turbulence -> ``SIM_WIND_TURB`` (m/s);
   payload -> frame mass ``mass_kg`` (default 3.0 kg, SITL's quad) + payload, at launch.
-* PX4 SIH: wind -> ``SIH_WIND_N``, ``SIH_WIND_E`` (m/s, the air's velocity North and East);
+* PX4 SIH: wind -> ``SIH_WIND_N``, ``SIH_WIND_E`` (m/s, pointing where the wind comes
+  **from**: SIH's drag is ``-SIH_KDV (v + wind)``, so at rest it pushes against them;
+  :func:`sih_wind`);
   payload -> ``SIH_MASS`` (kg, by PARAM_SET before take-off: its frame mass, ``mass_kg`` or
   the airframe's, plus the payload).
 
@@ -58,6 +60,19 @@ def turbulence_mps(wind_speed_mps: float, gust_intensity: float, height_m: float
     if wind_speed_mps <= 0 or gust_intensity <= 0:
         return 0.0
     return float(dryden_parameters(height_m, gust_intensity * wind_speed_mps)["u"][0])
+
+
+def sih_wind(speed_mps: float, from_deg: float) -> tuple[float, float]:
+    """PX4 SIH's ``SIH_WIND_N``, ``SIH_WIND_E`` (m/s) for a wind of ``speed_mps`` (m/s) from
+    ``from_deg`` (deg, clockwise from North, where it blows from).
+
+    SIH adds them to the vehicle's velocity before its drag, ``-SIH_KDV (v + wind)``, so they
+    point where the wind comes from (the air moves the other way). The recorded tunes show it:
+    ``SIH_WIND_E=2.3`` left a first order 3.4 m/s^2 to speed up East and 6.4 West
+    (``tests/data/px4_sih_x_tilt_drag.parquet``), ``-2.8`` 5.6 and 2.2.
+    """
+    frm = np.radians(from_deg)
+    return speed_mps * float(np.cos(frm)), speed_mps * float(np.sin(frm))
 
 
 class _LaunchedMavlink(MavlinkVehicle):
@@ -434,9 +449,9 @@ class PX4SIHVehicle(SitlVehicle):
 
     def _apply_wind(self) -> None:
         link = self._mav().link
-        toward = np.radians(self.wind_dir_deg + 180.0)  # from -> the air's velocity
-        link.set_param("SIH_WIND_N", self.wind_speed_mps * float(np.cos(toward)))
-        link.set_param("SIH_WIND_E", self.wind_speed_mps * float(np.sin(toward)))
+        north, east = sih_wind(self.wind_speed_mps, self.wind_dir_deg)
+        link.set_param("SIH_WIND_N", north)
+        link.set_param("SIH_WIND_E", east)
 
     def _after_connect(self) -> None:
         if self.payload_kg > 0 or self.mass_kg is not None:
