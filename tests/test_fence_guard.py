@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cotsuav.experiments import Campaign, fly_timed
+from cotsuav.experiments import Campaign, Experiment, fly_timed
 from cotsuav.experiments.fence_guard import FenceGuard, stopping_point
 from cotsuav.vehicles import State
 
@@ -133,3 +133,14 @@ def test_the_guard_holds_its_cut_while_the_command_points_at_the_wall():
     assert guard(0.8, -19.2, 0.0, -0.1) == -0.1  # ... and it set no cut
     assert len(guard.cuts) == 2
     assert guard(1.0, 0.0, 0.0, np.nan) != guard(1.0, 0.0, 0.0, np.nan)  # NaN passes as NaN
+
+
+def test_a_z_run_is_not_guarded():
+    # 2.5 m/s up from 8 m reckons a stop past the 9.5 m limit at once: an x run would end
+    # there, a z run flies on (the campaign's own z reversal comes within 0.07 m of it).
+    e = Experiment("z-step", "step", "z", 2.5, float("nan"), 3.0, step_at_s=0.5, start_m=(0, 0, 8))
+    v = _TiltBoundVehicle((1.0, 1.0), accel=8.0)
+    notes: list[str] = []
+    run = fly_timed(v, e, note=notes.append)
+    assert notes == [] and run.t[-1] == pytest.approx(3.0, abs=0.03)
+    assert stopping_point(8.0, 2.5) > 9.5

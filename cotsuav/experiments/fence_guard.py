@@ -20,7 +20,10 @@ not settled by then is refused by the dataset checks, and flown again). PX4 SIH 
 wind so had its 3 m/s x step cut 0.4 s before its end, at x = -17.6 m. At the default
 braking a vehicle that follows the campaign (15 m from its centre at 4.5 m/s, stopping 3.9 m
 on) is never cut; a vehicle that brakes slower than it is counted on for overruns the
-prediction.
+prediction. The z runs are not guarded: the campaign's z reversal climbs at 2.5 m/s to 7.9 m
+under a 10 m ceiling, where a stop is reckoned at 9.4 m, so a loop that overshoots its
+command by a few percent would be cut on every flight (its floor is held on the range
+finder, :class:`~cotsuav.vehicles.mavlink.fence.RangeFloor`, and the breach rule).
 """
 
 from __future__ import annotations

@@ -85,7 +85,7 @@ def fly_timed(
     with its velocity estimate (PX4 SIH, mass 1.3 kg in wind: 1.2-7.7 m of height over the x
     runs of one flight, and in another the 10 m fence ceiling was breached during an x sine;
     held, 2.0-7.8 m over a whole x/z campaign). Only the run's axis is recorded; the hold is a
-    slow outer loop on the other axes. On a vehicle with a geofence (``fence_box_m``) the
+    slow outer loop on the other axes. On a vehicle with a geofence (``fence_box_m``) an x/y
     run ends where its command toward a wall would take the vehicle past where it could stop
     inside it (:mod:`.fence_guard`): it is kept up to there (the dataset checks then judge
     it), the vehicle is held, and ``note`` (default: a warning) says where.
@@ -107,7 +107,7 @@ def fly_timed(
     off_axes = np.arange(3) != axis
     box = getattr(vehicle, "fence_box_m", None)
     guard = None
-    if box is not None and hold is not None:
+    if box is not None and hold is not None and e.axis != "z":  # (z: see fence_guard)
         brake = getattr(vehicle, "fence_brake_mps2", BRAKE_MPS2)
         guard = FenceGuard(box[0][axis], box[1][axis], brake)
     full = np.zeros((1, 3))
