@@ -54,11 +54,11 @@ class MavlinkOptions:
     min_height_m : float
         The box's floor: the lowest height above the start point allowed in flight (m).
     fence_brake_mps2 : float
-        The braking (m/s^2) a run's fence guard counts on: a run's command toward a wall is
-        cut where the vehicle, braking so after 0.3 s, would stop less than 0.5 m inside it
-        (:mod:`cotsuav.experiments.fence_guard`). Lower it for an autopilot that brakes
-        slower (ArduCopter's ``WPNAV_ACCEL`` under 400 cm/s^2), at the cost of the largest
-        steps' ends.
+        The braking (m/s^2) a run's fence guard counts on: an x/y run ends where its
+        command toward a wall would take the vehicle, braking so after 0.3 s, to a stop
+        less than 0.5 m inside it (:mod:`cotsuav.experiments.fence_guard`). Lower it for an
+        autopilot that brakes slower (ArduCopter's ``WPNAV_ACCEL`` under 400 cm/s^2), at the
+        cost of the largest steps' ends.
     range_floor : bool
         Hold the floor on a downward range finder too, where the autopilot streams one
         (DISTANCE_SENSOR): three readings in a row under ``min_height_m`` are a breach,
