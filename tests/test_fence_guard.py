@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from cotsuav.experiments import Campaign, Experiment, fly_timed
-from cotsuav.experiments.fence_guard import FenceGuard, stopping_point
+from cotsuav.experiments.fence_guard import overruns, stopping_point
 from cotsuav.vehicles import State
 
 
@@ -65,12 +65,13 @@ def _big_step():
 def test_a_vehicle_that_falls_short_out_is_cut_before_the_fence_on_its_way_back():
     e = _big_step()
     assert e.start_m[0] == pytest.approx(-15.0, abs=0.5)
-    # 0.8 of the command out (3.6 m/s) and 1.05 back (4.7 m/s): 7 m further back than out
-    short = _TiltBoundVehicle((0.8, 1.05), accel=8.0)
+    # 0.75 of the command out (3.4 m/s) and 1.1 back (5.0 m/s): 10 m further back than out
+    short = _TiltBoundVehicle((0.75, 1.1), accel=8.0)
     notes: list[str] = []
     run = _fly_and_stop(short, e, notes)
-    # cut where it stops 0.5 m inside at 4 m/s^2 after 0.3 s: -15.3 m; at 8 it stops at -16.7
-    assert -17.0 < short.low < -16.4
+    # cut at -15.0 m, where 4.95 m/s stops 0.5 m inside at 4 m/s^2 after 0.3 s; at its own 8
+    # it stops at -16.5
+    assert -17.0 < short.low < -16.0
     assert len(notes) == 1 and "x-step-4.5" in notes[0] and "could no longer stop" in notes[0]
     # the run as flown, up to the cut: the way out whole, the way back to there, each sample
     # with its own command
@@ -78,11 +79,11 @@ def test_a_vehicle_that_falls_short_out_is_cut_before_the_fence_on_its_way_back(
     assert np.sum(run.cmd > 0) * short.dt == pytest.approx(6.6, abs=0.1)
     assert np.all(run.cmd[run.t >= 7.6] == -4.5)
     back = np.flatnonzero(run.cmd < 0)
-    # the same vehicle without a fence stops past -20 m (at -20.08)
-    free = _TiltBoundVehicle((0.8, 1.05), accel=8.0)
+    # the same vehicle without a fence stops 3 m past -20 m (at -23.1)
+    free = _TiltBoundVehicle((0.75, 1.1), accel=8.0)
     free.fence_box_m = None
     run_free = _fly_and_stop(free, e, notes)
-    assert free.low < -20.0 and len(notes) == 1
+    assert free.low < -22.0 and len(notes) == 1
     assert np.sum(run_free.cmd < 0) > len(back) and run_free.t[-1] == pytest.approx(e.duration_s)
 
 
@@ -119,20 +120,18 @@ def test_a_vehicle_that_brakes_slower_is_cut_earlier_where_it_says_so():
     assert lows[None] < -20.5 and -19.0 < lows[2.0] < -17.0
 
 
-def test_the_guard_holds_its_cut_while_the_command_points_at_the_wall():
-    guard = FenceGuard(-20.0, 20.0)
-    assert guard(0.0, 18.0, 3.0, 3.0) == 0.0  # stops at 18 + 0.9 + 1.1 = 20.0: past 19.5
-    assert guard(0.1, 18.5, 0.0, 3.0) == 0.0  # at rest, still toward the wall: held
-    assert guard(0.2, 18.5, 0.0, -1.0) == -1.0  # away from it: free again
-    assert guard(0.3, 18.0, -1.0, 0.5) == 0.5  # toward it again, and it can stop in time
-    assert guard(0.4, -19.2, -1.0, -1.0) == 0.0  # the other wall: -19.625 past -19.5
-    assert [t for t, _ in guard.cuts] == [0.0, 0.4]
-    assert guard(0.5, -19.4, 0.0, 0.0) == 0.0  # a zero command clears the cut ...
-    assert guard(0.6, -19.4, 0.0, -0.1) == -0.1  # ... and a slow one can stop in time
-    assert guard(0.7, np.nan, -1.0, -2.0) == -2.0  # a lost state: the vehicle's own guards
-    assert guard(0.8, -19.2, 0.0, -0.1) == -0.1  # ... and it set no cut
-    assert len(guard.cuts) == 2
-    assert guard(1.0, 0.0, 0.0, np.nan) != guard(1.0, 0.0, 0.0, np.nan)  # NaN passes as NaN
+def test_only_a_command_toward_a_wall_it_cannot_stop_short_of_overruns():
+    lo, hi = -20.0, 20.0
+    assert overruns(18.0, 3.0, 3.0, lo, hi, 4.0)  # stops at 18 + 0.9 + 1.125 = 20.0 > 19.5
+    assert not overruns(18.0, 3.0, 3.0, lo, hi, 8.0)  # 18 + 0.9 + 0.5625 = 19.46
+    assert not overruns(18.0, 3.0, -1.0, lo, hi, 4.0)  # pointing away: the hold brakes it
+    assert not overruns(18.0, 3.0, 0.0, lo, hi, 4.0)  # a zero command is a stop already
+    assert overruns(-19.2, -1.0, -1.0, lo, hi, 4.0)  # the other wall: -19.625 < -19.5
+    assert not overruns(-19.2, -1.0, 0.5, lo, hi, 4.0)
+    assert not overruns(-19.4, 0.0, -0.1, lo, hi, 4.0)  # a slow creep can still stop
+    # a lost state or a NaN command: the vehicle's own guards hold it
+    for p, v, cmd in ((np.nan, 3.0, 3.0), (18.0, np.inf, 3.0), (18.0, 3.0, np.nan)):
+        assert not overruns(p, v, cmd, lo, hi, 4.0)
 
 
 def test_a_z_run_is_not_guarded():

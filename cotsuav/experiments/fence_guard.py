@@ -9,12 +9,11 @@ one way and not the other drifts across a run: PX4 SIH at ``MPC_TILTMAX_AIR=28``
 its way back, 5 m further back than out, and breached the fence at x = -20.03 m. A breach is
 a safety stop (hold, land): it ends the flight and every run after it.
 
-:class:`FenceGuard` predicts where the vehicle stops from each state, ``p + v L + v |v| /
+:func:`overruns` predicts where the vehicle stops from each state, ``p + v L + v |v| /
 (2 a)`` along the run's axis (a command lag ``L`` of :data:`LAG_S` and a braking
-acceleration ``a`` of :data:`BRAKE_MPS2`, or the vehicle's ``fence_brake_mps2``), and where
-that passes :data:`MARGIN_M` short of a wall while the command points at it, answers zero
-on the axis instead, and keeps zero for as long as the command points at that wall (no
-chatter at the edge). :func:`~.runner.fly_timed` ends the run there and holds the vehicle:
+acceleration ``a``: the vehicle's ``fence_brake_mps2``, else :data:`BRAKE_MPS2`), and
+answers whether that passes :data:`MARGIN_M` short of the wall the command points at.
+:func:`~.runner.fly_timed` ends the run at the first such sample and holds the vehicle:
 the run up to the cut is what was asked, each sample with its own command (a step that had
 not settled by then is refused by the dataset checks, and flown again). PX4 SIH at 28 deg in
 wind so had its 3 m/s x step cut 0.4 s before its end, at x = -17.6 m. At the default
@@ -47,42 +46,12 @@ def stopping_point(p: float, v: float, brake_mps2: float = BRAKE_MPS2) -> float:
     return p + v * LAG_S + v * abs(v) / (2.0 * brake_mps2)
 
 
-class FenceGuard:
-    """The fence guard of one run along one axis (module docstring).
-
-    Parameters
-    ----------
-    lo, hi : float
-        The fence's walls along the run's axis (m, the vehicle's frame).
-    brake_mps2 : float
-        The braking the vehicle is counted on for (m/s^2).
-
-    Attributes
-    ----------
-    cuts : list of tuple
-        ``(t, p)`` of each cut: the run's time (s) and the position (m) it began at.
-    """
-
-    def __init__(self, lo: float, hi: float, brake_mps2: float = BRAKE_MPS2) -> None:
-        self.lo, self.hi = float(lo), float(hi)
-        self.brake_mps2 = float(brake_mps2)
-        self.cuts: list[tuple[float, float]] = []
-        self._wall = 0  # the sign of the wall being kept away from (0: none)
-
-    def __call__(self, t: float, p: float, v: float, cmd: float) -> float:
-        """The command (m/s) to send at time ``t`` (s) from position ``p`` (m) and velocity
-        ``v`` (m/s) for the run's ``cmd`` (m/s)."""
-        if not np.isfinite(cmd):
-            return cmd  # the vehicle's own guards turn it into a hold
-        toward = int(np.sign(cmd))
-        if self._wall and toward == self._wall:
-            return 0.0
-        self._wall = 0
-        if not (np.isfinite(p) and np.isfinite(v)) or toward == 0:
-            return cmd  # a lost state: the vehicle's own guards hold it
-        stop = stopping_point(p, v, self.brake_mps2)
-        if (toward > 0 and stop > self.hi - MARGIN_M) or (toward < 0 and stop < self.lo + MARGIN_M):
-            self._wall = toward
-            self.cuts.append((float(t), float(p)))
-            return 0.0
-        return cmd
+def overruns(p: float, v: float, cmd: float, lo: float, hi: float, brake_mps2: float) -> bool:
+    """Whether a command of ``cmd`` (m/s) from ``p`` (m) at ``v`` (m/s) points at a wall of
+    ``[lo, hi]`` (m) the vehicle could no longer stop :data:`MARGIN_M` inside of, braking at
+    ``brake_mps2`` (m/s^2; module docstring). A command that is not finite, a lost state (the
+    vehicle's own guards hold those) and a zero command are never cut."""
+    if not (np.isfinite(cmd) and np.isfinite(p) and np.isfinite(v)) or cmd == 0.0:
+        return False
+    stop = stopping_point(p, v, brake_mps2)
+    return bool(stop > hi - MARGIN_M if cmd > 0 else stop < lo + MARGIN_M)

@@ -15,7 +15,7 @@ from ..dataset import Run, check_run, runs_to_frame
 from ..errors import ConfigError, DataError, NotSettled, SafetyStop
 from ..vehicles import BATCHED, Vehicle, keeps_session, make_vehicle
 from .campaign import Campaign, Experiment
-from .fence_guard import BRAKE_MPS2, FenceGuard
+from .fence_guard import BRAKE_MPS2, overruns
 
 Progress = Callable[[int, int], None]
 #: Called before each run of a session as ``(index, total, label)``: the run's position in
@@ -106,10 +106,9 @@ def fly_timed(
     hold = None if e.start_m is None else np.array(state.position[0], dtype=float)
     off_axes = np.arange(3) != axis
     box = getattr(vehicle, "fence_box_m", None)
-    guard = None
-    if box is not None and hold is not None and e.axis != "z":  # (z: see fence_guard)
-        brake = getattr(vehicle, "fence_brake_mps2", BRAKE_MPS2)
-        guard = FenceGuard(box[0][axis], box[1][axis], brake)
+    guarded = box is not None and hold is not None and e.axis != "z"  # (z: see fence_guard)
+    brake = getattr(vehicle, "fence_brake_mps2", BRAKE_MPS2) if guarded else BRAKE_MPS2
+    cut: tuple[float, float] | None = None  # (t, position) where the run ended at the fence
     full = np.zeros((1, 3))
     ts: list[float] = []
     cmds: list[float] = []
@@ -119,9 +118,10 @@ def fly_timed(
         if hold is not None:
             full[0, off_axes] = _off_axis_hold(state.position[0], hold)[off_axes]
         full[0, axis] = float(e.command(tk))
-        if guard is not None:
-            p, v = state.position[0, axis], state.velocity[0, axis]
-            if guard(tk, float(p), float(v), full[0, axis]) != full[0, axis]:
+        if guarded:
+            p, v = float(state.position[0, axis]), float(state.velocity[0, axis])
+            if overruns(p, v, full[0, axis], box[0][axis], box[1][axis], brake):
+                cut = (tk, p)
                 break  # it could no longer stop inside the fence: the run ends here
         vehicle.command(full)
         sent = np.asarray(getattr(vehicle, "commanded", full))[0, axis]
@@ -139,8 +139,8 @@ def fly_timed(
     if progress is not None:
         progress(1000, 1000)
     end_s = e.duration_s
-    if guard is not None and guard.cuts:
-        end_s, where = guard.cuts[0]
+    if cut is not None:
+        end_s, where = cut
         (note or _warn)(
             f"run {e.run}: ended at {end_s:.1f} s of {e.duration_s:g} s at {e.axis} = "
             f"{where:.1f} m, where the vehicle could no longer stop inside the geofence "
