@@ -89,9 +89,12 @@ def test_a_vehicle_that_falls_short_out_is_cut_before_the_fence_on_its_way_back(
 
 def test_a_vehicle_that_follows_the_campaign_is_never_cut():
     # Gain 1 both ways at ArduCopter's default 2.5 m/s^2 ... 8: the campaign's 15 m from its
-    # centre at 4.5 m/s stops 3.9 m on by the guard's reckoning, inside its 4.5 m.
+    # centre at 4.5 m/s stops 3.9 m on by the guard's reckoning, inside its 4.5 m. Shaped at
+    # 2.5 m/s^2, and counted on for it, it turns back 4 m before the far end, which it then
+    # brakes to: not cut either.
     for accel in (2.5, 8.0):
         v = _TiltBoundVehicle((1.0, 1.0), accel=accel)
+        v.autopilot_brake_mps2 = accel  # a shaper at that: the guard counts on 2.5 and 4
         notes: list[str] = []
         run = _fly_and_stop(v, _big_step(), notes)
         # out 29.7 m less the lag of its rise, then on for the reversal: +14.3 to +14.9 m
@@ -109,15 +112,20 @@ def test_a_vehicle_that_brakes_slower_is_cut_earlier_where_it_says_so():
     # the guard it would reach -23.0).
     e = _big_step()
     lows = {}
-    for brake in (None, 2.0):
+    for brake in (None, "option", "autopilot", "autopilot faster"):
         v = _TiltBoundVehicle((0.6, 1.1), accel=2.0)
-        if brake is not None:
-            v.fence_brake_mps2 = brake
+        if brake == "option":
+            v.fence_brake_mps2 = 2.0
+        elif brake == "autopilot":  # the autopilot's shaping, read back (WPNAV_ACCEL=200)
+            v.autopilot_brake_mps2 = 2.0
+        elif brake == "autopilot faster":  # WPNAV_ACCEL=600: the guard still counts on 4
+            v.autopilot_brake_mps2 = 6.0
         notes: list[str] = []
         _fly_and_stop(v, e, notes)
         lows[brake] = v.low
         assert len(notes) == 1
-    assert lows[None] < -20.5 and -19.0 < lows[2.0] < -17.0
+    assert lows[None] < -20.5 and -19.0 < lows["option"] < -17.0
+    assert lows["autopilot"] == lows["option"] and lows["autopilot faster"] == lows[None]
 
 
 def test_only_a_command_toward_a_wall_it_cannot_stop_short_of_overruns():

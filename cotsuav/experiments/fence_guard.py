@@ -11,15 +11,21 @@ a safety stop (hold, land): it ends the flight and every run after it.
 
 :func:`overruns` predicts where the vehicle stops from each state, ``p + v L + v |v| /
 (2 a)`` along the run's axis (a command lag ``L`` of :data:`LAG_S` and a braking
-acceleration ``a``: the vehicle's ``fence_brake_mps2``, else :data:`BRAKE_MPS2`), and
+acceleration ``a``: :func:`fence_brake_mps2`), and
 answers whether that passes :data:`MARGIN_M` short of the wall the command points at.
 :func:`~.runner.fly_timed` ends the run at the first such sample and holds the vehicle:
 the run up to the cut is what was asked, each sample with its own command (a step that had
 not settled by then is refused by the dataset checks, and flown again). PX4 SIH at 28 deg in
 wind so had its 3 m/s x step cut 0.4 s before its end, at x = -17.6 m. At the default
 braking a vehicle that follows the campaign (15 m from its centre at 4.5 m/s, stopping 3.9 m
-on) is never cut; a vehicle that brakes slower than it is counted on for overruns the
-prediction. The z runs are not guarded: the campaign's z reversal climbs at 2.5 m/s to 7.9 m
+on) is never cut. A vehicle that brakes slower than it is counted on for overruns the
+prediction: where the autopilot shapes its commands at a lower acceleration (ArduCopter's
+``WPNAV_ACCEL``, default 2.5 m/s^2), the guard counts on that, read back from it. A vehicle
+that follows such a shaper is not cut either: it lags its command by about ``v / (2 a)``,
+so where the command turns back it is ``v^2 / (2 a)`` short of the campaign's far end (4.5
+m/s at 2.5 m/s^2: 4 m), which braking at ``a`` then reaches, and the run ends as far short
+of its start, moving toward it (``tests/test_fence_guard.py``).
+The z runs are not guarded: the campaign's z reversal climbs at 2.5 m/s to 7.9 m
 under a 10 m ceiling, where a stop is reckoned at 9.4 m, so a loop that overshoots its
 command by a few percent would be cut on every flight (its floor is held on the range
 finder, :class:`~cotsuav.vehicles.mavlink.fence.RangeFloor`, and the breach rule).
@@ -44,6 +50,18 @@ def stopping_point(p: float, v: float, brake_mps2: float = BRAKE_MPS2) -> float:
     """Where a vehicle at ``p`` (m) moving at ``v`` (m/s) along an axis stops when told to,
     braking at ``brake_mps2`` (m/s^2) after :data:`LAG_S` (module docstring)."""
     return p + v * LAG_S + v * abs(v) / (2.0 * brake_mps2)
+
+
+def fence_brake_mps2(vehicle: object) -> float:
+    """The braking (m/s^2) the guard counts on for ``vehicle``: its ``fence_brake_mps2`` if it
+    gives one, else :data:`BRAKE_MPS2`, or the autopilot's own braking of a velocity command
+    where that is slower (``autopilot_brake_mps2``: ArduCopter's ``WPNAV_ACCEL``, under which
+    GUIDED brakes every command, drifting or not)."""
+    own = getattr(vehicle, "fence_brake_mps2", None)
+    if own is not None:
+        return float(own)
+    autopilot = getattr(vehicle, "autopilot_brake_mps2", None)
+    return BRAKE_MPS2 if autopilot is None else min(BRAKE_MPS2, float(autopilot))
 
 
 def overruns(p: float, v: float, cmd: float, lo: float, hi: float, brake_mps2: float) -> bool:

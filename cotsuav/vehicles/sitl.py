@@ -46,7 +46,7 @@ from ..errors import ConfigError, VehicleError
 from ..wind import dryden_parameters
 from .base import State, Vehicle
 from .launcher import PX4SIH, ArduCopterSITL, SitlProcess
-from .mavlink.options import MavlinkOptions
+from .mavlink.options import MavlinkOptions, OptionLimits
 from .mavlink.vehicle import MavlinkVehicle
 from .sitl_names import coerce_sitl_options, parse_sitl_name
 
@@ -86,7 +86,7 @@ class _LaunchedMavlink(MavlinkVehicle):
         return self._process.dead_reason() or super()._peer_gone()
 
 
-class SitlVehicle(Vehicle):
+class SitlVehicle(OptionLimits, Vehicle):
     """ArduCopter SITL as a vehicle: the simulator process plus the MAVLink backend.
 
     Parameters
@@ -234,20 +234,10 @@ class SitlVehicle(Vehicle):
         return self.process.url
 
     @property
-    def max_speed_mps(self) -> tuple[float, float, float]:
-        """Speed limits (m/s) per ENU axis."""
-        o = self.opts
-        return (o.max_speed_xy_mps, o.max_speed_xy_mps, o.max_speed_z_mps)
-
-    @property
-    def fence_box_m(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
-        """The geofence box (ENU from the start point, m): its low and high corners."""
-        return self.opts.fence_box_m
-
-    @property
-    def fence_brake_mps2(self) -> float:
-        """The braking (m/s^2) a run's fence guard counts on (option ``fence_brake_mps2``)."""
-        return self.opts.fence_brake_mps2
+    def autopilot_brake_mps2(self) -> float | None:
+        """The autopilot's braking of a velocity command (m/s^2), read back from it
+        (:attr:`MavlinkVehicle.autopilot_brake_mps2`); None before the launch."""
+        return None if self.vehicle is None else self.vehicle.autopilot_brake_mps2
 
     @property
     def commanded(self) -> np.ndarray:

@@ -44,6 +44,11 @@ class Flavour:
     #: stream period late, and its own clock held the estimate within 1 ms (every edge of a
     #: SITL flight echoed exactly 20 ms after its stamp).
     commands_by_echo: bool = False
+    #: The parameter its command mode brakes a velocity command with, and its scale to
+    #: m/s^2: ArduCopter's GUIDED shapes every velocity change at ``WPNAV_ACCEL`` (cm/s^2).
+    #: None: not shaped (PX4's OFFBOARD velocity setpoints go to its velocity loop as they
+    #: are; ``MPC_ACC_HOR`` is its position-mode trajectory's, and the tilt limit bounds it).
+    brake_param: tuple[str, float] | None = None
 
     def set_mode_params(self, mode: str) -> tuple[float, float, float]:
         """DO_SET_MODE parameters 1-3 for ``mode``."""
@@ -72,6 +77,7 @@ ARDUPILOT = Flavour(
     "ardupilot",
     {"command": (4, 4, 0), "land": (9, 9, 0), "hold": (5, 5, 0)},
     stream_before_switch=False,
+    brake_param=("WPNAV_ACCEL", 0.01),
 )
 PX4 = Flavour(
     "px4",

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import math
 import os
 import re
 from dataclasses import dataclass
@@ -53,12 +54,12 @@ class MavlinkOptions:
         The box's ceiling: the highest height above the start point allowed (m).
     min_height_m : float
         The box's floor: the lowest height above the start point allowed in flight (m).
-    fence_brake_mps2 : float
+    fence_brake_mps2 : float or None
         The braking (m/s^2) a run's fence guard counts on: an x/y run ends where its
         command toward a wall would take the vehicle, braking so after 0.3 s, to a stop
-        less than 0.5 m inside it (:mod:`cotsuav.experiments.fence_guard`). Lower it for an
-        autopilot that brakes slower (ArduCopter's ``WPNAV_ACCEL`` under 400 cm/s^2), at the
-        cost of the largest steps' ends.
+        less than 0.5 m inside it (:mod:`cotsuav.experiments.fence_guard`). None (default):
+        4 m/s^2, or the autopilot's own braking where it shapes velocity commands and that
+        is slower (ArduCopter: ``WPNAV_ACCEL`` read back).
     range_floor : bool
         Hold the floor on a downward range finder too, where the autopilot streams one
         (DISTANCE_SENSOR): three readings in a row under ``min_height_m`` are a breach,
@@ -109,7 +110,7 @@ class MavlinkOptions:
     fence_xy_m: float = 20.0
     fence_height_m: float = 10.0
     min_height_m: float = 0.5
-    fence_brake_mps2: float = 4.0
+    fence_brake_mps2: float | None = None
     range_floor: bool = True
     telemetry_timeout_s: float = 0.5
     command_timeout_s: float = 0.5
@@ -147,11 +148,13 @@ class MavlinkOptions:
             "settle_tolerance_m",
             "hold_rest_s",
             "fence_xy_m",
-            "fence_brake_mps2",
         )
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ConfigError(f"mavlink: {name} must be > 0, got {getattr(self, name)}")
+        brake = self.fence_brake_mps2
+        if brake is not None and not (math.isfinite(brake) and brake > 0):
+            raise ConfigError(f"mavlink: fence_brake_mps2 must be > 0, got {brake}")
         if self.rest not in REST_MODES:
             raise ConfigError(
                 f"mavlink: rest must be one of {', '.join(REST_MODES)}, got {self.rest!r}"
@@ -186,6 +189,30 @@ class MavlinkOptions:
         if text:
             return key_from_text(text, f"${self.signing_key_env}")
         return None
+
+
+class OptionLimits:
+    """The limits a vehicle flown on :class:`MavlinkOptions` (its ``opts``) states to the
+    programs that fly it: speed limits, the geofence box, the fence guard's braking."""
+
+    opts: MavlinkOptions
+
+    @property
+    def max_speed_mps(self) -> tuple[float, float, float]:
+        """Speed limits (m/s) per ENU axis (x, y horizontal; z vertical)."""
+        o = self.opts
+        return (o.max_speed_xy_mps, o.max_speed_xy_mps, o.max_speed_z_mps)
+
+    @property
+    def fence_box_m(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """The geofence box (ENU from the start point, m): its low and high corners."""
+        return self.opts.fence_box_m
+
+    @property
+    def fence_brake_mps2(self) -> float | None:
+        """The braking (m/s^2) a run's fence guard counts on (option ``fence_brake_mps2``);
+        None: the guard's own, or the autopilot's (``autopilot_brake_mps2``) where slower."""
+        return self.opts.fence_brake_mps2
 
 
 def key_from_text(text: str, where: str = "key") -> bytes:
@@ -233,7 +260,7 @@ def _coerce(key: str, value: str) -> object:
             return value.lower() in ("1", "true", "yes")
         if isinstance(default, int):
             return int(value)
-        if isinstance(default, float) or key == "yaw_deg":
+        if isinstance(default, float) or key in ("yaw_deg", "fence_brake_mps2"):
             return None if value.lower() in ("", "none") else float(value)
     except ValueError:
         raise ConfigError(f"mavlink: option {key}={value!r} is not a valid value") from None

@@ -222,6 +222,8 @@ class SimulatedAutopilot:
                 )
             )
             self._send(self.conn.mav.command_ack_encode(msg.command, result))
+        elif kind == "PARAM_REQUEST_READ" and self._addressed(msg):
+            self._on_param_read(str(msg.param_id).rstrip("\x00"))
 
     def _on_setpoint(self, msg) -> None:
         mask = int(msg.type_mask)
@@ -254,6 +256,17 @@ class SimulatedAutopilot:
             return
         self._setpoint_ms = self.time_boot_ms
         self._recent_setpoints.append(self.time_boot_ms)
+
+    def _on_param_read(self, name: str) -> None:
+        values = self.cfg.param_values
+        if values is None:
+            lim = self.cfg.params.rate_limit_mps2
+            accel = 10.0 if lim is None else float(lim[0])
+            values = {"MPC_ACC_HOR": accel} if self.px4 else {"WPNAV_ACCEL": 100.0 * accel}
+        if name in values:  # REAL32: the same on the wire for ArduPilot and PX4
+            real32 = mav.MAV_PARAM_TYPE_REAL32
+            msg = self.conn.mav.param_value_encode(name.encode(), values[name], real32, 1, 0)
+            self._send(msg)
 
     def _on_command(self, msg) -> int:
         c, p = int(msg.command), _params(msg)

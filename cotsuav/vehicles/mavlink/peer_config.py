@@ -65,6 +65,10 @@ class PeerConfig:
     #: Whether it streams POSITION_TARGET_LOCAL_NED when asked (PX4's echo of its setpoint).
     echoes_setpoints: bool = True
     setpoint_timeout_s: float | None = None  # default: ArduPilot 3 s, PX4 1 s
+    #: Parameters it answers PARAM_REQUEST_READ for (others go unanswered, as an unknown
+    #: name does); None: its command shaping's acceleration, ArduPilot's ``WPNAV_ACCEL``
+    #: (cm/s^2) or PX4's ``MPC_ACC_HOR`` (m/s^2), 10 m/s^2 where it shapes none.
+    param_values: dict[str, float] | None = None
     gimbal_heartbeat: bool = True
     heartbeat_hz: float = 1.0
     transport: str = "tcp"  # or "udp"

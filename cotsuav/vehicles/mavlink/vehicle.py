@@ -30,7 +30,7 @@ from .autopilot import Flavour, flavour_of, is_armed
 from .fence import Fence
 from .frames import enu_to_ned, ned_to_enu
 from .link import Link
-from .options import MavlinkOptions
+from .options import MavlinkOptions, OptionLimits
 from .recording import echoed_commands, sent_commands
 from .rest import StartPointRest
 from .wire import RESULT_ACCEPTED, mav
@@ -40,9 +40,11 @@ _RETRY_S = 1.0
 HEARTBEAT_LOSS_S = 3.0
 #: DISTANCE_SENSOR rate asked for (Hz), where the autopilot has a range finder.
 RANGE_HZ = 10.0
+#: Longest wait (s) for a parameter read back (PARAM_REQUEST_READ), retried each 0.5 s.
+PARAM_READ_TIMEOUT_S = 2.0
 
 
-class MavlinkVehicle(Vehicle):
+class MavlinkVehicle(OptionLimits, Vehicle):
     """An ArduPilot or PX4 multirotor over MAVLink 2 (see module docstring).
 
     Parameters
@@ -72,6 +74,7 @@ class MavlinkVehicle(Vehicle):
         self._stopped: str | None = None
         self._closed = False
         self._echo_answer: int | None = None  # the autopilot's answer to the echo request
+        self._autopilot_brake: tuple[float | None] | None = None  # read once: (value,)
         self._sent_stamps_warned = False
         self.link = Link(
             url,
@@ -96,20 +99,19 @@ class MavlinkVehicle(Vehicle):
 
     # -- public interface -----------------------------------------------------------
     @property
-    def max_speed_mps(self) -> tuple[float, float, float]:
-        """Speed limits (m/s) per ENU axis (x, y horizontal; z vertical)."""
-        o = self.opts
-        return (o.max_speed_xy_mps, o.max_speed_xy_mps, o.max_speed_z_mps)
-
-    @property
-    def fence_box_m(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
-        """The geofence box (ENU from the start point, m): its low and high corners."""
-        return self.opts.fence_box_m
-
-    @property
-    def fence_brake_mps2(self) -> float:
-        """The braking (m/s^2) a run's fence guard counts on (option ``fence_brake_mps2``)."""
-        return self.opts.fence_brake_mps2
+    def autopilot_brake_mps2(self) -> float | None:
+        """The acceleration (m/s^2) the autopilot's command mode shapes every velocity change
+        with, read back from it once (:attr:`~.autopilot.Flavour.brake_param`: ArduCopter's
+        ``WPNAV_ACCEL``); None where it shapes none (PX4), before the connection, or when
+        the parameter is not answered or not a positive number."""
+        if self.flavour is None or self.flavour.brake_param is None:
+            return None
+        if self._autopilot_brake is None:
+            name, scale = self.flavour.brake_param
+            value = self.link.get_param(name, timeout=PARAM_READ_TIMEOUT_S)
+            ok = value is not None and np.isfinite(value) and value > 0
+            self._autopilot_brake = (scale * value if ok else None,)
+        return self._autopilot_brake[0]
 
     def reset(self, position: np.ndarray | None = None) -> State:
         """Take off if needed, fly to ``position`` (ENU from the start point, m; default

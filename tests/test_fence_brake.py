@@ -1,0 +1,76 @@
+"""The fence guard counts on the braking the autopilot shapes a velocity command with, read
+back from it (ArduCopter's WPNAV_ACCEL), where that is slower than its own 4 m/s^2; the
+option fence_brake_mps2 overrides both."""
+
+from __future__ import annotations
+
+import pytest
+
+from cotsuav.errors import ConfigError
+from cotsuav.experiments.fence_guard import BRAKE_MPS2, fence_brake_mps2
+from cotsuav.vehicles.mavlink.options import MavlinkOptions, parse_vehicle_name
+from cotsuav.vehicles.mavlink.peer_config import AUTOPILOT_PARAMS
+from cotsuav.vehicles.mavlink.vehicle import MavlinkVehicle
+
+from .mavlink_peer import FAST, peer
+
+
+def _counted_reads(vehicle: MavlinkVehicle) -> list[str]:
+    """Count the vehicle's parameter reads (the names asked, in order)."""
+    asked: list[str] = []
+    read = vehicle.link.get_param
+
+    def counting(name: str, timeout: float = 2.0):
+        asked.append(name)
+        return read(name, timeout=timeout)
+
+    vehicle.link.get_param = counting  # type: ignore[method-assign]
+    return asked
+
+
+@pytest.mark.parametrize(
+    ("config", "autopilot", "guard"),
+    [
+        # ArduPilot shaping at 2.5 m/s^2 (WPNAV_ACCEL=250): the guard counts on it
+        (dict(params=AUTOPILOT_PARAMS), 2.5, 2.5),
+        # WPNAV_ACCEL=600 brakes faster than the guard counts on: 4 stays
+        (dict(param_values={"WPNAV_ACCEL": 600.0}), 6.0, BRAKE_MPS2),
+        # not answered (a real autopilot without the name) or nonsense: 4
+        (dict(param_values={}), None, BRAKE_MPS2),
+        (dict(param_values={"WPNAV_ACCEL": -5.0}), None, BRAKE_MPS2),
+        # PX4's OFFBOARD velocity is not shaped: nothing is read, 4
+        (dict(autopilot="px4", params=AUTOPILOT_PARAMS), None, BRAKE_MPS2),
+    ],
+)
+def test_the_guard_counts_on_the_autopilots_own_braking_where_slower(config, autopilot, guard):
+    with peer(**config) as sim:
+        v = MavlinkVehicle(sim.url, **FAST)
+        try:
+            asked = _counted_reads(v)
+            assert v.fence_brake_mps2 is None  # no option given
+            for _ in range(3):  # read once, then kept
+                assert v.autopilot_brake_mps2 == (
+                    None if autopilot is None else pytest.approx(autopilot)
+                )
+            assert fence_brake_mps2(v) == pytest.approx(guard)
+            px4 = config.get("autopilot") == "px4"
+            assert asked == ([] if px4 else ["WPNAV_ACCEL"])
+        finally:
+            v.close()
+
+
+def test_the_option_overrides_the_autopilots_braking():
+    with peer(params=AUTOPILOT_PARAMS) as sim:
+        url, options = parse_vehicle_name(f"mavlink:{sim.url}?fence_brake_mps2=1.5")
+        v = MavlinkVehicle(url, **{**FAST, **options})
+        try:
+            assert v.autopilot_brake_mps2 == pytest.approx(2.5)
+            assert v.fence_brake_mps2 == 1.5 and fence_brake_mps2(v) == 1.5
+        finally:
+            v.close()
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(ConfigError, match="fence_brake_mps2 must be > 0"):
+            MavlinkOptions(fence_brake_mps2=bad)
+    assert parse_vehicle_name("mavlink:tcp:127.0.0.1:5760?fence_brake_mps2=none")[1] == {
+        "fence_brake_mps2": None
+    }
