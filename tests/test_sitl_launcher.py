@@ -166,12 +166,15 @@ def test_pd_flies_to_the_target_and_lands_on_arducopter_with_wind_and_payload(tm
         frame = (v.process.workdir / "frame.json").read_text()
         link = v.vehicle.link
         wind = link.get_param("SIM_WIND_SPD"), link.get_param("SIM_WIND_DIR")
+        # the fence guard's braking: GUIDED's WPNAV_ACCEL (cm/s^2), read back in m/s^2
+        brake, wpnav = v.autopilot_brake_mps2, link.get_param("WPNAV_ACCEL")
         pid = v.process.pid
     m = result.metrics[0]
     assert m["landed"], m
     assert max(m["max_abs_error_after_settle_m"].values()) <= 0.08
     assert frame == '{"mass": 4.0}'  # SITL's 3 kg quad plus the payload
     assert wind == pytest.approx((2.0, 270.0))
+    assert wpnav is not None and 50 <= wpnav <= 1000 and brake == pytest.approx(wpnav / 100)
     assert wait_gone(pid, 2.0)
     assert list((tmp_path / "logs").glob("*.BIN"))  # the onboard log was kept
 
