@@ -173,7 +173,24 @@ def test_arducopter_sitl_heavy_z_keeps_its_shaper_where_a_refit_through_it_beats
     assert err["steps_led"] < err["authority"] < 0.9 * err[e["structure"]]
     assert e["accel_limit_mps2"] == pytest.approx(0.98, rel=0.05)  # WPNAV_ACCEL_Z
     assert e.get("authority_up_mps2") is None
+    assert e["accel_bound_mps2"] == e["accel_limit_mps2"] and e["accel_bound_from"] == "shaper"
     assert v["mean_mapd_pct"] <= 4.0 and v["max_mapd_pct"] <= 5.0
+
+
+def test_arducopter_sitl_x_states_its_bound_where_its_own_authority_holds_it():
+    # Recorded by `acquire` on ArduCopter SITL with WPNAV_ACCEL=150 (PSC_JERK_XY as shipped),
+    # mass_kg=4, 4 m/s of wind (quick x; 2026-12-24). A shaper of 1.50 m/s^2 was found, but a
+    # first order whose own rate is bounded, +-1.52 m/s^2 and symmetric to 0.1 %, explains the
+    # steps 17 x better than any structure through it: the shaper's field is empty and the
+    # bound sits in the authority's. accel_bound_mps2 holds it either way.
+    e, v = identified("arducopter_sitl_x_authority_bound", "x")
+    assert e["accel_limit_mps2"] is None, e["step_error"]
+    assert e["limits_evidence"]["shaper_found_mps2"] == pytest.approx(1.5, rel=0.05)
+    up, down = e["authority_up_mps2"], e["authority_down_mps2"]
+    assert up == pytest.approx(down, rel=0.02)
+    assert e["accel_bound_from"] == "authority"
+    assert e["accel_bound_mps2"] == min(up, down) == pytest.approx(1.5, rel=0.05)  # WPNAV_ACCEL
+    assert v["mean_mapd_pct"] <= 2.0 and v["max_mapd_pct"] <= 3.0
 
 
 def test_px4_sih_x_at_a_low_tilt_in_wind_spends_its_authority_on_the_drag(monkeypatch):

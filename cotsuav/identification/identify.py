@@ -52,6 +52,7 @@ from .frequency_response import DEFAULT_SETTLE_S, frequency_response
 from .hammerstein import authority_parts, clear_cache
 from .limits import estimate_limits
 from .lti import LTIThresholds, lti_check, lti_gate
+from .model_file import bound_fields
 from .paper import fit_axis_paper
 from .sharing import compare_xy
 from .slow_pair import step_gate
@@ -182,6 +183,8 @@ class ModelIdentifier:
             if beside is not None:
                 beside.cancel()
         axes = {a: axes[a] for a in ("x", "y", "z") if a in axes}  # the file's order
+        for entry in axes.values():
+            entry.update(bound_fields(entry))
         self.model_ = {
             "schema": "cotsuav.model/2",
             "method": self.method,

@@ -34,6 +34,22 @@ def accel_bound(entry: dict) -> float | None:
     return min(values) if values else None
 
 
+def bound_fields(entry: dict) -> dict:
+    """The entry's ``accel_bound_mps2`` (:func:`accel_bound`) and ``accel_bound_from``, the
+    part that sets it: ``"shaper"`` (``accel_limit_mps2``) or ``"authority"``. One number to
+    hold against an autopilot's acceleration setting (``WPNAV_ACCEL``, ``MPC_ACC_HOR``),
+    whichever part the data put the bound in: behind ArduCopter's GUIDED shaping the steps
+    can prefer a first order whose own rate is bounded (a symmetric authority) to one behind
+    a shaper, for the same bound (``WPNAV_ACCEL=150``, 4 kg in 4 m/s of wind: +-1.52 m/s^2,
+    the shaper found 1.50)."""
+    bound = accel_bound(entry)
+    if bound is None:
+        return {"accel_bound_mps2": None, "accel_bound_from": None}
+    shaper = entry.get("accel_limit_mps2")
+    source = "shaper" if shaper is not None and float(shaper) == bound else "authority"
+    return {"accel_bound_mps2": bound, "accel_bound_from": source}
+
+
 def top_speed(entry: dict) -> float | None:
     """The least speed (m/s) at which an axis entry's authority is all spent on its drag,
     either way (``up / c`` rising, ``down / c`` falling); None without a drag."""

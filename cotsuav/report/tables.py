@@ -52,6 +52,15 @@ def shape_cell(e: dict) -> str:
     return "-"
 
 
+def accel_cell(e: dict) -> str:
+    """The shaper's acceleration limit with its interval; where the vehicle's authority sets
+    the axis's bound instead (``accel_bound_from``), that bound, named."""
+    cell = with_ci(e, "accel_limit_mps2", ".2f")
+    if e.get("accel_bound_from") == "authority":
+        cell = f"{cell}; {e['accel_bound_mps2']:.2f} (authority)"
+    return cell
+
+
 def model_table(model: dict) -> Table:
     t = Table(title="Identified model")
     for col in (
@@ -61,7 +70,7 @@ def model_table(model: dict) -> Table:
         "tau (s) [95 %]",
         "delay (s) [95 %]",
         "wn (rad/s) / zeta; loop",
-        "accel limit (m/s^2)",
+        "accel limit; bound (m/s^2)",
         "authority up / down (m/s^2), drag (1/s)",
         "paper's steps K / tau",
         "LTI",
@@ -76,7 +85,7 @@ def model_table(model: dict) -> Table:
             with_ci(e, "time_constant_s"),
             with_ci(e, "delay_s"),
             shape_cell(e),
-            with_ci(e, "accel_limit_mps2", ".2f"),
+            accel_cell(e),
             authority_cell(e),
             f"{paper['gain']:.3f} / {paper['time_constant_s']:.3f}" if paper else "-",
             "pass" if e["lti"]["passed"] else "[yellow]gated[/]",
