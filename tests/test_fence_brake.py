@@ -4,6 +4,8 @@ option fence_brake_mps2 overrides both."""
 
 from __future__ import annotations
 
+import warnings
+
 import pytest
 
 from cotsuav.errors import ConfigError
@@ -29,32 +31,40 @@ def _counted_reads(vehicle: MavlinkVehicle) -> list[str]:
 
 
 @pytest.mark.parametrize(
-    ("config", "autopilot", "guard"),
+    ("config", "autopilot", "guard", "warns"),
     [
-        # ArduPilot shaping at 2.5 m/s^2 (WPNAV_ACCEL=250): the guard counts on it
-        (dict(params=AUTOPILOT_PARAMS), 2.5, 2.5),
+        # the peer's shaping at 2.5 m/s^2, answered as WPNAV_ACCEL=250: the guard counts on it
+        (dict(params=AUTOPILOT_PARAMS), 2.5, 2.5, False),
         # WPNAV_ACCEL=600 brakes faster than the guard counts on: 4 stays
-        (dict(param_values={"WPNAV_ACCEL": 600.0}), 6.0, BRAKE_MPS2),
-        # not answered (a real autopilot without the name) or nonsense: 4
-        (dict(param_values={}), None, BRAKE_MPS2),
-        (dict(param_values={"WPNAV_ACCEL": -5.0}), None, BRAKE_MPS2),
+        (dict(param_values={"WPNAV_ACCEL": 600.0}), 6.0, BRAKE_MPS2, False),
+        # not answered or nonsense: ArduCopter's default 250 cm/s^2, with a warning
+        (dict(param_values={}), 2.5, 2.5, True),
+        (dict(param_values={"WPNAV_ACCEL": -5.0}), 2.5, 2.5, True),
         # PX4's OFFBOARD velocity is not shaped: nothing is read, 4
-        (dict(autopilot="px4", params=AUTOPILOT_PARAMS), None, BRAKE_MPS2),
+        (dict(autopilot="px4", params=AUTOPILOT_PARAMS), None, BRAKE_MPS2, False),
     ],
 )
-def test_the_guard_counts_on_the_autopilots_own_braking_where_slower(config, autopilot, guard):
+def test_the_guard_counts_on_the_autopilots_own_braking_where_slower(
+    config, autopilot, guard, warns
+):
     with peer(**config) as sim:
         v = MavlinkVehicle(sim.url, **FAST)
         try:
             asked = _counted_reads(v)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                v.reset()  # read here, before the run clock starts
+            said = [str(w.message) for w in caught if "WPNAV_ACCEL not read back" in str(w.message)]
+            assert len(said) == (1 if warns else 0), said
+            px4 = config.get("autopilot") == "px4"
+            assert asked == ([] if px4 else ["WPNAV_ACCEL"])
             assert v.fence_brake_mps2 is None  # no option given
-            for _ in range(3):  # read once, then kept
+            for _ in range(3):  # then kept: no read during a run
                 assert v.autopilot_brake_mps2 == (
                     None if autopilot is None else pytest.approx(autopilot)
                 )
             assert fence_brake_mps2(v) == pytest.approx(guard)
-            px4 = config.get("autopilot") == "px4"
-            assert asked == ([] if px4 else ["WPNAV_ACCEL"])
+            assert len(asked) == (0 if px4 else 1)
         finally:
             v.close()
 

@@ -180,7 +180,7 @@ def test_arducopter_sitl_heavy_z_keeps_its_shaper_where_a_refit_through_it_beats
 def test_arducopter_sitl_x_states_its_bound_where_its_own_authority_holds_it():
     # Recorded by `acquire` on ArduCopter SITL with WPNAV_ACCEL=150 (PSC_JERK_XY as shipped),
     # mass_kg=4, 4 m/s of wind (quick x; 2026-12-24). A shaper of 1.50 m/s^2 was found, but a
-    # first order whose own rate is bounded, +-1.52 m/s^2 and symmetric to 0.1 %, explains the
+    # first order whose own rate is bounded, +-1.52 m/s^2 and symmetric to 0.05 %, explains the
     # steps 17 x better than any structure through it: the shaper's field is empty and the
     # bound sits in the authority's. accel_bound_mps2 holds it either way.
     e, v = identified("arducopter_sitl_x_authority_bound", "x")

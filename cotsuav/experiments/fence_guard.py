@@ -24,7 +24,9 @@ prediction: where the autopilot shapes its commands at a lower acceleration (Ard
 that follows such a shaper is not cut either: it lags its command by about ``v / (2 a)``,
 so where the command turns back it is ``v^2 / (2 a)`` short of the campaign's far end (4.5
 m/s at 2.5 m/s^2: 4 m), which braking at ``a`` then reaches, and the run ends as far short
-of its start, moving toward it (``tests/test_fence_guard.py``).
+of its start, moving toward it (``tests/test_fence_guard.py``). The prediction has no jerk
+limit: the shaper's (``PSC_JERK_XY``) adds about ``v a / (2 j)`` to the stop, 1.1 m at 4.5
+m/s, 2.5 m/s^2 and 5 m/s^3, inside the 1.35 m the lag :data:`LAG_S` adds at that speed.
 The z runs are not guarded: the campaign's z reversal climbs at 2.5 m/s to 7.9 m
 under a 10 m ceiling, where a stop is reckoned at 9.4 m, so a loop that overshoots its
 command by a few percent would be cut on every flight (its floor is held on the range

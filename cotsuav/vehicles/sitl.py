@@ -112,14 +112,6 @@ class SitlVehicle(OptionLimits, Vehicle):
     realtime = True
     #: The vehicle name.
     kind = "sitl"
-    #: Parameters of the autopilot's acceleration limits per ENU axis (x, y, z) and their
-    #: scale to m/s^2 (ArduCopter: cm/s^2; GUIDED velocity control uses the WPNAV limits).
-    ACCEL_PARAMS: tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...]] = (
-        ("WPNAV_ACCEL",),
-        ("WPNAV_ACCEL",),
-        ("WPNAV_ACCEL_Z",),
-    )
-    ACCEL_SCALE = 0.01
 
     def __init__(
         self,
@@ -359,19 +351,9 @@ class SitlVehicle(OptionLimits, Vehicle):
     @property
     def accel_limits_mps2(self) -> tuple[float, float, float] | None:
         """The autopilot's configured acceleration limits (m/s^2) per ENU axis, read back
-        from it (the smallest where several apply); None before launch or if unreadable."""
-        if self.vehicle is None:
-            return None
-        if getattr(self, "_accel_limits", None) is None:
-            link = self.vehicle.link
-            out = []
-            for names in self.ACCEL_PARAMS:
-                values = [link.get_param(n, timeout=2.0) for n in names]
-                if any(v is None for v in values):
-                    return None
-                out.append(self.ACCEL_SCALE * min(values))
-            self._accel_limits = tuple(out)
-        return self._accel_limits
+        from it (:meth:`MavlinkVehicle.configured_accel_mps2`); None before launch or if
+        unreadable."""
+        return None if self.vehicle is None else self.vehicle.configured_accel_mps2()
 
 
 class PX4SIHVehicle(SitlVehicle):
@@ -394,8 +376,6 @@ class PX4SIHVehicle(SitlVehicle):
     """
 
     kind = "px4-sih"
-    ACCEL_PARAMS = (("MPC_ACC_HOR",), ("MPC_ACC_HOR",), ("MPC_ACC_UP_MAX", "MPC_ACC_DOWN_MAX"))
-    ACCEL_SCALE = 1.0
     #: Options that differ from the MAVLink defaults unless given: SIH's position estimate
     #: wanders by 0.1-0.6 m (``benchmarks/px4_hold.py``), so "at rest at the start point"
     #: within the default 0.3 m could take longer than its 60 s, or never come.

@@ -44,11 +44,18 @@ class Flavour:
     #: stream period late, and its own clock held the estimate within 1 ms (every edge of a
     #: SITL flight echoed exactly 20 ms after its stamp).
     commands_by_echo: bool = False
-    #: The parameter its command mode brakes a velocity command with, and its scale to
-    #: m/s^2: ArduCopter's GUIDED shapes every velocity change at ``WPNAV_ACCEL`` (cm/s^2).
-    #: None: not shaped (PX4's OFFBOARD velocity setpoints go to its velocity loop as they
-    #: are; ``MPC_ACC_HOR`` is its position-mode trajectory's, and the tilt limit bounds it).
-    brake_param: tuple[str, float] | None = None
+    #: Its acceleration-limit parameters per ENU axis (x, y, z; the least where several
+    #: apply) and their scale to m/s^2.
+    accel_params: tuple[tuple[str, ...], ...] = ((), (), ())
+    accel_scale: float = 1.0
+    #: Whether its command mode shapes every velocity change at the horizontal limit of
+    #: ``accel_params`` (ArduCopter's GUIDED at ``WPNAV_ACCEL``): then that is how fast it
+    #: brakes. PX4's OFFBOARD velocity setpoints go to its velocity loop as they are
+    #: (``MPC_ACC_HOR`` is its position-mode trajectory's; the tilt limit bounds it).
+    shapes_velocity: bool = False
+    #: The braking (m/s^2) counted on where the shaping's parameter cannot be read: the
+    #: autopilot's own default (ArduCopter's ``WPNAV_ACCEL`` 250 cm/s^2).
+    default_brake_mps2: float | None = None
 
     def set_mode_params(self, mode: str) -> tuple[float, float, float]:
         """DO_SET_MODE parameters 1-3 for ``mode``."""
@@ -77,7 +84,10 @@ ARDUPILOT = Flavour(
     "ardupilot",
     {"command": (4, 4, 0), "land": (9, 9, 0), "hold": (5, 5, 0)},
     stream_before_switch=False,
-    brake_param=("WPNAV_ACCEL", 0.01),
+    accel_params=(("WPNAV_ACCEL",), ("WPNAV_ACCEL",), ("WPNAV_ACCEL_Z",)),  # cm/s^2
+    accel_scale=0.01,
+    shapes_velocity=True,
+    default_brake_mps2=2.5,
 )
 PX4 = Flavour(
     "px4",
@@ -88,6 +98,7 @@ PX4 = Flavour(
     },
     stream_before_switch=True,
     commands_by_echo=True,
+    accel_params=(("MPC_ACC_HOR",), ("MPC_ACC_HOR",), ("MPC_ACC_UP_MAX", "MPC_ACC_DOWN_MAX")),
 )
 
 

@@ -153,7 +153,8 @@ class MavlinkOptions:
             if not getattr(self, name) > 0:
                 raise ConfigError(f"mavlink: {name} must be > 0, got {getattr(self, name)}")
         brake = self.fence_brake_mps2
-        if brake is not None and not (math.isfinite(brake) and brake > 0):
+        number = isinstance(brake, (int, float)) and not isinstance(brake, bool)
+        if brake is not None and not (number and math.isfinite(brake) and brake > 0):
             raise ConfigError(f"mavlink: fence_brake_mps2 must be > 0, got {brake}")
         if self.rest not in REST_MODES:
             raise ConfigError(

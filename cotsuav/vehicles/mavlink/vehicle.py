@@ -74,7 +74,8 @@ class MavlinkVehicle(OptionLimits, Vehicle):
         self._stopped: str | None = None
         self._closed = False
         self._echo_answer: int | None = None  # the autopilot's answer to the echo request
-        self._autopilot_brake: tuple[float | None] | None = None  # read once: (value,)
+        self._autopilot_brake: float | None = None  # read once, at the first reset
+        self._accel_limits: tuple[float, float, float] | None = None
         self._sent_stamps_warned = False
         self.link = Link(
             url,
@@ -98,20 +99,45 @@ class MavlinkVehicle(OptionLimits, Vehicle):
             raise
 
     # -- public interface -----------------------------------------------------------
+    def configured_accel_mps2(self) -> tuple[float, float, float] | None:
+        """The autopilot's configured acceleration limits (m/s^2) per ENU axis, read back from
+        it (:attr:`~.autopilot.Flavour.accel_params`; the least where several apply); None
+        where it has none or one is not answered (asked again next time)."""
+        if self._accel_limits is None and self.flavour is not None:
+            out = []
+            for names in self.flavour.accel_params:
+                values = [self.link.get_param(n, timeout=PARAM_READ_TIMEOUT_S) for n in names]
+                if not values or any(v is None or not np.isfinite(v) for v in values):
+                    return None
+                out.append(self.flavour.accel_scale * min(values))
+            self._accel_limits = (out[0], out[1], out[2])
+        return self._accel_limits
+
     @property
     def autopilot_brake_mps2(self) -> float | None:
         """The acceleration (m/s^2) the autopilot's command mode shapes every velocity change
-        with, read back from it once (:attr:`~.autopilot.Flavour.brake_param`: ArduCopter's
-        ``WPNAV_ACCEL``); None where it shapes none (PX4), before the connection, or when
-        the parameter is not answered or not a positive number."""
-        if self.flavour is None or self.flavour.brake_param is None:
+        with (:attr:`~.autopilot.Flavour.shapes_velocity`: ArduCopter's ``WPNAV_ACCEL``),
+        read back from it at the first :meth:`reset`, before the run clock starts; where it
+        is not answered or not positive, the autopilot's default, with a warning. None where
+        the command mode shapes nothing (PX4)."""
+        return self._read_autopilot_brake()
+
+    def _read_autopilot_brake(self) -> float | None:
+        if self.flavour is None or not self.flavour.shapes_velocity:
             return None
         if self._autopilot_brake is None:
-            name, scale = self.flavour.brake_param
+            name = self.flavour.accel_params[0][0]
             value = self.link.get_param(name, timeout=PARAM_READ_TIMEOUT_S)
-            ok = value is not None and np.isfinite(value) and value > 0
-            self._autopilot_brake = (scale * value if ok else None,)
-        return self._autopilot_brake[0]
+            if value is not None and np.isfinite(value) and value > 0:
+                self._autopilot_brake = self.flavour.accel_scale * float(value)
+            else:
+                self._autopilot_brake = self.flavour.default_brake_mps2
+                warnings.warn(
+                    f"mavlink:{self.url}: {name} not read back ({value!r}); the fence guard "
+                    f"counts on {self._autopilot_brake:g} m/s^2 of braking",
+                    stacklevel=3,
+                )
+        return self._autopilot_brake
 
     def reset(self, position: np.ndarray | None = None) -> State:
         """Take off if needed, fly to ``position`` (ENU from the start point, m; default
@@ -127,6 +153,7 @@ class MavlinkVehicle(OptionLimits, Vehicle):
             if target[2] < self.opts.min_height_m:
                 target[2] = self.opts.altitude_m
         self._fence.check_start(target)
+        self._read_autopilot_brake()  # before any run clock starts: the fence guard asks it
         if not self._flying:
             self._take_off()
             self._request_rates()
