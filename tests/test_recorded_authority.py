@@ -33,7 +33,7 @@ def test_px4_sih_z_creeps_behind_its_thrust_bound_a_dipole_behind_the_authority(
     assert errors["dipole_authority"] < by_steps.DIPOLE_STEP_GAIN * errors["authority"]
     assert errors["dipole_authority"] < by_steps.DIPOLE_STEP_GAIN * errors["first_order_dipole"]
     assert v["mean_mapd_pct"] <= 2.9 and v["max_mapd_pct"] <= 4.0
-    monkeypatch.setattr(by_steps, "_dipole_authority", lambda *a: None)  # no dipole behind it
+    monkeypatch.setattr(by_steps, "_dipole_authority", lambda *a, **k: None)  # no dipole behind it
     alone = model_of(df)["axes"]["z"]  # the dipole's step error beats the bound's by < 0.9 x
     assert alone["structure"] == "first_order_dipole" and not alone.get("authority_up_mps2")
     assert validate({"z": alone}, df)[0]["axes"]["z"]["max_mapd_pct"] > 5.0  # the big climb
@@ -259,3 +259,30 @@ def test_px4_sih_wind_parameters_point_where_the_wind_comes_from():
     assert sih_wind(2.3, 90.0) == pytest.approx((0.0, 2.3), abs=1e-12)
     assert sih_wind(2.0, 0.0) == pytest.approx((2.0, 0.0), abs=1e-12)  # from the North
     assert sih_wind(1.5, 270.0) == pytest.approx((0.0, -1.5), abs=1e-12)  # the demo's West
+
+
+def test_px4_sih_x_overshoots_behind_its_tilt_a_lead_pair_behind_the_authority(monkeypatch):
+    # Recorded by `acquire` on PX4 SIH with mass_kg=1.55, SIH_WIND_N=0.3, SIH_WIND_E=-2.2,
+    # MPC_XY_VEL_P_ACC=1.72, MPC_XY_VEL_I_ACC=1.84, MPC_XY_VEL_D_ACC=0.23,
+    # MPC_TILTMAX_AIR=36 (a seeded random tune; quick x/z, 2026-12-24; its last run, the z
+    # reversal, was not flown: a floor breach on the range finder, the height estimate 1 m
+    # off). The integrator, as strong as the proportional gain, overshoots every x step by a
+    # tenth or more and decays to its level over seconds, while the tilt bounds the rise: the
+    # first order behind the bounds left the overshoot (5.04 / 5.62 %), a lead pair behind
+    # them follows it.
+    import cotsuav.identification.by_steps as by_steps
+
+    df = read_dataset(DATA / "px4_sih_x_overshoot.parquet")
+    df = df[df["axis"] == "x"]
+    e = model_of(df)["axes"]["x"]
+    v = validate({"x": e}, df)[0]["axes"]["x"]
+    assert e["structure"] == "first_order_dipole", e["step_error"]
+    ratio = e["dipole_zero_s"] / e["dipole_pole_s"]
+    assert 1.1 < ratio <= by_steps.LEAD_RATIO_MAX  # a lead pair: the step overshoots
+    assert e["authority_up_mps2"] is not None and e["authority_down_mps2"] is not None
+    assert e["accel_limit_mps2"] is None and e["accel_bound_from"] == "authority"
+    assert v["mean_mapd_pct"] <= 4.5 and v["max_mapd_pct"] <= 5.0
+    monkeypatch.setattr(by_steps, "LEAD_RATIO_MAX", 1.0)  # lag pairs only: the rule before
+    before = model_of(df)["axes"]["x"]
+    assert before["structure"] == "first_order"
+    assert validate({"x": before}, df)[0]["axes"]["x"]["mean_mapd_pct"] > 5.0

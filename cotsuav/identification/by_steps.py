@@ -63,6 +63,14 @@ AUTHORITY_SINE_COST = 3.5
 #: sines' (s): PX4 SIH -0.06 to -0.03 (its dipole behind the authority -0.05 to -0.03);
 #: ArduCopter SITL -0.13 to +0.29, and its dipole behind the authority +0.09 to +0.27.
 AUTHORITY_DELAY_MARGIN_S = 0.03
+#: Where no shaper is found, the dipole behind the authority may be a lead pair too, its zero
+#: up to this many times its pole: a velocity PI whose integrator overshoots each step and
+#: decays over seconds to its level, while the tilt bounds the rise (PX4 SIH at
+#: ``MPC_XY_VEL_I_ACC=1.84`` over ``_P_ACC=1.72``, 36 deg: peaks 1.15 x the command; x 5.04 /
+#: 5.62 -> 4.02 / 4.78 % MAPD, ratio 1.26). Not through a shaper: ArduCopter's z behind one
+#: took a lead pair over its second order and lost the shaper's limit. The built-in
+#: vehicle's own lead pair (1.13, the paper's unmodelled dynamics) has no authority.
+LEAD_RATIO_MAX = 1.5
 #: The pair ``(b in s, a / b)`` a bounded first order starts its dipole from: a creep of a
 #: sixth over some seconds (PX4 SIH's z velocity integrator on its drag).
 PAIR_START = (3.0, 0.85)
@@ -170,7 +178,7 @@ def structure_by_steps(
         start = fit
     else:  # the bounded first order's band, with a pair below it
         start = None if sat is None else with_pair(sat[0], *PAIR_START)
-    paired = _dipole_authority(start, data, sines)
+    paired = _dipole_authority(start, data, sines, lead=True)
     if paired is not None:
         errors["dipole_authority"] = step_error(paired[0], data, paired[1])
     best = min(
@@ -231,20 +239,37 @@ def _is_error(value: object) -> bool:
     return isinstance(value, float) and bool(np.isfinite(value))
 
 
-def _dipole_authority(start: Fit | None, data: list, sines: tuple) -> tuple[Fit, dict] | None:
+def _dipole_authority(
+    start: Fit | None, data: list, sines: tuple, lead: bool = False
+) -> tuple[Fit, dict] | None:
     """The first-order dipole behind the vehicle's authority (:mod:`.authority`) from the
     dipole ``start``, its pole held as the steps-led dipole's (:func:`~.slow_pair.led_box`).
-    None: no start, no box, an insignificant pair."""
+    ``lead``: a lead pair too (zero over pole up to :data:`LEAD_RATIO_MAX`; from a start of
+    the inverse ratio as well), the better of the two kept. None: no start, no box, an
+    insignificant pair."""
     box = led_box(data, sines[0])
     if start is None or box is None:
         return None
     lo, hi = box
-    x0 = np.clip(pack(start.structure, start.params), lo + 1e-9, hi - 1e-9)
-    start = Fit(start.structure, unpack(start.structure, x0), start.mse)
-    out = fit_authority(start, data, sines, box=box)
-    if out is None or not significant_dipole(out[0].params):
-        return None
-    return out
+    if lead:
+        hi = hi.copy()
+        hi[3] = np.log(LEAD_RATIO_MAX)  # the packed ratio's log (.fit.PACKED)
+    starts = [start.params]
+    if lead:  # the inverse ratio, at the same gain in the band (K a / b)
+        p = start.params
+        ratio = p["zero"] / p["slow"]
+        starts.append({**p, "zero": p["slow"] / ratio, "gain": p["gain"] * ratio**2})
+    best = None
+    for params in starts:
+        x0 = np.clip(pack(start.structure, params), lo + 1e-9, hi - 1e-9)
+        begin = Fit(start.structure, unpack(start.structure, x0), start.mse)
+        out = fit_authority(begin, data, sines, box=(lo, hi))
+        if out is None or not significant_dipole(out[0].params):
+            continue
+        error = step_error(out[0], data, out[1])
+        if best is None or error < best[0]:
+            best = (error, out)
+    return None if best is None else best[1]
 
 
 def _zero_starts(second: Fit) -> list[dict[str, float]]:
