@@ -60,6 +60,7 @@ class SimulatedAutopilot:
         if cfg.autopilot not in ("ardupilot", "px4"):
             raise ValueError(f"autopilot must be ardupilot or px4, got {cfg.autopilot!r}")
         self.px4 = cfg.autopilot == "px4"
+        self._lost: set[int] = set()  # the commands whose first ACK was lost (lose_first_ack)
         self.timeout_s = cfg.setpoint_timeout_s or (1.0 if self.px4 else 3.0)
         self._rng = np.random.default_rng(cfg.seed)
         self.vehicle = BuiltinVehicle(n=1, params=cfg.params, seed=cfg.seed)
@@ -221,7 +222,10 @@ class SimulatedAutopilot:
                     {"command": int(msg.command), "params": _params(msg), "result": result},
                 )
             )
-            self._send(self.conn.mav.command_ack_encode(msg.command, result))
+            if int(msg.command) in self.cfg.lose_first_ack and int(msg.command) not in self._lost:
+                self._lost.add(int(msg.command))  # this ACK never arrives
+            else:
+                self._send(self.conn.mav.command_ack_encode(msg.command, result))
         elif kind == "PARAM_REQUEST_READ" and self._addressed(msg):
             self._on_param_read(str(msg.param_id).rstrip("\x00"))
 

@@ -69,6 +69,9 @@ class PeerConfig:
     #: name does); None: its command shaping's acceleration, ArduPilot's ``WPNAV_ACCEL``
     #: (cm/s^2) or PX4's ``MPC_ACC_HOR`` (m/s^2), 10 m/s^2 where it shapes none.
     param_values: dict[str, float] | None = None
+    #: Commands (MAV_CMD ids) whose first COMMAND_ACK is lost on the way back: the sender
+    #: resends, and the autopilot sees the command twice.
+    lose_first_ack: tuple[int, ...] = ()
     gimbal_heartbeat: bool = True
     heartbeat_hz: float = 1.0
     transport: str = "tcp"  # or "udp"

@@ -27,6 +27,7 @@ import numpy as np
 from ...errors import SafetyStop, VehicleError
 from ..base import State, Vehicle, as_batch
 from .autopilot import Flavour, flavour_of, is_armed
+from .autopilot_limits import read_accel_limits, read_brake
 from .fence import Fence
 from .frames import enu_to_ned, ned_to_enu
 from .link import Link
@@ -38,10 +39,12 @@ from .wire import RESULT_ACCEPTED, mav
 _RETRY_S = 1.0
 #: No heartbeat for this long (s): the link is lost, and landing commands cannot get through.
 HEARTBEAT_LOSS_S = 3.0
+#: A take-off answered with anything but ACCEPTED (a resend after a lost ACK is refused) still
+#: went through where the vehicle climbs this much (m) within this long (s).
+TAKEOFF_RISE_M = 0.2
+TAKEOFF_RISE_WAIT_S = 3.0
 #: DISTANCE_SENSOR rate asked for (Hz), where the autopilot has a range finder.
 RANGE_HZ = 10.0
-#: Longest wait (s) for a parameter read back (PARAM_REQUEST_READ), retried each 0.5 s.
-PARAM_READ_TIMEOUT_S = 2.0
 
 
 class MavlinkVehicle(OptionLimits, Vehicle):
@@ -74,7 +77,7 @@ class MavlinkVehicle(OptionLimits, Vehicle):
         self._stopped: str | None = None
         self._closed = False
         self._echo_answer: int | None = None  # the autopilot's answer to the echo request
-        self._autopilot_brake: float | None = None  # read once, at the first reset
+        self._autopilot_brake: tuple[float | None] | None = None  # (value,): read once
         self._accel_limits: tuple[float, float, float] | None = None
         self._sent_stamps_warned = False
         self.link = Link(
@@ -101,43 +104,24 @@ class MavlinkVehicle(OptionLimits, Vehicle):
     # -- public interface -----------------------------------------------------------
     def configured_accel_mps2(self) -> tuple[float, float, float] | None:
         """The autopilot's configured acceleration limits (m/s^2) per ENU axis, read back from
-        it (:attr:`~.autopilot.Flavour.accel_params`; the least where several apply); None
-        where it has none or one is not answered (asked again next time)."""
+        it (:func:`~.autopilot_limits.read_accel_limits`); None where it has none or one is
+        not answered (asked again next time)."""
         if self._accel_limits is None and self.flavour is not None:
-            out = []
-            for names in self.flavour.accel_params:
-                values = [self.link.get_param(n, timeout=PARAM_READ_TIMEOUT_S) for n in names]
-                if not values or any(v is None or not np.isfinite(v) for v in values):
-                    return None
-                out.append(self.flavour.accel_scale * min(values))
-            self._accel_limits = (out[0], out[1], out[2])
+            self._accel_limits = read_accel_limits(self.link, self.flavour)
         return self._accel_limits
 
     @property
     def autopilot_brake_mps2(self) -> float | None:
         """The acceleration (m/s^2) the autopilot's command mode shapes every velocity change
-        with (:attr:`~.autopilot.Flavour.shapes_velocity`: ArduCopter's ``WPNAV_ACCEL``),
-        read back from it at the first :meth:`reset`, before the run clock starts; where it
-        is not answered or not positive, the autopilot's default, with a warning. None where
-        the command mode shapes nothing (PX4)."""
+        with (ArduCopter's ``WPNAV_ACCEL``; :func:`~.autopilot_limits.read_brake`), read back
+        at the first :meth:`reset`, before the run clock starts; None where the command mode
+        shapes nothing (PX4)."""
         return self._read_autopilot_brake()
 
     def _read_autopilot_brake(self) -> float | None:
-        if self.flavour is None or not self.flavour.shapes_velocity:
-            return None
-        if self._autopilot_brake is None:
-            name = self.flavour.accel_params[0][0]
-            value = self.link.get_param(name, timeout=PARAM_READ_TIMEOUT_S)
-            if value is not None and np.isfinite(value) and value > 0:
-                self._autopilot_brake = self.flavour.accel_scale * float(value)
-            else:
-                self._autopilot_brake = self.flavour.default_brake_mps2
-                warnings.warn(
-                    f"mavlink:{self.url}: {name} not read back ({value!r}); the fence guard "
-                    f"counts on {self._autopilot_brake:g} m/s^2 of braking",
-                    stacklevel=3,
-                )
-        return self._autopilot_brake
+        if self._autopilot_brake is None and self.flavour is not None:
+            self._autopilot_brake = (read_brake(self.link, self.flavour, f"mavlink:{self.url}"),)
+        return None if self._autopilot_brake is None else self._autopilot_brake[0]
 
     def reset(self, position: np.ndarray | None = None) -> State:
         """Take off if needed, fly to ``position`` (ENU from the start point, m; default
@@ -410,7 +394,13 @@ class MavlinkVehicle(OptionLimits, Vehicle):
         self._origin_ned = start
         if fl.name == "ardupilot":
             result = link.command_long(mav.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, 0, 0, 0, o.altitude_m))
-            if result != RESULT_ACCEPTED:
+
+            # A lost ACK resends the command, and ArduCopter refuses a take-off once it is
+            # taking off: a refusal stands only if the vehicle does not climb either.
+            def rising() -> bool:
+                return start[2] - link.telemetry.position_ned[2] >= TAKEOFF_RISE_M
+
+            if result != RESULT_ACCEPTED and not link.wait_for(rising, TAKEOFF_RISE_WAIT_S):
                 raise VehicleError(f"mavlink:{self.url}: take-off refused{self._last_text()}")
         else:
             link.stream_position(start + enu_to_ned(np.array([0.0, 0.0, o.altitude_m])))
