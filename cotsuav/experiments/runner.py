@@ -15,7 +15,7 @@ from ..dataset import Run, check_run, runs_to_frame
 from ..errors import ConfigError, DataError, NotSettled, SafetyStop
 from ..vehicles import BATCHED, Vehicle, keeps_session, make_vehicle
 from .campaign import Campaign, Experiment
-from .fence_guard import BRAKE_MPS2, fence_brake_mps2, overruns
+from .fence_guard import fence_brake_mps2, overruns
 
 Progress = Callable[[int, int], None]
 #: Called before each run of a session as ``(index, total, label)``: the run's position in
@@ -107,7 +107,7 @@ def fly_timed(
     off_axes = np.arange(3) != axis
     box = getattr(vehicle, "fence_box_m", None)
     guarded = box is not None and hold is not None and e.axis != "z"  # (z: see fence_guard)
-    brake = fence_brake_mps2(vehicle) if guarded else BRAKE_MPS2
+    brake = fence_brake_mps2(vehicle) if guarded else None  # read once, before the loop
     cut: tuple[float, float] | None = None  # (t, position) where the run ended at the fence
     full = np.zeros((1, 3))
     ts: list[float] = []
