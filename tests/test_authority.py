@@ -174,8 +174,11 @@ def test_a_thrust_bound_vehicle_gets_its_bounds_and_its_first_order_back():
     df = _thrust_bound_campaign()
     model = ModelIdentifier(n_bootstrap=0).fit(df).model_
     e = model["axes"]["z"]
-    assert e["structure"] == "first_order" and e["accel_limit_mps2"] is None
+    assert e["structure"] == "first_order" and e["jerk_limit_mps3"] is None
     assert e["authority_up_mps2"] == pytest.approx(2.5, rel=0.05)
+    # no shaper: the axis's limit is the authority's least side, its climb
+    assert e["accel_limit_from"] == "authority"
+    assert e["accel_limit_mps2"] == e["authority_up_mps2"]
     assert e["authority_down_mps2"] == pytest.approx(8.0, rel=0.1)
     assert e["gain"] == pytest.approx(0.95, rel=0.02)
     assert e["time_constant_s"] == pytest.approx(0.15, rel=0.1)
@@ -195,7 +198,7 @@ def test_a_tilt_bound_vehicle_in_drag_gets_its_drag_and_its_bounds_at_rest_back(
     df = campaign_flown_by(truth, "x", noise_mps=0.02, seed=3)
     model = ModelIdentifier(n_bootstrap=0).fit(df).model_
     e = model["axes"]["x"]
-    assert e["structure"] == "first_order" and e["accel_limit_mps2"] is None
+    assert e["structure"] == "first_order" and e["accel_limit_from"] == "authority"
     within = {"gain": 0.02, "time_constant_s": 0.05, "authority_drag_per_s": 0.05}
     within.update(authority_up_mps2=0.05, authority_down_mps2=0.05)
     for key, rel in within.items():
@@ -236,7 +239,7 @@ def test_px4_sih_thrust_bound_z_validates_with_its_authority_and_its_intervals_h
     df = read_dataset(DATA / "px4_sih_z_thrust_bound.parquet")
     model = ModelIdentifier(n_bootstrap=100).fit(df).model_
     e = model["axes"]["z"]
-    assert e["accel_limit_mps2"] is None
+    assert e["accel_limit_from"] == "authority" and e["jerk_limit_mps3"] is None
     assert 2.0 <= e["authority_up_mps2"] <= 3.3  # its climbs' peaks: 3.2 m/s^2
     assert 6.5 <= e["authority_down_mps2"] <= 10.0  # its brakes' peaks: 9.0 m/s^2
     v = validate(model, df)[0]["axes"]["z"]

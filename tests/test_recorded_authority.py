@@ -80,7 +80,7 @@ def test_px4_sih_x_on_a_stiff_tune_saturates_its_own_tilt_not_a_shaper(monkeypat
     e = model_of(df)["axes"]["x"]
     v = validate({"x": e}, df)[0]["axes"]["x"]
     assert e["structure"] == "first_order", e["step_error"]
-    assert e["accel_limit_mps2"] is None and e["jerk_limit_mps3"] is None
+    assert e["accel_limit_from"] == "authority" and e["jerk_limit_mps3"] is None
     assert e["limits_evidence"]["shaper_found_mps2"] > 5.0  # found, then set aside
     assert 6.0 < e["authority_up_mps2"] < 10.0 and 5.0 < e["authority_down_mps2"] < 10.0
     kept_before = min(e["step_error"][k] for k in ("first_order", "second_order"))
@@ -88,7 +88,7 @@ def test_px4_sih_x_on_a_stiff_tune_saturates_its_own_tilt_not_a_shaper(monkeypat
     assert v["mean_mapd_pct"] <= 4.0 and v["max_mapd_pct"] <= 5.0
     monkeypatch.setattr(by_steps, "AUTHORITY_OVER_SHAPER", 0.0)  # the rule before
     before = model_of(df)["axes"]["x"]
-    assert before["accel_limit_mps2"] is not None and before.get("authority_up_mps2") is None
+    assert before["accel_limit_from"] == "shaper" and before.get("authority_up_mps2") is None
     assert validate({"x": before}, df)[0]["axes"]["x"]["mean_mapd_pct"] > 5.0
 
 
@@ -103,7 +103,7 @@ def test_px4_sih_x_with_a_weak_integrator_creeps_behind_its_tilt_a_dipole_not_a_
     e, v = identified("px4_sih_x_low_integrator", "x")
     err = e["step_error"]
     assert e["structure"] == "first_order_dipole", err
-    assert e["accel_limit_mps2"] is None and e["limits_evidence"]["shaper_found_mps2"] > 5.0
+    assert e["accel_limit_from"] == "authority" and e["limits_evidence"]["shaper_found_mps2"] > 5.0
     assert 5.0 < e["authority_up_mps2"] < 10.0 and 5.0 < e["authority_down_mps2"] < 10.0
     assert err["dipole_authority"] < 0.3 * min(err["steps_led"], err["authority"])
     assert e["dipole_zero_s"] / e["dipole_pole_s"] < 0.9  # a lag: the creep
@@ -127,7 +127,8 @@ def test_arducopter_sitl_z_keeps_its_shaper_whose_jerk_ramp_a_bound_takes_as_dea
     assert v["mean_mapd_pct"] <= 2.0 and v["max_mapd_pct"] <= 2.5
     monkeypatch.setattr(by_steps, "AUTHORITY_DELAY_MARGIN_S", float("inf"))
     without = identified("arducopter_sitl_z_jerk_onset", "z")[0]
-    assert without["structure"] == "first_order_dipole" and without["accel_limit_mps2"] is None
+    assert without["structure"] == "first_order_dipole"
+    assert without["accel_limit_from"] == "authority"  # the limit in the authority
     # The bound takes the shaper's jerk ramp as dead time: at least the ramp's mean delay,
     # half its length a / j, over the kept structure's own.
     ramp_s = e["accel_limit_mps2"] / e["jerk_limit_mps3"]
@@ -156,7 +157,7 @@ def test_arducopter_sitl_x_keeps_its_shaper_where_the_authority_bends_the_sines(
     assert onset["accel_limit_mps2"] == pytest.approx(2.0, rel=0.05)  # ... the onset's delay
     monkeypatch.setattr(by_steps, "AUTHORITY_DELAY_MARGIN_S", float("inf"))  # nor at that
     without = model_of(df)["axes"]["x"]
-    assert without["accel_limit_mps2"] is None and without["authority_up_mps2"] is not None
+    assert without["accel_limit_from"] == "authority" and without["authority_up_mps2"]
 
 
 def test_arducopter_sitl_heavy_z_keeps_its_shaper_where_a_refit_through_it_beats_the_authority():
@@ -181,15 +182,16 @@ def test_arducopter_sitl_x_states_its_bound_where_its_own_authority_holds_it():
     # Recorded by `acquire` on ArduCopter SITL with WPNAV_ACCEL=150 (PSC_JERK_XY as shipped),
     # mass_kg=4, 4 m/s of wind (quick x; 2026-12-24). A shaper of 1.50 m/s^2 was found, but a
     # first order whose own rate is bounded, +-1.52 m/s^2 and symmetric to 0.05 %, explains the
-    # steps 17 x better than any structure through it: the shaper's field is empty and the
-    # bound sits in the authority's. accel_bound_mps2 holds it either way.
+    # steps 17 x better than any structure through it: the limit sits in the authority, and
+    # accel_limit_mps2 says so (it was null: only the authority's fields held it).
     e, v = identified("arducopter_sitl_x_authority_bound", "x")
-    assert e["accel_limit_mps2"] is None, e["step_error"]
+    assert e["accel_limit_from"] == "authority" and e["jerk_limit_mps3"] is None
     assert e["limits_evidence"]["shaper_found_mps2"] == pytest.approx(1.5, rel=0.05)
     up, down = e["authority_up_mps2"], e["authority_down_mps2"]
     assert up == pytest.approx(down, rel=0.02)
     assert e["accel_bound_from"] == "authority"
     assert e["accel_bound_mps2"] == min(up, down) == pytest.approx(1.5, rel=0.05)  # WPNAV_ACCEL
+    assert e["accel_limit_mps2"] == e["accel_bound_mps2"]
     assert v["mean_mapd_pct"] <= 2.0 and v["max_mapd_pct"] <= 3.0
 
 
@@ -206,7 +208,7 @@ def test_px4_sih_x_at_a_low_tilt_in_wind_spends_its_authority_on_the_drag(monkey
     df = read_dataset(DATA / "px4_sih_x_tilt_drag.parquet")
     e = model_of(df)["axes"]["x"]
     v = validate({"x": e}, df)[0]["axes"]["x"]
-    assert e["structure"] == "first_order" and e["accel_limit_mps2"] is None, e["step_error"]
+    assert e["structure"] == "first_order" and e["accel_limit_from"] == "authority", e["step_error"]
     assert 0.7 < e["authority_drag_per_s"] < 1.0  # SIH's 0.79 /s (0.88 here)
     # at rest the tilt's 5.2 m/s^2 either way, shifted by the wind's drag: their sum is
     # 2 g tan 28 = 10.4 m/s^2 (9.8 here), their difference twice the drag at rest
@@ -231,7 +233,7 @@ def test_px4_sih_x_at_a_low_tilt_in_the_other_wind_is_a_shaper_no_more(monkeypat
     df = read_dataset(DATA / "px4_sih_x_tilt_drag_other_wind.parquet")
     e = model_of(df)["axes"]["x"]
     v = validate({"x": e}, df)[0]["axes"]["x"]
-    assert e["accel_limit_mps2"] is None and e["limits_evidence"]["shaper_found_mps2"] > 2.0
+    assert e["accel_limit_from"] == "authority" and e["limits_evidence"]["shaper_found_mps2"] > 2.0
     assert e["structure"] == "first_order_dipole", e["step_error"]
     assert 0.55 < e["authority_drag_per_s"] < 0.85  # SIH's 1 / 1.4 = 0.71 /s (0.67 here)
     up, down = e["authority_up_mps2"], e["authority_down_mps2"]
@@ -240,7 +242,7 @@ def test_px4_sih_x_at_a_low_tilt_in_the_other_wind_is_a_shaper_no_more(monkeypat
     assert v["mean_mapd_pct"] <= 3.5 and v["max_mapd_pct"] <= 4.0
     monkeypatch.setattr(authority, "DRAG_GAIN", 0.0)  # no drag: the rule before
     before = model_of(df)["axes"]["x"]
-    assert before["accel_limit_mps2"] is not None  # the shaper again
+    assert before["accel_limit_from"] == "shaper"  # the shaper again
     after = validate({"x": before}, df)[0]["axes"]["x"]
     assert after["mean_mapd_pct"] > 8.0 and after["max_mapd_pct"] > 12.0
 
@@ -280,7 +282,7 @@ def test_px4_sih_x_overshoots_behind_its_tilt_a_lead_pair_behind_the_authority(m
     ratio = e["dipole_zero_s"] / e["dipole_pole_s"]
     assert 1.1 < ratio <= by_steps.LEAD_RATIO_MAX  # a lead pair: the step overshoots
     assert e["authority_up_mps2"] is not None and e["authority_down_mps2"] is not None
-    assert e["accel_limit_mps2"] is None and e["accel_bound_from"] == "authority"
+    assert e["accel_limit_from"] == "authority" and e["accel_bound_from"] == "authority"
     assert v["mean_mapd_pct"] <= 4.5 and v["max_mapd_pct"] <= 5.0
     monkeypatch.setattr(by_steps, "LEAD_RATIO_MAX", 1.0)  # lag pairs only: the rule before
     before = model_of(df)["axes"]["x"]

@@ -6,7 +6,9 @@ A model-file axis entry (README, "Model file") is simulated as the Hammerstein c
 
 ``K`` is the entry's ``gain``; the limiter is :func:`cotsuav.kinematics.shape_step` with the
 entry's ``accel_limit_mps2`` (m/s^2) and ``jerk_limit_mps3`` (m/s^3), left out where they
-are None or absent, so the limits act in vehicle-velocity units, as an autopilot's do;
+are None or absent, or where the entry says the limit is its authority's
+(:data:`LIMIT_FROM_KEY` ``"authority"``), so the limits act in vehicle-velocity units, as an
+autopilot's do;
 ``G(s)`` is ``num / den`` (the linear part including ``K``) and ``d`` is ``delay_s`` (s).
 
 **The limiter's own lag.** With a jerk limit the shaping is not transparent to small signals:
@@ -71,6 +73,13 @@ AUTHORITY_KEYS = ("authority_up_mps2", "authority_down_mps2")
 DRAG_KEY = "authority_drag_per_s"
 #: Every entry key of the authority: what a model without it leaves out.
 AUTHORITY_FIELDS = (*AUTHORITY_KEYS, DRAG_KEY)
+#: Entry key naming the part of the model that holds ``accel_limit_mps2``: :data:`SHAPER`
+#: (absent or null too: the command is shaped at it) or :data:`AUTHORITY` (no shaper; the
+#: limit is the least of the authority at rest, which the chain applies through the
+#: authority, so the limiter stays out).
+LIMIT_FROM_KEY = "accel_limit_from"
+SHAPER = "shaper"
+AUTHORITY = "authority"
 
 
 def _positive_or_none(entry: dict, key: str) -> float | None:
@@ -86,7 +95,9 @@ def _positive_or_none(entry: dict, key: str) -> float | None:
 
 
 def axis_limits(entry: dict) -> tuple[float | None, float | None]:
-    """The entry's acceleration and jerk limits (m/s^2, m/s^3); None where it has none.
+    """The entry's command-shaping limits, acceleration and jerk (m/s^2, m/s^3); None where
+    it has none (an ``accel_limit_mps2`` that the entry says is its authority's,
+    :data:`LIMIT_FROM_KEY`, is not a shaper's).
 
     Raises
     ------
@@ -99,6 +110,14 @@ def axis_limits(entry: dict) -> tuple[float | None, float | None]:
             f"axis entry: linear_part must be {SMALL_SIGNAL!r} or {AFTER_LIMITER!r}, "
             f"got {entry.get('linear_part')!r}"
         )
+    source = entry.get(LIMIT_FROM_KEY)
+    if source not in (None, SHAPER, AUTHORITY):
+        raise ModelError(
+            f"axis entry: {LIMIT_FROM_KEY} must be {SHAPER!r}, {AUTHORITY!r} or null, "
+            f"got {source!r}"
+        )
+    if source == AUTHORITY:  # the authority's bound, applied by the authority: no shaper
+        return None, None
     accel, jerk = out
     return accel, (jerk if accel is not None else None)
 

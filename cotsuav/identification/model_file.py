@@ -15,6 +15,7 @@ import control as ct
 
 from ..errors import ModelError
 from ..fileio import read_json, write_json
+from .hammerstein import AUTHORITY, AUTHORITY_KEYS, LIMIT_FROM_KEY, SHAPER
 
 REQUIRED_AXIS_KEYS = ("gain", "time_constant_s", "num", "den")
 #: The keys of an entry that bound the vehicle's acceleration (m/s^2): the command shaping's
@@ -35,19 +36,40 @@ def accel_bound(entry: dict) -> float | None:
 
 
 def bound_fields(entry: dict) -> dict:
-    """The entry's ``accel_bound_mps2`` (:func:`accel_bound`) and ``accel_bound_from``, the
-    part that sets it: ``"shaper"`` (``accel_limit_mps2``) or ``"authority"``. One number to
-    hold against an autopilot's acceleration setting (``WPNAV_ACCEL``, ``MPC_ACC_HOR``),
-    whichever part the data put the bound in: behind ArduCopter's GUIDED shaping the steps
-    can prefer a first order whose own rate is bounded (a symmetric authority) to one behind
-    a shaper, for the same bound (``WPNAV_ACCEL=150``, 4 kg in 4 m/s of wind: +-1.52 m/s^2,
-    the shaper found 1.50)."""
-    bound = accel_bound(entry)
+    """The entry's acceleration limit fields, filled in from whichever part holds the limit.
+
+    ``accel_limit_mps2`` is the axis's acceleration limit (m/s^2), the number to hold against
+    an autopilot's acceleration setting (``WPNAV_ACCEL``, ``MPC_ACC_HOR``), and
+    ``accel_limit_from`` (:data:`~.hammerstein.LIMIT_FROM_KEY`) names the part of the model
+    it is in: ``"shaper"``, the command shaping's limit, or, where no shaper is found,
+    ``"authority"``, the least of the vehicle's own authority at rest (its interval with it).
+    Behind ArduCopter's GUIDED shaping the steps can prefer a first order whose own rate is
+    bounded to one behind a shaper, for the same bound (``WPNAV_ACCEL=150``, 4 kg in 4 m/s
+    of wind: +-1.52 m/s^2, the shaper found 1.50): the limit is then the authority's, and the
+    simulation applies it there only. ``accel_bound_mps2`` is the least acceleration either
+    way (:func:`accel_bound`) and ``accel_bound_from`` the part that sets it (the authority
+    where it is below a shaper's limit).
+    """
+    from_authority = entry.get(LIMIT_FROM_KEY) == AUTHORITY
+    shaper = None if from_authority else entry.get("accel_limit_mps2")
+    bound = accel_bound({**entry, "accel_limit_mps2": shaper})
     if bound is None:
-        return {"accel_bound_mps2": None, "accel_bound_from": None}
-    shaper = entry.get("accel_limit_mps2")
-    source = "shaper" if shaper is not None and float(shaper) == bound else "authority"
-    return {"accel_bound_mps2": bound, "accel_bound_from": source}
+        return {LIMIT_FROM_KEY: None, "accel_bound_mps2": None, "accel_bound_from": None}
+    by_shaper = shaper is not None and float(shaper) == bound
+    out = {
+        LIMIT_FROM_KEY: SHAPER if shaper is not None else AUTHORITY,
+        "accel_bound_mps2": bound,
+        "accel_bound_from": SHAPER if by_shaper else AUTHORITY,
+    }
+    if shaper is None:  # the authority's least side is the axis's limit, interval with it
+        side = min(
+            (k for k in AUTHORITY_KEYS if entry.get(k) is not None),
+            key=lambda k: float(entry[k]),
+        )
+        ci = (entry.get("ci95") or {}).get(side)
+        out["accel_limit_mps2"] = bound
+        out["accel_limit_ci95"] = None if ci is None else [float(c) for c in ci]
+    return out
 
 
 def top_speed(entry: dict) -> float | None:
@@ -154,8 +176,13 @@ class AxisModel:
         Velocity over command (m/s per m/s), delay not included.
     delay_s : float
         Dead time on the command (s).
-    accel_limit_mps2, jerk_limit_mps3 : float or None
-        The command shaping's limits in vehicle-velocity units (None: none identified).
+    accel_limit_mps2 : float or None
+        The axis's acceleration limit (m/s^2; None: none identified): the command
+        shaping's, or with no shaper the least of the authority at rest (``accel_limit_from``).
+    jerk_limit_mps3 : float or None
+        The command shaping's jerk limit (m/s^3; None: none identified).
+    accel_limit_from : str or None
+        ``"shaper"`` or ``"authority"``: the part of the model that holds the limit.
     authority_up_mps2, authority_down_mps2 : float or None
         The vehicle's own acceleration authority at rest, velocity rising and falling (m/s^2;
         None: none identified).
@@ -171,6 +198,7 @@ class AxisModel:
     authority_up_mps2: float | None = None
     authority_down_mps2: float | None = None
     authority_drag_per_s: float | None = None
+    accel_limit_from: str | None = None
 
 
 def load_axes(path: str | os.PathLike[str]) -> dict[str, AxisModel]:
@@ -186,6 +214,8 @@ def load_axes(path: str | os.PathLike[str]) -> dict[str, AxisModel]:
             authority_up_mps2=entry.get("authority_up_mps2"),
             authority_down_mps2=entry.get("authority_down_mps2"),
             authority_drag_per_s=entry.get("authority_drag_per_s"),
+            accel_limit_from=entry.get(LIMIT_FROM_KEY)
+            or (SHAPER if entry.get("accel_limit_mps2") is not None else None),
         )
         for axis, entry in model["axes"].items()
     }

@@ -16,7 +16,7 @@ from jinja2 import Environment, PackageLoader, StrictUndefined, select_autoescap
 
 from ..errors import ConfigError
 from ..fileio import write_atomic
-from .tables import authority_cell, shape_cell
+from .tables import accel_cell, authority_cell, shape_cell
 
 IDENTIFICATION_FIGURES = (
     "spectral_analysis.png",
@@ -114,6 +114,7 @@ def render(ctx: dict) -> str:
         undefined=StrictUndefined,
     )
     env.globals["fmt"] = _fmt
+    env.globals["accel_cell"] = accel_cell
     env.globals["authority_cell"] = authority_cell
     env.globals["shape_cell"] = shape_cell
     return env.get_template("report.html.j2").render(**ctx)

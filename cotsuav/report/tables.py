@@ -53,9 +53,15 @@ def shape_cell(e: dict) -> str:
 
 
 def accel_cell(e: dict) -> str:
-    """The shaper's acceleration limit with its interval; where the vehicle's authority sets
-    the axis's bound instead (``accel_bound_from``), that bound, named."""
+    """The axis's acceleration limit with its interval, ``(authority)`` where it is the
+    vehicle's own authority's (no shaper, ``accel_limit_from``); where a shaper's limit is
+    above the authority (``accel_bound_from``), the authority's bound beside it."""
     cell = with_ci(e, "accel_limit_mps2", ".2f")
+    ci = e.get("accel_limit_ci95")
+    if e.get("accel_limit_mps2") is not None and ci and "[" not in cell:
+        cell += f" [{ci[0]:.2f}, {ci[1]:.2f}]"
+    if e.get("accel_limit_from") == "authority":
+        return f"{cell} (authority)"
     if e.get("accel_bound_from") == "authority":
         cell = f"{cell}; {e['accel_bound_mps2']:.2f} (authority)"
     return cell

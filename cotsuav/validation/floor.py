@@ -25,7 +25,14 @@ from scipy.optimize import least_squares
 from ..dataset import Run, step_levels
 from ..identification.entry import FIELDS, fit_params, linear_entry, named
 from ..identification.fit import MAX_DELAY_S, Fit, bounds, pack, unpack
-from ..identification.hammerstein import AUTHORITY_FIELDS, DRAG_KEY, simulate_runs
+from ..identification.hammerstein import (
+    AUTHORITY,
+    AUTHORITY_FIELDS,
+    DRAG_KEY,
+    LIMIT_FROM_KEY,
+    simulate_runs,
+)
+from ..identification.model_file import bound_fields
 from .mapd import NEAR_ZERO_FRACTION, step_mapd, step_responses
 
 #: Ranges (m/s^2, m/s^3, 1/s) the limits and the authority's drag are fitted in.
@@ -48,7 +55,7 @@ class _Chain:
         else:  # a hand-made linear part: its gain and dead time only
             x = np.array([np.log(float(entry["gain"])), float(entry.get("delay_s") or 0.0)])
             lo, hi = [-np.inf, 0.0], [np.inf, MAX_DELAY_S]
-        keys = ("accel_limit_mps2", "jerk_limit_mps3", *AUTHORITY_FIELDS)
+        keys = (*_shaper_keys(entry), *AUTHORITY_FIELDS)
         self.limits = [k for k in keys if entry.get(k)]
         ranges = {"jerk_limit_mps3": JERK_RANGE, DRAG_KEY: DRAG_RANGE}
         for key in self.limits:
@@ -75,7 +82,16 @@ class _Chain:
             )
         for key, v in zip(self.limits, x[n:], strict=True):
             out[key] = float(np.exp(v))
+        if out.get(LIMIT_FROM_KEY) == AUTHORITY:  # the limit follows the authority fitted
+            out.update(bound_fields(out))
         return out
+
+
+def _shaper_keys(entry: dict) -> tuple[str, ...]:
+    """The entry's keys of a command shaper (none where its limit is its authority's)."""
+    if entry.get(LIMIT_FROM_KEY) == AUTHORITY:
+        return ()
+    return ("accel_limit_mps2", "jerk_limit_mps3")
 
 
 def _simulated(entry: dict, run: Run) -> tuple[np.ndarray, tuple[int, float, float]]:

@@ -31,8 +31,11 @@ import pandas as pd
 from ..dataset import START_WINDOW_S, Run, iter_runs, step_levels  # noqa: F401 (documented here)
 from ..errors import DataError, ModelError
 from ..identification.hammerstein import (
+    AUTHORITY,
     AUTHORITY_FIELDS,
     DRAG_KEY,
+    LIMIT_FROM_KEY,
+    SHAPER,
     axis_authority,
     axis_drag,
     axis_limits,
@@ -159,6 +162,11 @@ def validate(
     axes = {}
     for a, g in table.groupby("axis"):
         accel, jerk = axis_limits(entries[str(a)]) if limits else (None, None)
+        source = entries[str(a)].get(LIMIT_FROM_KEY) if limits else None
+        if source == AUTHORITY:  # simulated through the authority, not as a shaper
+            accel = float(entries[str(a)]["accel_limit_mps2"])
+        elif accel is not None:
+            source = SHAPER  # (a file from before accel_limit_from: a shaper's)
         up, down = axis_authority(entries[str(a)]) if limits else (None, None)
         drag = axis_drag(entries[str(a)]) if limits else None
         axes[str(a)] = {
@@ -168,6 +176,7 @@ def validate(
             "mean_nrmse_fit_pct": float(g["nrmse_fit_pct"].mean()),
             "runs": int(len(g)),
             "accel_limit_mps2": accel,
+            LIMIT_FROM_KEY: source,
             "jerk_limit_mps3": jerk,
             "authority_up_mps2": up,
             "authority_down_mps2": down,
@@ -195,5 +204,5 @@ def validate(
 
 def _linear(entry: dict) -> dict:
     """The entry without its limits and authority (what ``limits=False`` simulates)."""
-    drop = ("accel_limit_mps2", "jerk_limit_mps3", *AUTHORITY_FIELDS)
+    drop = ("accel_limit_mps2", "jerk_limit_mps3", LIMIT_FROM_KEY, *AUTHORITY_FIELDS)
     return {k: v for k, v in entry.items() if k not in drop}
