@@ -84,3 +84,38 @@ def test_the_option_overrides_the_autopilots_braking():
     assert parse_vehicle_name("mavlink:tcp:127.0.0.1:5760?fence_brake_mps2=none")[1] == {
         "fence_brake_mps2": None
     }
+
+
+@pytest.mark.parametrize(
+    ("config", "limits"),
+    [
+        # ArduCopter: WPNAV_ACCEL each way horizontally, WPNAV_ACCEL_Z vertically (cm/s^2)
+        (dict(param_values={"WPNAV_ACCEL": 300.0, "WPNAV_ACCEL_Z": 120.0}), (3.0, 3.0, 1.2)),
+        # PX4: MPC_ACC_HOR, and the least of MPC_ACC_UP_MAX / MPC_ACC_DOWN_MAX (m/s^2)
+        (
+            dict(
+                autopilot="px4",
+                param_values={"MPC_ACC_HOR": 4.0, "MPC_ACC_UP_MAX": 3.0, "MPC_ACC_DOWN_MAX": 2.0},
+            ),
+            (4.0, 4.0, 2.0),
+        ),
+        # one parameter unanswered: no limits reported (the model's then stand)
+        (dict(param_values={"WPNAV_ACCEL": 300.0}), None),
+    ],
+)
+def test_an_autopilot_over_mavlink_reports_its_configured_limits_to_the_stages(config, limits):
+    # mavlink:URL (a real autopilot) reports them as a launched SITL does: the flight's
+    # braking surface and time-optimal bound follow the autopilot as configured now.
+    from cotsuav.stages.flight import accel_limits
+
+    with peer(**config) as sim:
+        v = MavlinkVehicle(sim.url, **FAST)
+        try:
+            v.reset()
+            got = v.accel_limits_mps2
+            assert got == (None if limits is None else pytest.approx(limits))
+            model = {"axes": {a: {"accel_limit_mps2": 9.0} for a in "xyz"}}
+            expected = (9.0, 9.0, 9.0) if limits is None else limits
+            assert accel_limits(model, v) == pytest.approx(expected)
+        finally:
+            v.close()

@@ -351,9 +351,9 @@ class SitlVehicle(OptionLimits, Vehicle):
     @property
     def accel_limits_mps2(self) -> tuple[float, float, float] | None:
         """The autopilot's configured acceleration limits (m/s^2) per ENU axis, read back
-        from it (:meth:`MavlinkVehicle.configured_accel_mps2`); None before launch or if
+        from it (:attr:`MavlinkVehicle.accel_limits_mps2`); None before launch or if
         unreadable."""
-        return None if self.vehicle is None else self.vehicle.configured_accel_mps2()
+        return None if self.vehicle is None else self.vehicle.accel_limits_mps2
 
 
 class PX4SIHVehicle(SitlVehicle):

@@ -42,8 +42,8 @@ def read_brake(link: object, flavour: Flavour, where: str) -> float | None:
         return flavour.accel_scale * float(value)
     brake = flavour.default_brake_mps2
     warnings.warn(
-        f"{where}: {name} not read back ({value!r}); the fence guard counts on {brake:g} m/s^2 "
-        "of braking",
+        f"{where}: {name} not read back ({value!r}); its velocity commands are taken to brake "
+        f"at {brake:g} m/s^2 (the autopilot's default)",
         stacklevel=3,
     )
     return brake

@@ -102,10 +102,12 @@ class MavlinkVehicle(OptionLimits, Vehicle):
             raise
 
     # -- public interface -----------------------------------------------------------
-    def configured_accel_mps2(self) -> tuple[float, float, float] | None:
+    @property
+    def accel_limits_mps2(self) -> tuple[float, float, float] | None:
         """The autopilot's configured acceleration limits (m/s^2) per ENU axis, read back from
         it (:func:`~.autopilot_limits.read_accel_limits`); None where it has none or one is
-        not answered (asked again next time)."""
+        not answered (asked again next time). The flight's braking surface and time-optimal
+        bound follow them: the autopilot as configured now, not as the model found it."""
         if self._accel_limits is None and self.flavour is not None:
             self._accel_limits = read_accel_limits(self.link, self.flavour)
         return self._accel_limits
