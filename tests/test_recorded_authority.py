@@ -281,6 +281,9 @@ def test_px4_sih_x_overshoots_behind_its_tilt_a_lead_pair_behind_the_authority(m
     assert e["structure"] == "first_order_dipole", e["step_error"]
     ratio = e["dipole_zero_s"] / e["dipole_pole_s"]
     assert 1.1 < ratio <= by_steps.LEAD_RATIO_MAX  # a lead pair: the step overshoots
+    # its first moment, tau + b - a, is below zero: the rise's fast tau stands for it
+    assert e["fast_time_constant_s"] + e["dipole_pole_s"] < e["dipole_zero_s"]
+    assert e["time_constant_s"] == e["fast_time_constant_s"] > 0.3
     assert e["authority_up_mps2"] is not None and e["authority_down_mps2"] is not None
     assert e["accel_limit_from"] == "authority" and e["accel_bound_from"] == "authority"
     assert v["mean_mapd_pct"] <= 4.5 and v["max_mapd_pct"] <= 5.0

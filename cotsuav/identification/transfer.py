@@ -14,11 +14,15 @@ def tracking_stable(p: dict[str, float]) -> bool:
 
 def equivalent_time_constant(structure: str, p: dict[str, float]) -> float:
     """The first-order time constant with the same first moment (mean delay of the impulse
-    response): ``tau``, ``2 zeta / wn``, or ``tau + b - a`` for the dipole."""
+    response): ``tau``, ``2 zeta / wn``, or ``tau + b - a`` for the dipole.
+
+    A lead pair (``a > b``) overshoots: its first moment is shorter than its rise, down to
+    below zero, so it is the fast ``tau`` instead (what the rise shows; the time-optimal bound
+    and the tables read it)."""
     if structure == "first_order":
         return p["tau"]
     if structure == "first_order_dipole":
-        return max(p["tau"] + p["slow"] - p["zero"], 1e-3)
+        return max(p["tau"] + p["slow"] - p["zero"], p["tau"])
     if structure == "second_order_zero":
         return max(2 * p["zeta"] / p["wn"] - p["zero"], 1e-3)
     if structure == "tracking_loop":  # the loop tracks with no mean lag: its reference's
