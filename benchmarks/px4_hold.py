@@ -27,7 +27,7 @@ import numpy as np
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
-from cotsuav.vehicles.launcher import PX4SIH  # noqa: E402
+from cotsuav.vehicles.px4_launcher import PX4SIH  # noqa: E402
 
 #: Recorded time before the hold is counted (s): take-off and climb.
 CLIMB_S = 30.0

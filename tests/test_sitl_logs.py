@@ -248,3 +248,22 @@ def test_px4_log_trajectory_setpoint_runs_pulse_and_sine(px4_log, tmp_path):
     assert 0.0 < series.t[series.flying][0] and not series.flying[-1]  # landed at the end
     t_cut = _truncated_note(path, tmp_path, ".ulg")
     assert series.t[series.flying][0] < t_cut < series.t[series.flying][-1]
+
+
+@needs_px4
+def test_px4_sih_holds_its_height_estimate_on_its_range_finder(px4_log):
+    # PX4SIHVehicle.DEFAULT_PARAMS: on its GPS (1.78 m of vertical accuracy reported, 0.1 m
+    # of error) the EKF's height drifted 0.7-2.3 m from SIH's truth over a campaign, and the
+    # range finder caught floor breaches; on the range finder it stays within 0.35 m.
+    from pyulog import ULog
+
+    topics = ["vehicle_local_position", "vehicle_local_position_groundtruth"]
+    ulog = ULog(str(px4_log.path), topics)
+    changed = {name: value for _, name, value in ulog.changed_parameters}
+    assert changed.get("EKF2_HGT_REF") == 2 and changed.get("EKF2_RNG_CTRL") == 2, changed
+    est, truth = (ulog.get_dataset(name).data for name in topics)
+    height = -np.interp(est["timestamp"], truth["timestamp"], truth["z"])
+    airborne = height > 0.5
+    error = -est["z"][airborne] - height[airborne]
+    print(f"PX4 SIH height estimate - truth: {error.min():+.2f} .. {error.max():+.2f} m")
+    assert airborne.sum() > 100 and np.abs(error).max() < 0.5

@@ -17,9 +17,10 @@ ArduCopter, ``COTSUAV_PX4_BINARY`` for PX4), else ``arducopter`` / ``px4`` on ``
   --serial1 none: --serial2 none:``; MAVLink on TCP 127.0.0.1:5760+10N (it waits for that
   client before its clock starts). ``mass_kg`` writes ``frame.json`` into the scratch
   directory and flies ``--model quad:frame.json`` (relative: an absolute path panics).
-* :class:`PX4SIH`: ``px4 -d -w SCRATCH -i N ROMFS`` (``ROMFS`` = ``binary/../etc``) with
-  ``PX4_SIM_MODEL=sihsim_quadx PX4_SIMULATOR=sihsim``; real time only; its offboard link sends
-  to UDP 14540+N, where cotsuav listens (``udpin:127.0.0.1:14540+N``).
+* :class:`~.px4_launcher.PX4SIH`: ``px4 -d -w SCRATCH -i N ROMFS`` (``ROMFS`` =
+  ``binary/../etc``) with ``PX4_SIM_MODEL=sihsim_quadx PX4_SIMULATOR=sihsim`` (and
+  ``PX4_PARAM_<NAME>``); real time; its offboard link sends to UDP 14540+N, where cotsuav
+  listens (``udpin:127.0.0.1:14540+N``).
 """
 
 from __future__ import annotations
@@ -27,7 +28,6 @@ from __future__ import annotations
 import atexit
 import json
 import os
-import re
 import shutil
 import signal
 import subprocess
@@ -347,87 +347,6 @@ class ArduCopterSITL(SitlProcess):
     def logs(self) -> list[Path]:
         """Its onboard DataFlash logs (``logs/*.BIN``)."""
         return sorted(self.workdir.glob("logs/*.BIN")) if self.workdir else []
-
-
-class PX4SIH(SitlProcess):
-    """PX4 SITL with its built-in simulator SIH (quadrotor ``sihsim_quadx``), real time.
-
-    Parameters
-    ----------
-    binary, instance, workdir, stop_timeout_s
-        See :class:`SitlProcess`; the binary is looked up in ``$COTSUAV_PX4_BINARY``, then
-        ``px4`` on PATH. Its ROMFS is ``binary/../etc``.
-    """
-
-    name = "PX4 SIH"
-    env_var = "COTSUAV_PX4_BINARY"
-    default_binary = "px4"
-
-    def __init__(
-        self,
-        binary: str | os.PathLike[str] | None = None,
-        instance: int = 0,
-        workdir: str | os.PathLike[str] | None = None,
-        stop_timeout_s: float = 5.0,
-    ) -> None:
-        super().__init__(binary, instance, workdir, stop_timeout_s)
-        self.romfs = self.binary.parent.parent / "etc"
-        if not (self.romfs / "init.d-posix").is_dir():
-            raise ConfigError(
-                f"{self.romfs}: PX4 ROMFS not found beside the binary (expected bin/../etc)"
-            )
-
-    @property
-    def port(self) -> int:
-        """The UDP port its offboard link sends to (14540 + N)."""
-        return 14540 + self.instance
-
-    @property
-    def url(self) -> str:
-        return f"udpin:127.0.0.1:{self.port}"
-
-    def _environment(self) -> dict[str, str]:
-        return {**os.environ, "PX4_SIM_MODEL": "sihsim_quadx", "PX4_SIMULATOR": "sihsim"}
-
-    def _prepare(self, workdir: Path) -> None:
-        """PX4's start-up script runs its modules through ``px4-NAME`` links beside the
-        binary (on its PATH). A copy that turned those links into plain files gets a
-        ``bin/`` of fresh links in the scratch directory, and PX4 is started from there."""
-        bindir = self.binary.parent
-        probe = bindir / "px4-param"
-        self._exe = self.binary
-        if probe.is_symlink() or (probe.is_file() and os.access(probe, os.X_OK)):
-            return
-        listing = bindir / "commands.txt"
-        names = (
-            listing.read_text().split()
-            if listing.is_file()
-            else [p.name for p in bindir.glob("px4-*") if p.name != "px4-alias.sh"]
-        )
-        shim = workdir / "bin"
-        shim.mkdir()
-        (shim / "px4").symlink_to(self.binary)
-        for name in names:
-            if re.fullmatch(r"px4-[A-Za-z0-9_]+", name):
-                (shim / name).symlink_to(self.binary)
-        if (bindir / "px4-alias.sh").is_file():
-            (shim / "px4-alias.sh").symlink_to(bindir / "px4-alias.sh")
-        self._exe = shim / "px4"
-
-    def _command(self) -> list[str]:
-        return [
-            str(self._exe),
-            "-d",
-            "-w",
-            str(self.workdir),
-            "-i",
-            str(self.instance),
-            str(self.romfs),
-        ]
-
-    def logs(self) -> list[Path]:
-        """Its onboard ULog files (``log/**/*.ulg``)."""
-        return sorted(self.workdir.glob("log/**/*.ulg")) if self.workdir else []
 
 
 def _start_reaper(

@@ -45,9 +45,10 @@ import numpy as np
 from ..errors import ConfigError, VehicleError
 from ..wind import dryden_parameters
 from .base import State, Vehicle
-from .launcher import PX4SIH, ArduCopterSITL, SitlProcess
+from .launcher import ArduCopterSITL, SitlProcess
 from .mavlink.options import MavlinkOptions, OptionLimits
 from .mavlink.vehicle import MavlinkVehicle
+from .px4_launcher import PX4SIH
 from .sitl_names import coerce_sitl_options, parse_sitl_name
 
 #: Longest wait for the simulator to accept the MAVLink connection (s).
@@ -380,6 +381,12 @@ class PX4SIHVehicle(SitlVehicle):
     #: wanders by 0.1-0.6 m (``benchmarks/px4_hold.py``), so "at rest at the start point"
     #: within the default 0.3 m could take longer than its 60 s, or never come.
     DEFAULT_OPTIONS: dict[str, object] = {"settle_tolerance_m": 0.6}
+    #: Autopilot parameters set at boot unless given: the height estimate on SIH's range finder
+    #: (flat ground, 0.1 m off the truth to 100 m) rather than its GPS, which reports 1.78 m
+    #: of vertical accuracy (its error is 0.1 m), so the EKF dead-reckons the height for
+    #: minutes: up to 1.7-2.3 m high in the z steps, two floor breaches in six random tunes,
+    #: and 0.15 m/s rms on the vertical velocity (0.10 on the range finder).
+    DEFAULT_PARAMS: dict[str, float] = {"EKF2_HGT_REF": 2, "EKF2_RNG_CTRL": 2}
 
     def __init__(
         self,
@@ -405,7 +412,9 @@ class PX4SIHVehicle(SitlVehicle):
         )
 
     def _make_process(self, binary, defaults, speedup, instance) -> SitlProcess:
-        return PX4SIH(binary=binary, instance=instance)
+        # Every parameter at boot too: the estimator's are read only then (PX4SIH).
+        boot = {**self.DEFAULT_PARAMS, **self.params}
+        return PX4SIH(binary=binary, instance=instance, boot_params=boot)
 
     def _check_turbulence(self, turbulence: float) -> None:
         if turbulence > 0:
