@@ -164,7 +164,7 @@ def validate(
         accel, jerk = axis_limits(entries[str(a)]) if limits else (None, None)
         source = entries[str(a)].get(LIMIT_FROM_KEY) if limits else None
         if source == AUTHORITY:  # simulated through the authority, not as a shaper
-            accel = float(entries[str(a)]["accel_limit_mps2"])
+            accel = entries[str(a)].get("accel_limit_mps2")
         elif accel is not None:
             source = SHAPER  # (a file from before accel_limit_from: a shaper's)
         up, down = axis_authority(entries[str(a)]) if limits else (None, None)
