@@ -170,7 +170,7 @@ def test_a_reversal_scores_what_a_step_of_its_height_would():
 
 
 def test_a_later_step_starts_where_the_response_is_not_where_it_was():
-    from cotsuav.validation.mapd import _levels_at
+    from cotsuav.mapd import _levels_at
     from cotsuav.validation.validate import validate_runs
 
     # A 0.6 s pulse on a 0.4 s lag: at the release the response is still rising. Its level

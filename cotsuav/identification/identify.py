@@ -54,6 +54,7 @@ from .limits import estimate_limits
 from .lti import LTIThresholds, lti_check, lti_gate
 from .model_file import bound_fields
 from .paper import fit_axis_paper
+from .shaper_check import shaper_set_aside
 from .sharing import compare_xy
 from .slow_pair import step_gate
 from .transfer import denominator, numerator, time_constants
@@ -265,6 +266,9 @@ class ModelIdentifier:
         # authority does not have)
         again = self.limits and not self._authority.get(name)
         final = self._limits(df, name, self._to_bootstrap[name][0]) if again else None
+        if final is not None:  # (pooled x and y: one entry, the steps of both)
+            steps = [r for r in self._runs(df) if r.axis in name.split("+") and r.kind == "step"]
+            final.update(shaper_set_aside({**axes[name.split("+")[0]], **final}, steps) or {})
         bs = self._bootstrap(name)  # once per group: x and y share one when pooled
         for axis in name.split("+"):
             if final is not None:

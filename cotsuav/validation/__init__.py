@@ -1,7 +1,7 @@
 """Model validation on step runs: MAPD (the paper's measure) and NRMSE fit."""
 
+from ..mapd import NEAR_ZERO_FRACTION, mapd, nrmse_fit
 from .floor import run_floor
-from .mapd import NEAR_ZERO_FRACTION, mapd, nrmse_fit
 from .validate import axis_entry, simulate, validate, validate_runs
 
 __all__ = [

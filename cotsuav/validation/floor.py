@@ -33,7 +33,7 @@ from ..identification.hammerstein import (
     simulate_runs,
 )
 from ..identification.model_file import bound_fields
-from .mapd import NEAR_ZERO_FRACTION, step_mapd, step_responses
+from ..mapd import NEAR_ZERO_FRACTION, step_mapd, step_responses
 
 #: Ranges (m/s^2, m/s^3, 1/s) the limits and the authority's drag are fitted in.
 ACCEL_RANGE = (0.05, 50.0)

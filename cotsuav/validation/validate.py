@@ -41,8 +41,8 @@ from ..identification.hammerstein import (
     axis_limits,
     simulate_runs,
 )
+from ..mapd import NEAR_ZERO_FRACTION, mapd, nrmse_fit, step_mapd
 from .floor import run_floor
-from .mapd import NEAR_ZERO_FRACTION, mapd, nrmse_fit, step_mapd
 
 Model = Mapping[str, dict | ct.TransferFunction]
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..dataset import START_WINDOW_S, Run, step_changes
+from .dataset import START_WINDOW_S, Run, step_changes
 
 NEAR_ZERO_FRACTION = 0.1
 

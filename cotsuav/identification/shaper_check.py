@@ -1,0 +1,59 @@
+"""A shaper the steps do better without is set aside.
+
+The limits' fit (:mod:`.limits`) scores its candidates by the steps' squared error, which can
+pin an acceleration limit no step reaches where the onsets are merely rounded: PX4 SIH at a
+stiff z tune (seed 2726, 1.15 kg) took a "shaper" of 10.1 m/s^2 and 74 m/s^3 above every
+step's peak (5.4-6.9 m/s^2) at 0.0126 against 0.0124 without it, and its steps validated at
+5.3 / 9.6 % MAPD with it, 3.6 / 5.2 % without. So the final entry's steps are scored the way
+``validate`` scores them, with its shaper and without (the rest of the entry as it is), and
+the shaper is set aside where its mean MAPD without is below :data:`SHAPER_MAPD_GAIN` of it
+with. On every ArduCopter recording on hand a shaper that is there costs the steps 4-50 x
+their MAPD when left out.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..dataset import Run, step_levels
+from ..mapd import NEAR_ZERO_FRACTION, step_mapd
+from .hammerstein import simulate_runs
+
+#: The shaper is set aside where the steps' mean MAPD without it is below this fraction of
+#: their mean MAPD with it.
+SHAPER_MAPD_GAIN = 0.8
+#: The entry's fields of a shaper.
+SHAPER_KEYS = ("accel_limit_mps2", "jerk_limit_mps3")
+
+
+def steps_mean_mapd(entry: dict, runs: list[Run]) -> float:
+    """Mean MAPD (%) of the step runs under the entry, each from its measured start level (as
+    ``validate`` scores them)."""
+    levels = [step_levels(r, float(entry["gain"])) for r in runs]
+    sims = simulate_runs(entry, [(r.t, r.cmd, lv[2]) for r, lv in zip(runs, levels, strict=True)])
+    scores = [
+        step_mapd(r, s, lv, NEAR_ZERO_FRACTION)[0]
+        for r, s, lv in zip(runs, sims, levels, strict=True)
+    ]
+    return float(np.mean(scores))
+
+
+def shaper_set_aside(entry: dict, runs: list[Run]) -> dict | None:
+    """The entry's limit fields with its shaper set aside, where the steps do better without it
+    (module docstring); None where it has no shaper, no step runs, or keeps it."""
+    if entry.get("accel_limit_mps2") is None or not runs:
+        return None
+    without = {k: v for k, v in entry.items() if k not in SHAPER_KEYS}
+    with_mapd, without_mapd = steps_mean_mapd(entry, runs), steps_mean_mapd(without, runs)
+    if not without_mapd < SHAPER_MAPD_GAIN * with_mapd:
+        return None
+    found = float(entry["accel_limit_mps2"])
+    evidence = dict(entry.get("limits_evidence") or {})
+    evidence["shaper_found_mps2"] = found
+    evidence["note"] = (
+        f"a shaper of {found:.3g} m/s^2 was found, but the steps' mean MAPD is "
+        f"{with_mapd:.2f} % with it and {without_mapd:.2f} % without"
+    )
+    cleared = dict.fromkeys(k for k in entry if k.startswith(("accel_limit", "jerk_limit")))
+    seen = evidence.get("max_accel_seen_mps2")
+    return {**cleared, "accel_limit_lower_bound_mps2": seen, "limits_evidence": evidence}
