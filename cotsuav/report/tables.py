@@ -56,10 +56,9 @@ def accel_cell(e: dict) -> str:
     """The axis's acceleration limit with its interval, ``(authority)`` where it is the
     vehicle's own authority's (no shaper, ``accel_limit_from``); where a shaper's limit is
     above the authority (``accel_bound_from``), the authority's bound beside it."""
-    cell = with_ci(e, "accel_limit_mps2", ".2f")
-    ci = e.get("accel_limit_ci95")
-    if e.get("accel_limit_mps2") is not None and ci and "[" not in cell:
-        cell += f" [{ci[0]:.2f}, {ci[1]:.2f}]"
+    # the limits' interval stands beside them (accel_limit_ci95), not in ci95
+    ci95 = {"accel_limit_mps2": e.get("accel_limit_ci95"), **(e.get("ci95") or {})}
+    cell = with_ci({**e, "ci95": ci95}, "accel_limit_mps2", ".2f")
     if e.get("accel_limit_from") == "authority":
         return f"{cell} (authority)"
     if e.get("accel_bound_from") == "authority":
