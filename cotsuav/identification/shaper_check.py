@@ -15,9 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..dataset import Run, step_levels
-from ..mapd import NEAR_ZERO_FRACTION, step_mapd
-from .hammerstein import simulate_runs
+from ..dataset import Run
+from .step_score import steps_mapd
 
 #: The shaper is set aside where the steps' mean MAPD without it is below this fraction of
 #: their mean MAPD with it.
@@ -29,13 +28,7 @@ SHAPER_KEYS = ("accel_limit_mps2", "jerk_limit_mps3")
 def steps_mean_mapd(entry: dict, runs: list[Run]) -> float:
     """Mean MAPD (%) of the step runs under the entry, each from its measured start level (as
     ``validate`` scores them)."""
-    levels = [step_levels(r, float(entry["gain"])) for r in runs]
-    sims = simulate_runs(entry, [(r.t, r.cmd, lv[2]) for r, lv in zip(runs, levels, strict=True)])
-    scores = [
-        step_mapd(r, s, lv, NEAR_ZERO_FRACTION)[0]
-        for r, s, lv in zip(runs, sims, levels, strict=True)
-    ]
-    return float(np.mean(scores))
+    return float(np.mean([score for score, _ in steps_mapd(entry, runs)]))
 
 
 def shaper_set_aside(entry: dict, runs: list[Run]) -> dict | None:

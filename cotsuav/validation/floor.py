@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..dataset import Run, step_levels
+from ..dataset import Run
 from ..identification.entry import FIELDS, fit_params, linear_entry, named
 from ..identification.fit import MAX_DELAY_S, Fit, bounds, pack, unpack
 from ..identification.hammerstein import (
@@ -30,10 +30,10 @@ from ..identification.hammerstein import (
     AUTHORITY_FIELDS,
     DRAG_KEY,
     LIMIT_FROM_KEY,
-    simulate_runs,
 )
 from ..identification.model_file import bound_fields
-from ..mapd import NEAR_ZERO_FRACTION, step_mapd, step_responses
+from ..identification.step_score import simulate_steps, steps_mapd
+from ..mapd import NEAR_ZERO_FRACTION, step_responses
 
 #: Ranges (m/s^2, m/s^3, 1/s) the limits and the authority's drag are fitted in.
 ACCEL_RANGE = (0.05, 50.0)
@@ -94,14 +94,8 @@ def _shaper_keys(entry: dict) -> tuple[str, ...]:
     return ("accel_limit_mps2", "jerk_limit_mps3")
 
 
-def _simulated(entry: dict, run: Run) -> tuple[np.ndarray, tuple[int, float, float]]:
-    """The entry's response to the run's command, and the run's step levels under it."""
-    levels = step_levels(run, float(entry["gain"]))
-    return simulate_runs(entry, [(run.t, run.cmd, levels[2])])[0], levels
-
-
 def _run_mapd(entry: dict, run: Run, near_zero: float) -> float:
-    return step_mapd(run, *_simulated(entry, run), near_zero)[0]
+    return steps_mapd(entry, [run], near_zero)[0][0]
 
 
 def run_floor(entry: dict, run: Run, near_zero: float = NEAR_ZERO_FRACTION) -> dict:
@@ -122,7 +116,7 @@ def run_floor(entry: dict, run: Run, near_zero: float = NEAR_ZERO_FRACTION) -> d
 
     def residual(u: np.ndarray) -> np.ndarray:
         # every step from its own start level, as the MAPD takes it, per unit of the run's step
-        steps = step_responses(run, *_simulated(chain.of(u + shift), run))
+        steps = step_responses(run, *simulate_steps(chain.of(u + shift), [run])[0])
         return np.concatenate([(s - e) / run.amplitude for e, s, _ in steps])
 
     res = least_squares(

@@ -41,6 +41,7 @@ from ..identification.hammerstein import (
     axis_limits,
     simulate_runs,
 )
+from ..identification.step_score import simulate_steps
 from ..mapd import NEAR_ZERO_FRACTION, mapd, nrmse_fit, step_mapd
 from .floor import run_floor
 
@@ -71,15 +72,9 @@ def validate_runs(
 ) -> list[dict]:
     """MAPD and NRMSE fit of step runs of one axis; each row's ``sim`` holds the simulated
     velocity (m/s) on the run's measured start level (what is compared)."""
-    gain = float(entry["gain"])
-    levels = [step_levels(r, gain) for r in runs]
-    sims = simulate_runs(
-        entry if limits else _linear(entry),
-        [(r.t, r.cmd, lv[2]) for r, lv in zip(runs, levels, strict=True)],
-        limits=limits,
-    )
+    simulated = simulate_steps(entry if limits else _linear(entry), runs, limits)
     rows = []
-    for run, (onset, exp_start, sim_start), sim in zip(runs, levels, sims, strict=True):
+    for run, (sim, (onset, exp_start, sim_start)) in zip(runs, simulated, strict=True):
         exp_rel, sim_rel = run.vel - exp_start, sim - sim_start
         score, kept = step_mapd(run, sim, (onset, exp_start, sim_start), near_zero)
         rows.append(
