@@ -1,7 +1,9 @@
 """Import the onboard logs of real flights: ArduCopter SITL (instance 9) and PX4 SIH
 (instance 0), each flown once per module by the project's own vehicle (its launcher starts
-and stops the simulator by pid), on one axis (x, East): a pulse, a step from rest, a step from
-a non-zero velocity, its release, and a sine. Skipped, with the reason, without a binary."""
+and stops the simulator by pid), on x (East): a pulse, a step from rest, a step from a non-zero
+velocity, its release, and a sine; then a climbing pulse on z (Up), whose sign each log keeps
+in its own frame (ArduCopter's GUIP is North-East-Up, its PSC North-East-Down). Skipped, with
+the reason, without a binary."""
 
 from __future__ import annotations
 
@@ -25,7 +27,10 @@ PULSE, STEP0, STEP1, SINE_A, SINE_W = 1.0, 0.6, 1.4, 0.8, 1.2
 #: (start s, end s, command) on x, ENU m/s; the sine from SINE_AT for 2.2 periods.
 LEVELS = ((1.0, 4.0, PULSE), (7.0, 11.0, STEP0), (11.0, 14.0, STEP1))
 SINE_AT = 17.0
-END_S = SINE_AT + 2.2 * 2 * np.pi / SINE_W + 1.0
+SINE_END_S = SINE_AT + 2.2 * 2 * np.pi / SINE_W
+#: The climbing pulse on z (m/s, ENU up), from 1 s after the sine, 2.5 s long: 2 m of climb.
+Z_PULSE, Z_AT, Z_HOLD_S = 0.8, SINE_END_S + 1.0, 2.5
+END_S = Z_AT + Z_HOLD_S + 2.0
 
 
 #: A short flight: low (2 m), 1 s of rest before the schedule, 0.5 s of hold before landing.
@@ -33,13 +38,18 @@ QUICK = {"altitude_m": 2.0, "settle_s": 1.0, "hold_before_land_s": 0.5}
 
 
 def command(t: float) -> float:
-    """The flown schedule (see module docstring)."""
+    """The flown schedule on x (see module docstring)."""
     for t0, t1, v in LEVELS:
         if t0 <= t < t1:
             return v
-    if SINE_AT <= t < END_S - 1.0:
+    if SINE_AT <= t < SINE_END_S:
         return SINE_A * float(np.sin(SINE_W * (t - SINE_AT)))
     return 0.0
+
+
+def command_z(t: float) -> float:
+    """The flown schedule on z: the climbing pulse."""
+    return Z_PULSE if Z_AT <= t < Z_AT + Z_HOLD_S else 0.0
 
 
 class Flight(NamedTuple):
@@ -87,7 +97,7 @@ def _fly_once(name: str, folder: Path) -> tuple[Flight, float]:
         t0 = state.t
         while (tk := state.t - t0) <= END_S:
             sent.append((tk, command(tk)))
-            v.command(np.array([sent[-1][1], 0.0, 0.0]))
+            v.command(np.array([sent[-1][1], 0.0, command_z(tk)]))
             state = v.step()
     logs = sorted(folder.iterdir())
     assert len(logs) == 1, logs
@@ -131,7 +141,8 @@ def _check_runs(
     velocity within ``vel_tol`` of it over its last second (East: ENU x)."""
     want = {f"x-pulse-{PULSE:g}", f"x-step-{STEP0:g}", f"x-step-{STEP1:g}-to-0"}
     assert set(runs) >= want, (sorted(runs), notes)
-    assert {r.axis for r in runs.values()} == {"x"}, runs.keys()  # no landing setpoint run
+    assert {r.axis for r in runs.values()} == {"x", "z"}, runs.keys()  # no landing setpoint run
+    _z_pulse(runs, vel_tol)
     pulse = runs[f"x-pulse-{PULSE:g}"]
     assert pulse.amplitude == pytest.approx(PULSE)
     on = np.flatnonzero(pulse.cmd == PULSE)  # the setpoint as sent: no shaping
@@ -157,6 +168,18 @@ def _check_runs(
     assert sine.t[-1] >= 2 * 2 * np.pi / sine.omega  # two whole periods
     plateau = (pulse.t > pulse.t[on[-1]] - 1.0) & (pulse.t <= pulse.t[on[-1]])
     assert np.mean(pulse.vel[plateau]) == pytest.approx(PULSE, abs=vel_tol)
+
+
+def _z_pulse(runs: dict, vel_tol: float) -> None:
+    """The climbing pulse: commanded and measured up (ENU +z), its velocity within
+    ``vel_tol`` of it over its last second (GUIP's z was read as down once: the command
+    climbed where the vehicle did, and a full campaign's z validated at 189 % MAPD)."""
+    (pulse,) = [r for k, r in runs.items() if k.startswith("z-")]
+    assert pulse.kind == "step" and pulse.amplitude == pytest.approx(Z_PULSE)
+    on = np.flatnonzero(pulse.cmd != 0.0)
+    assert np.all(pulse.cmd[on] == pytest.approx(Z_PULSE))
+    plateau = (pulse.t > pulse.t[on[-1]] - 1.0) & (pulse.t <= pulse.t[on[-1]])
+    assert np.mean(pulse.vel[plateau]) == pytest.approx(Z_PULSE, abs=vel_tol)
 
 
 def _step_from_moving(runs: dict) -> None:
@@ -234,7 +257,7 @@ def test_px4_log_trajectory_setpoint_runs_pulse_and_sine(px4_log, tmp_path):
     print(f"PX4 flight {wall:.0f} s wall, {path.stat().st_size / 1e6:.1f} MB log")
     assert any("command from trajectory_setpoint" in n for n in result.notes)
     imported = {r.run.rsplit("-", 1)[0]: r for r in iter_runs(result.frame)}
-    assert {r.axis for r in imported.values()} == {"x"}  # no landing setpoint run
+    assert {r.axis for r in imported.values()} == {"x", "z"}  # no landing setpoint run
     assert any(k.startswith("x-sine-") for k in imported), result.notes
     # PX4 SIH runs in real time and wobbles on a loaded machine (a step may not settle in the
     # dataset checks' sense): the runs found are checked before those checks.

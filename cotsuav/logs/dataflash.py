@@ -1,8 +1,9 @@
 """ArduPilot DataFlash (``.bin``) via pymavlink's DFReader: GUIP, PSCN/PSCE/PSCD, SystemID.
 
 * **GUIP** (ArduCopter 4.1 and later): one row per guided setpoint as the autopilot accepted
-  it, ``vX vY vZ`` (NED, m/s): the command, held from row to row (zero-order hold) and zero
-  after the vehicle leaves GUIDED (a ``MODE`` record).
+  it, ``vX vY vZ`` (m/s) in ArduCopter's own frame, North-East-*Up* (a climb of 1.25 m/s
+  logs ``vZ`` +1.25 where PSCD logs ``VD`` -1.25): the command, turned to NED, held from row
+  to row (zero-order hold) and zero after the vehicle leaves GUIDED (a ``MODE`` record).
 * **PSCN / PSCE / PSCD** (position controller, NED, m/s): ``VN/VE/VD``, the measured
   velocity, whose time stamps (~10 Hz in ArduCopter outside SystemID) are the time base.
   ``DVN/DVE/DVD`` is the desired velocity *after* the autopilot's jerk-limited shaping: the
@@ -100,10 +101,11 @@ def read_dataflash(path: str | Path, command: str = "desired") -> list[FlightSer
 
 
 def _guided_command(msgs: dict, t: np.ndarray, name: str) -> np.ndarray:
-    """GUIP's velocity held from row to row, zero from each change out of GUIDED."""
+    """GUIP's velocity (NED) held from row to row, zero from each change out of GUIDED."""
     rows = msgs["GUIP"]
     t_cmd = _column(rows, "TimeUS", name) / 1e6
-    v = np.column_stack([_column(rows, f, name) for f in ("vX", "vY", "vZ")])
+    # GUIP is North-East-Up (ArduCopter's guided targets are kept so): z turned to NED's down
+    v = np.column_stack([_column(rows, f, name) for f in ("vX", "vY", "vZ")]) * [1.0, 1.0, -1.0]
     leave = [m.TimeUS / 1e6 for m in msgs["MODE"] if int(m.Mode) not in GUIDED_MODES]
     if leave:
         t_cmd = np.concatenate([t_cmd, leave])
