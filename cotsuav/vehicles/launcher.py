@@ -224,7 +224,10 @@ class SitlProcess:
         return code
 
     def copy_logs(self, folder: str | os.PathLike[str]) -> list[Path]:
-        """Copy the onboard logs into ``folder`` (created if needed); the copies' paths."""
+        """Copy the onboard logs into ``folder`` (created if needed); the copies' paths. A
+        log never replaces one already there (:func:`free_name`): every ArduCopter SITL
+        flight's first log is ``00000001.BIN``, and a second ``acquire`` into one folder
+        used to overwrite the first flight's."""
         found = self.logs()
         if not found:
             return []
@@ -232,7 +235,7 @@ class SitlProcess:
         dest.mkdir(parents=True, exist_ok=True)
         copies = []
         for src in found:
-            target = dest / src.name
+            target = free_name(dest / src.name)
             shutil.copy2(src, target)
             copies.append(target)
         return copies
@@ -347,6 +350,17 @@ class ArduCopterSITL(SitlProcess):
     def logs(self) -> list[Path]:
         """Its onboard DataFlash logs (``logs/*.BIN``)."""
         return sorted(self.workdir.glob("logs/*.BIN")) if self.workdir else []
+
+
+def free_name(path: Path) -> Path:
+    """``path``, or where a file is there already the first free ``stem-N.suffix`` (N = 2,
+    3, ...)."""
+    n = 2
+    out = path
+    while out.exists():
+        out = path.with_name(f"{path.stem}-{n}{path.suffix}")
+        n += 1
+    return out
 
 
 def _start_reaper(
