@@ -225,6 +225,33 @@ class Campaign:
             **common,
         )
 
+    def within_speeds(self, horizontal: float, up: float, down: float) -> Campaign:
+        """This campaign with every command within an autopilot's speed limits (m/s,
+        horizontal, climb and descent; positive): each group of amplitudes (x/y sines, x/y
+        steps, z sines, z steps) that has one above its limit scaled so that its largest is
+        at it, and the z reversal's climb and descent each cut to its limit; an axis not
+        flown is left as it is, and so is the campaign where nothing is above.
+
+        Beyond its limits an autopilot does not fly the command asked: PX4 clips it, and
+        ArduCopter's GUIDED raises its z acceleration and jerk limits by twice the ratio of
+        its shaped velocity to the limit, so that the limiter the model holds is not the one
+        flown. An out-and-back step goes to ``+h`` and ``-h``, and z's sines swing both
+        ways: both are bounded by the lower of climb and descent.
+        """
+        changes = {}
+        if {"x", "y"} & set(self.axes):
+            changes["sine_amplitudes_xy"] = _within(self.sine_amplitudes_xy, horizontal)
+            changes["step_heights_xy"] = _within(self.step_heights_xy, horizontal)
+        if "z" in self.axes:
+            z_both = min(up, down)
+            z_steps = z_both if self.step_out_and_back else up
+            changes["sine_amplitudes_z"] = _within(self.sine_amplitudes_z, z_both)
+            changes["step_heights_z"] = _within(self.step_heights_z, z_steps)
+            if self.step_reversal_z is not None:
+                climb, descent = self.step_reversal_z
+                changes["step_reversal_z"] = (min(climb, up), min(descent, down))
+        return replace(self, **changes)
+
     def flight_time_s(self) -> float:
         """Sum of the run durations (s of vehicle time), without the returns and rests."""
         return float(sum(e.duration_s for e in self.experiments()))
@@ -318,3 +345,11 @@ class Campaign:
         start = np.array([0.0, 0.0, self.start_height_m])
         start[e.axis_index] -= 0.5 * e.travel_m()
         return replace(e, start_m=tuple(float(v) for v in start.round(2)))
+
+
+def _within(amplitudes: tuple[float, ...], limit: float) -> tuple[float, ...]:
+    """``amplitudes`` scaled so that the largest is ``limit`` where it is above it (to mm/s)."""
+    top = max(amplitudes, default=0.0)
+    if top <= limit:
+        return amplitudes
+    return tuple(round(a * limit / top, 3) for a in amplitudes)

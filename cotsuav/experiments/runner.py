@@ -182,6 +182,42 @@ def _check_speed_limits(vehicle: Vehicle, experiments: Sequence[Experiment]) -> 
             )
 
 
+def _within_autopilot_speeds(vehicle: Vehicle, campaign: Campaign, tell: Note) -> Campaign:
+    """``campaign`` within the speed limits the vehicle's autopilot is configured with
+    (``autopilot_speeds_mps``, read back; :meth:`~.campaign.Campaign.within_speeds`), with a
+    note of what changed; as it is where the vehicle reports none."""
+    speeds = getattr(vehicle, "autopilot_speeds_mps", None)
+    if speeds is None:
+        return campaign
+    fitted = campaign.within_speeds(*speeds)
+    changed = [
+        f"{label} {_listed(getattr(fitted, name))} m/s (asked {_listed(getattr(campaign, name))})"
+        for name, label in SPEED_FIELDS
+        if getattr(fitted, name) != getattr(campaign, name)
+    ]
+    if changed:
+        xy, up, down = speeds
+        tell(
+            f"the autopilot's speed limits (horizontal {xy:g}, climb {up:g}, descent {down:g} "
+            f"m/s) bound the campaign: {'; '.join(changed)}"
+        )
+    return fitted
+
+
+#: The campaign's fields an autopilot's speed limits can change, as a note names them.
+SPEED_FIELDS = (
+    ("sine_amplitudes_xy", "x/y sines"),
+    ("step_heights_xy", "x/y steps"),
+    ("sine_amplitudes_z", "z sines"),
+    ("step_heights_z", "z steps"),
+    ("step_reversal_z", "z reversal up/down"),
+)
+
+
+def _listed(values: Sequence[float] | None) -> str:
+    return "none" if values is None else ", ".join(f"{v:g}" for v in values)
+
+
 def _check_fence(vehicle: Vehicle, experiments: Sequence[Experiment]) -> None:
     """Refuse, before anything flies, a campaign whose start points or nominal travel
     (:meth:`~.campaign.Experiment.travel_m`, from the start along the axis) leave the
@@ -244,7 +280,7 @@ def acquire(
             return runs_to_frame(fly_batch(v, experiments, progress))
     if keeps_session(vehicle):
         runs = _fly_session(
-            vehicle, seed, vehicle_options, experiments, progress, on_run, note, retries
+            vehicle, seed, vehicle_options, campaign, progress, on_run, note, retries
         )
         return runs_to_frame(runs)
     seeds = [None if seed is None else seed + i for i in range(len(experiments))]
@@ -271,21 +307,24 @@ def _fly_session(
     vehicle: str,
     seed: int | None,
     options: dict,
-    experiments: Sequence[Experiment],
+    campaign: Campaign,
     progress: Progress | None,
     on_run: RunStart | None = None,
     note: Note | None = None,
     retries: int = RETRIES,
 ) -> list[Run]:
     """Fly every experiment on one vehicle, one after the other, each checked and flown
-    again when refused (see :func:`acquire`)."""
+    again when refused (see :func:`acquire`); the campaign within the autopilot's speed
+    limits first (:func:`_within_autopilot_speeds`)."""
     tell = note or _warn
     runs = []
     left_out = []
-    total = len(experiments)
     with make_vehicle(vehicle, n=1, seed=seed, **options) as v:
-        _check_speed_limits(v, experiments)
+        for check in (_check_speed_limits, _check_fence):  # before anything is launched
+            check(v, campaign.experiments())
+        experiments = _within_autopilot_speeds(v, campaign, tell).experiments()
         _check_fence(v, experiments)
+        total = len(experiments)
         for i, e in enumerate(experiments):
 
             def sub(k: int, n: int, i: int = i) -> None:

@@ -350,6 +350,17 @@ class SitlVehicle(OptionLimits, Vehicle):
             self._apply_wind()
 
     @property
+    def autopilot_speeds_mps(self) -> tuple[float, float, float] | None:
+        """The autopilot's configured speed limits (m/s: horizontal, climb, descent), read back
+        from it (:attr:`MavlinkVehicle.autopilot_speeds_mps`). The simulator is launched for
+        them if it is not yet: a campaign is fitted to them before its first run."""
+        if self._closed:
+            raise VehicleError(f"{self.kind}: vehicle is closed")
+        if self.vehicle is None:
+            self._launch()
+        return self._guard(lambda: self._mav().autopilot_speeds_mps)
+
+    @property
     def accel_limits_mps2(self) -> tuple[float, float, float] | None:
         """The autopilot's configured acceleration limits (m/s^2) per ENU axis, read back
         from it (:attr:`MavlinkVehicle.accel_limits_mps2`); None before launch or if

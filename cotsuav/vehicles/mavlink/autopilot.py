@@ -56,6 +56,13 @@ class Flavour:
     #: The braking (m/s^2) counted on where the shaping's parameter cannot be read: the
     #: autopilot's own default (ArduCopter's ``WPNAV_ACCEL`` 250 cm/s^2).
     default_brake_mps2: float | None = None
+    #: Its speed-limit parameters (horizontal, climb, descent) and their scale to m/s. PX4
+    #: clips an OFFBOARD velocity setpoint to them; ArduCopter's GUIDED does not, but where
+    #: its shaped velocity passes the climb or descent limit it raises its z acceleration
+    #: and jerk limits by twice the ratio (a z campaign past ``WPNAV_SPEED_DN`` 1 m/s
+    #: validated at 12.6 / 16.3 % MAPD, its limit read 1.51 for 1.0 m/s^2).
+    speed_params: tuple[str, str, str] | None = None
+    speed_scale: float = 1.0
 
     def set_mode_params(self, mode: str) -> tuple[float, float, float]:
         """DO_SET_MODE parameters 1-3 for ``mode``."""
@@ -88,6 +95,8 @@ ARDUPILOT = Flavour(
     accel_scale=0.01,
     shapes_velocity=True,
     default_brake_mps2=2.5,
+    speed_params=("WPNAV_SPEED", "WPNAV_SPEED_UP", "WPNAV_SPEED_DN"),  # cm/s
+    speed_scale=0.01,
 )
 PX4 = Flavour(
     "px4",
@@ -99,6 +108,7 @@ PX4 = Flavour(
     stream_before_switch=True,
     commands_by_echo=True,
     accel_params=(("MPC_ACC_HOR",), ("MPC_ACC_HOR",), ("MPC_ACC_UP_MAX", "MPC_ACC_DOWN_MAX")),
+    speed_params=("MPC_XY_VEL_MAX", "MPC_Z_VEL_MAX_UP", "MPC_Z_VEL_MAX_DN"),
 )
 
 

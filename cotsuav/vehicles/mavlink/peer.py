@@ -40,7 +40,7 @@ from collections import deque
 import numpy as np
 
 from ..builtin import BuiltinVehicle
-from .peer_config import HOLD_SWING_PERIOD_S, PeerConfig, Received
+from .peer_config import DEFAULT_SPEEDS, HOLD_SWING_PERIOD_S, PeerConfig, Received
 from .wire import AUTOPILOT_ARDUPILOT, AUTOPILOT_PX4, mav, mavutil
 
 _ACCEPTED, _DENIED, _UNSUPPORTED, _FAILED = 0, 2, 3, 4
@@ -267,6 +267,7 @@ class SimulatedAutopilot:
             lim = self.cfg.params.rate_limit_mps2
             accel = 10.0 if lim is None else float(lim[0])
             values = {"MPC_ACC_HOR": accel} if self.px4 else {"WPNAV_ACCEL": 100.0 * accel}
+            values.update(DEFAULT_SPEEDS["px4" if self.px4 else "ardupilot"])
         if name in values:  # REAL32: the same on the wire for ArduPilot and PX4
             real32 = mav.MAV_PARAM_TYPE_REAL32
             msg = self.conn.mav.param_value_encode(name.encode(), values[name], real32, 1, 0)

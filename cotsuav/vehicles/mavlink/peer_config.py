@@ -17,6 +17,12 @@ AUTOPILOT_PARAMS = replace(
     rate_limit_mps2=(2.5, 2.5, 1.0),
     jerk_limit_mps3=(5.0, 5.0, 5.0),
 )
+#: The speed limits an autopilot ships with (ArduCopter: cm/s; PX4: m/s), as the peer
+#: answers them by default.
+DEFAULT_SPEEDS = {
+    "ardupilot": {"WPNAV_SPEED": 1000.0, "WPNAV_SPEED_UP": 250.0, "WPNAV_SPEED_DN": 150.0},
+    "px4": {"MPC_XY_VEL_MAX": 12.0, "MPC_Z_VEL_MAX_UP": 3.0, "MPC_Z_VEL_MAX_DN": 1.5},
+}
 #: Period of the position hold's swing (``PeerConfig.hold_swing_mps``, s).
 HOLD_SWING_PERIOD_S = 6.0
 
@@ -67,7 +73,8 @@ class PeerConfig:
     setpoint_timeout_s: float | None = None  # default: ArduPilot 3 s, PX4 1 s
     #: Parameters it answers PARAM_REQUEST_READ for (others go unanswered, as an unknown
     #: name does); None: its command shaping's acceleration, ArduPilot's ``WPNAV_ACCEL``
-    #: (cm/s^2) or PX4's ``MPC_ACC_HOR`` (m/s^2), 10 m/s^2 where it shapes none.
+    #: (cm/s^2) or PX4's ``MPC_ACC_HOR`` (m/s^2), 10 m/s^2 where it shapes none, and the
+    #: autopilot's default speed limits (:data:`DEFAULT_SPEEDS`).
     param_values: dict[str, float] | None = None
     #: Commands (MAV_CMD ids) whose first COMMAND_ACK is lost on the way back: the sender
     #: resends, and the autopilot sees the command twice.

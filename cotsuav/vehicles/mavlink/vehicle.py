@@ -27,7 +27,7 @@ import numpy as np
 from ...errors import SafetyStop, VehicleError
 from ..base import State, Vehicle, as_batch
 from .autopilot import Flavour, flavour_of, is_armed
-from .autopilot_limits import read_accel_limits, read_brake
+from .autopilot_limits import AutopilotLimits
 from .fence import Fence
 from .frames import enu_to_ned, ned_to_enu
 from .link import Link
@@ -47,7 +47,7 @@ TAKEOFF_RISE_WAIT_S = 3.0
 RANGE_HZ = 10.0
 
 
-class MavlinkVehicle(OptionLimits, Vehicle):
+class MavlinkVehicle(AutopilotLimits, OptionLimits, Vehicle):
     """An ArduPilot or PX4 multirotor over MAVLink 2 (see module docstring).
 
     Parameters
@@ -77,8 +77,6 @@ class MavlinkVehicle(OptionLimits, Vehicle):
         self._stopped: str | None = None
         self._closed = False
         self._echo_answer: int | None = None  # the autopilot's answer to the echo request
-        self._autopilot_brake: tuple[float | None] | None = None  # (value,): read once
-        self._accel_limits: tuple[float, float, float] | None = None
         self._sent_stamps_warned = False
         self.link = Link(
             url,
@@ -102,29 +100,6 @@ class MavlinkVehicle(OptionLimits, Vehicle):
             raise
 
     # -- public interface -----------------------------------------------------------
-    @property
-    def accel_limits_mps2(self) -> tuple[float, float, float] | None:
-        """The autopilot's configured acceleration limits (m/s^2) per ENU axis, read back from
-        it (:func:`~.autopilot_limits.read_accel_limits`); None where it has none or one is
-        not answered (asked again next time). The flight's braking surface and time-optimal
-        bound follow them: the autopilot as configured now, not as the model found it."""
-        if self._accel_limits is None and self.flavour is not None:
-            self._accel_limits = read_accel_limits(self.link, self.flavour)
-        return self._accel_limits
-
-    @property
-    def autopilot_brake_mps2(self) -> float | None:
-        """The acceleration (m/s^2) the autopilot's command mode shapes every velocity change
-        with (ArduCopter's ``WPNAV_ACCEL``; :func:`~.autopilot_limits.read_brake`), read back
-        at the first :meth:`reset`, before the run clock starts; None where the command mode
-        shapes nothing (PX4)."""
-        return self._read_autopilot_brake()
-
-    def _read_autopilot_brake(self) -> float | None:
-        if self._autopilot_brake is None and self.flavour is not None:
-            self._autopilot_brake = (read_brake(self.link, self.flavour, f"mavlink:{self.url}"),)
-        return None if self._autopilot_brake is None else self._autopilot_brake[0]
-
     def reset(self, position: np.ndarray | None = None) -> State:
         """Take off if needed, fly to ``position`` (ENU from the start point, m; default
         ``(0, 0, altitude_m)``) on position setpoints, rest there for ``settle_s`` (on the
