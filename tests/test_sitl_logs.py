@@ -2,8 +2,9 @@
 (instance 0), each flown once per module by the project's own vehicle (its launcher starts
 and stops the simulator by pid), on x (East): a pulse, a step from rest, a step from a non-zero
 velocity, its release, and a sine; then a climbing pulse on z (Up), whose sign each log keeps
-in its own frame (ArduCopter's GUIP is North-East-Up, its PSC North-East-Down). Skipped, with
-the reason, without a binary."""
+in its own frame (ArduCopter's GUIP is North-East-Up, its PSC North-East-Down); then a step on
+x that ends in a position hold, as every campaign run does (a hold reads as a zero command in
+both logs, and is none). Skipped, with the reason, without a binary."""
 
 from __future__ import annotations
 
@@ -30,7 +31,10 @@ SINE_AT = 17.0
 SINE_END_S = SINE_AT + 2.2 * 2 * np.pi / SINE_W
 #: The climbing pulse on z (m/s, ENU up), from 1 s after the sine, 2.5 s long: 2 m of climb.
 Z_PULSE, Z_AT, Z_HOLD_S = 0.8, SINE_END_S + 1.0, 2.5
-END_S = Z_AT + Z_HOLD_S + 2.0
+#: The x step into a position hold (m/s), from 1.5 s after the z pulse, 2 s long; the hold
+#: then lasts HOLD_S (s of vehicle time).
+HELD_STEP, HELD_AT, HELD_FOR_S, HOLD_S = 1.2, Z_AT + Z_HOLD_S + 1.5, 2.0, 3.0
+END_S = HELD_AT + HELD_FOR_S
 
 
 #: A short flight: low (2 m), 1 s of rest before the schedule, 0.5 s of hold before landing.
@@ -44,7 +48,7 @@ def command(t: float) -> float:
             return v
     if SINE_AT <= t < SINE_END_S:
         return SINE_A * float(np.sin(SINE_W * (t - SINE_AT)))
-    return 0.0
+    return HELD_STEP if HELD_AT <= t else 0.0
 
 
 def command_z(t: float) -> float:
@@ -99,6 +103,9 @@ def _fly_once(name: str, folder: Path) -> tuple[Flight, float]:
             sent.append((tk, command(tk)))
             v.command(np.array([sent[-1][1], 0.0, command_z(tk)]))
             state = v.step()
+        v.hold()  # where it is, as a campaign's runner does after every run
+        while v.read().t - t0 < END_S + HOLD_S:
+            time.sleep(0.02)
     logs = sorted(folder.iterdir())
     assert len(logs) == 1, logs
     t, cmd = np.array(sent).T
@@ -143,6 +150,7 @@ def _check_runs(
     assert set(runs) >= want, (sorted(runs), notes)
     assert {r.axis for r in runs.values()} == {"x", "z"}, runs.keys()  # no landing setpoint run
     _z_pulse(runs, vel_tol)
+    _held_step(runs)
     pulse = runs[f"x-pulse-{PULSE:g}"]
     assert pulse.amplitude == pytest.approx(PULSE)
     on = np.flatnonzero(pulse.cmd == PULSE)  # the setpoint as sent: no shaping
@@ -180,6 +188,14 @@ def _z_pulse(runs: dict, vel_tol: float) -> None:
     assert np.all(pulse.cmd[on] == pytest.approx(Z_PULSE))
     plateau = (pulse.t > pulse.t[on[-1]] - 1.0) & (pulse.t <= pulse.t[on[-1]])
     assert np.mean(pulse.vel[plateau]) == pytest.approx(Z_PULSE, abs=vel_tol)
+
+
+def _held_step(runs: dict) -> None:
+    """The step into the hold ends where the velocity command does: no step back to zero."""
+    step = runs[f"x-step-{HELD_STEP:g}"]
+    assert step.cmd[-1] == pytest.approx(HELD_STEP)
+    assert step.t[-1] - step.t[np.argmax(step.cmd > 0)] <= HELD_FOR_S + 0.25
+    assert not any(k.startswith(f"x-step-{HELD_STEP:g}-to") for k in runs), sorted(runs)
 
 
 def _step_from_moving(runs: dict) -> None:

@@ -3,7 +3,9 @@
 * **GUIP** (ArduCopter 4.1 and later): one row per guided setpoint as the autopilot accepted
   it, ``vX vY vZ`` (m/s) in ArduCopter's own frame, North-East-*Up* (a climb of 1.25 m/s
   logs ``vZ`` +1.25 where PSCD logs ``VD`` -1.25): the command, turned to NED, held from row
-  to row (zero-order hold) and zero after the vehicle leaves GUIDED (a ``MODE`` record).
+  to row (zero-order hold) and zero after the vehicle leaves GUIDED (a ``MODE`` record). It
+  is a velocity command only where its ``Type`` is one (:data:`GUIDED_VELOCITY`): a
+  position target reads zero but is no command (``FlightSeries.commanded``).
 * **PSCN / PSCE / PSCD** (position controller, NED, m/s): ``VN/VE/VD``, the measured
   velocity, whose time stamps (~10 Hz in ArduCopter outside SystemID) are the time base.
   ``DVN/DVE/DVD`` is the desired velocity *after* the autopilot's jerk-limited shaping: the
@@ -34,6 +36,9 @@ PSC = ("PSCN", "PSCE", "PSCD")
 COMMANDS = ("desired", "target")
 #: ArduCopter's GUIDED and GUIDED_NOGPS mode numbers (``MODE.Mode``).
 GUIDED_MODES = (4, 20)
+#: ``GUIP.Type`` of a velocity setpoint (ArduCopter's guided sub-mode VelAccel; 2 is a
+#: position target, which our campaigns hold between runs).
+GUIDED_VELOCITY = 4
 #: Old layouts the import does not read (ArduCopter 3.x NTUN, 4.0 PSC).
 OLD_LAYOUTS = ("NTUN", "PSC")
 
@@ -65,8 +70,9 @@ def read_dataflash(path: str | Path, command: str = "desired") -> list[FlightSer
         cmd_ned[:, i] = nearest(tm, _column(msgs[m], f"{prefix}{'NED'[i]}", name), t)
         vel_ned[:, i] = nearest(tm, _column(msgs[m], f"V{'NED'[i]}", name), t)
     notes = _log_notes(name, log, t)
+    given = None
     if command == "desired" and msgs["GUIP"]:
-        cmd_ned = _guided_command(msgs, t, name)
+        cmd_ned, given = _guided_command(msgs, t, name)
         rate = _rate(_column(msgs["GUIP"], "TimeUS", name) / 1e6)
         notes.append(
             f"ArduPilot: command GUIP vX/vY/vZ (each accepted guided setpoint, ~{rate:.0f} Hz), "
@@ -94,25 +100,28 @@ def read_dataflash(path: str | Path, command: str = "desired") -> list[FlightSer
         f"sine gets 8 samples a period up to {2 * math.pi * rate / 8:.1f} rad/s only"
     )
     flying = flying_mask(log.events, t)
-    out = [make_series(name, t, cmd, vel, f"{name} (PSC*)", notes, flying)]
+    out = [make_series(name, t, cmd, vel, f"{name} (PSC*)", notes, flying, given)]
     for t0, t1, axis_code in sid:
         out.append(sid_series(name, msgs, t, vel_ned, t0, t1, axis_code))
     return out
 
 
-def _guided_command(msgs: dict, t: np.ndarray, name: str) -> np.ndarray:
-    """GUIP's velocity (NED) held from row to row, zero from each change out of GUIDED."""
+def _guided_command(msgs: dict, t: np.ndarray, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """GUIP's velocity (NED) held from row to row, zero from each change out of GUIDED; and
+    where it is a velocity command (a ``VelAccel`` row in force, in GUIDED)."""
     rows = msgs["GUIP"]
     t_cmd = _column(rows, "TimeUS", name) / 1e6
     # GUIP is North-East-Up (ArduCopter's guided targets are kept so): z turned to NED's down
     v = np.column_stack([_column(rows, f, name) for f in ("vX", "vY", "vZ")]) * [1.0, 1.0, -1.0]
+    given = _column(rows, "Type", name) == GUIDED_VELOCITY
     leave = [m.TimeUS / 1e6 for m in msgs["MODE"] if int(m.Mode) not in GUIDED_MODES]
     if leave:
         t_cmd = np.concatenate([t_cmd, leave])
         v = np.vstack([v, np.zeros((len(leave), 3))])
+        given = np.concatenate([given, np.zeros(len(leave), bool)])
         order = np.argsort(t_cmd, kind="stable")
-        t_cmd, v = t_cmd[order], v[order]
-    return hold_onto(t_cmd, v, t)
+        t_cmd, v, given = t_cmd[order], v[order], given[order]
+    return hold_onto(t_cmd, v, t), hold_onto(t_cmd, given[:, None].astype(float), t)[:, 0] > 0
 
 
 def _log_notes(name: str, log: DataFlashLog, t: np.ndarray) -> list[str]:

@@ -7,7 +7,9 @@ Rules (SI units, the thresholds are module constants). Only armed, airborne stre
   1 % or 1 mm/s), or at rest (``|cmd| <= QUIET_MPS``);
 * a **step** is a jump from one level to the next (within ``JUMP_S``): from rest, or from a
   non-zero velocity ``v0`` to ``v1`` (amplitude ``|v1 - v0|``); its run starts up to
-  ``PRE_STEP_S`` before the jump and ends with the new level (at most ``MAX_LEVEL_S``);
+  ``PRE_STEP_S`` before the jump and ends with the new level (at most ``MAX_LEVEL_S``), or
+  where the velocity command ends (``FlightSeries.commanded``: a position hold reads as a
+  zero command but is none, so no step or pulse ends in one);
 * a **pulse** is a step from rest and its release back to rest (``0 -> A -> 0``): one run,
   amplitude ``|A|``, ending up to the release plateau's length after the release; one that the
   dataset checks refuse is cut at its release instead (a plain step);
@@ -63,7 +65,8 @@ def segment(series: FlightSeries, first: int = 0) -> tuple[list[Run], list[str]]
 
 
 def _part(s: FlightSeries, a: int, b: int) -> FlightSeries:
-    return FlightSeries(s.t[a:b], s.cmd[a:b], s.vel[a:b], s.source, [], None)
+    given = None if s.commanded is None else s.commanded[a:b]
+    return FlightSeries(s.t[a:b], s.cmd[a:b], s.vel[a:b], s.source, [], None, given)
 
 
 def _segment_flight(s: FlightSeries) -> tuple[Found, list[str]]:
@@ -105,7 +108,12 @@ def _steps(s: FlightSeries, axis: int, others: np.ndarray) -> tuple[Found, np.nd
     runs: Found = []
     notes: list[str] = []
     pulse_ends: set[int] = set()
+    given = np.ones(len(t), bool) if s.commanded is None else s.commanded
     for i, (a1, b1, v1) in enumerate(levels):
+        if not given[a1]:  # into a hold (or another mode): no command, no step
+            continue
+        # a level that runs on into a hold ends where the command does
+        b1 = a1 + int(np.argmin(given[a1:b1])) if not given[a1:b1].all() else b1
         prev = levels[i - 1] if i > 0 else None
         if prev is None or t[a1] - t[prev[1] - 1] > JUMP_S or prev[2] == v1:
             if v1 != 0.0:
@@ -121,7 +129,13 @@ def _steps(s: FlightSeries, axis: int, others: np.ndarray) -> tuple[Found, np.nd
         end = _capped(t, a1, b1, v1 == 0.0)
         nxt = levels[i + 1] if i + 1 < len(levels) else None
         run = None
-        if v0 == 0.0 and nxt is not None and nxt[2] == 0.0 and t[nxt[0]] - t[b1 - 1] <= JUMP_S:
+        if (
+            v0 == 0.0
+            and nxt is not None
+            and nxt[2] == 0.0
+            and given[nxt[0]]
+            and t[nxt[0]] - t[b1 - 1] <= JUMP_S
+        ):
             stop = int(np.searchsorted(t, t[nxt[0]] + (t[b1 - 1] - t[a1]), side="right"))
             stop = min(stop, _capped(t, nxt[0], nxt[1], True))
             run = _step_run(s, axis, k, stop, v0, v1, "pulse")

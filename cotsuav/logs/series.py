@@ -34,6 +34,11 @@ class FlightSeries:
         Facts the user should know (sample rates, fallbacks taken).
     flying : ndarray of bool, shape (N,), optional
         Samples taken armed and airborne (None: all of them); only these form runs.
+    commanded : ndarray of bool, shape (N,), optional
+        Samples under a velocity command (None: all of them). Elsewhere (a position hold,
+        another mode) ``cmd`` reads zero, but the vehicle flies no zero-velocity command
+        there: no step or pulse ends in such a stretch, though one may start from it (the
+        vehicle rests on a hold before a run).
     """
 
     t: np.ndarray
@@ -42,6 +47,7 @@ class FlightSeries:
     source: str
     notes: list[str] = field(default_factory=list)
     flying: np.ndarray | None = None
+    commanded: np.ndarray | None = None
 
     @property
     def rate_hz(self) -> float:
@@ -51,7 +57,8 @@ class FlightSeries:
 
 def hold_onto(t_cmd: np.ndarray, cmd: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Sample a command stream (times ``t_cmd``, values ``(M, k)``) at times ``t`` by
-    zero-order hold; zero before its first sample. NaN (an unused setpoint) reads as zero."""
+    zero-order hold; zero before its first sample. NaN (an unused setpoint) reads as zero
+    (:attr:`FlightSeries.commanded` says where there is none)."""
     idx = np.searchsorted(t_cmd, t, side="right") - 1
     out = np.where(idx[:, None] >= 0, cmd[np.clip(idx, 0, None)], 0.0)
     return np.where(np.isfinite(out), out, 0.0)
@@ -70,6 +77,7 @@ def make_series(
     source: str,
     notes: list[str],
     flying: np.ndarray | None = None,
+    commanded: np.ndarray | None = None,
 ) -> FlightSeries:
     """Sort by time, drop repeated stamps and non-finite measurements; check what is left."""
     t = np.asarray(t, float)
@@ -81,7 +89,8 @@ def make_series(
     if len(t) < 3:
         raise LogError(f"{name}: fewer than 3 usable velocity samples")
     fly = None if flying is None else np.asarray(flying, bool)[order][keep]
-    return FlightSeries(t, cmd, vel, source, notes, fly)
+    given = None if commanded is None else np.asarray(commanded, bool)[order][keep]
+    return FlightSeries(t, cmd, vel, source, notes, fly, given)
 
 
 def state_at(t_change: np.ndarray, value: np.ndarray, t: np.ndarray, before: bool) -> np.ndarray:

@@ -2,7 +2,8 @@
 
 * commanded: the raw setpoint topic ``trajectory_setpoint``, ``velocity[0..2]`` (PX4 1.14
   and later) or ``vx vy vz`` (PX4 1.13 and earlier) (NED, m/s; NaN where PX4 was given no
-  velocity setpoint, read as no command), held between rows (zero-order hold). Not
+  velocity setpoint, read as no command: a position hold's setpoint has none, and no step
+  ends in one, ``FlightSeries.commanded``), held between rows (zero-order hold). Not
   ``vehicle_local_position_setpoint``: that is the setpoint after PX4's own shaping;
 * measured: ``vehicle_local_position.vx/vy/vz`` (NED, m/s), whose time stamps are the time
   base;
@@ -64,10 +65,14 @@ def read_ulog(path: str | Path) -> FlightSeries:
     t_meas, vel_ned = measured
     t_cmd, cmd_ned = commanded
     cmd = hold_onto(t_cmd, ned_to_enu(cmd_ned), t_meas)
+    # a setpoint without a velocity (a position hold's: all NaN) is no velocity command
+    given = hold_onto(t_cmd, np.isfinite(cmd_ned).any(axis=1)[:, None].astype(float), t_meas)
+    commanded = given[:, 0] > 0
     nav = _fields(data, "vehicle_status", ("nav_state",))
     if nav is not None:
-        given = np.isin(nav[1][:, 0], COMMAND_NAV_STATES)
-        cmd[~state_at(nav[0], given, t_meas, before=True)] = 0.0
+        in_mode = state_at(nav[0], np.isin(nav[1][:, 0], COMMAND_NAV_STATES), t_meas, True)
+        cmd[~in_mode] = 0.0
+        commanded &= in_mode
     notes = [
         f"PX4 ULog: command from {SETPOINT} (logged at {_rate(t_cmd):.0f} Hz, held between "
         f"rows), velocity from {MEASURED[0]} at {_rate(t_meas):.0f} Hz"
@@ -82,7 +87,7 @@ def read_ulog(path: str | Path) -> FlightSeries:
     if cut:
         notes.append(cut)
     return make_series(
-        name, t_meas, cmd, ned_to_enu(vel_ned), f"{name} ({SETPOINT})", notes, flying
+        name, t_meas, cmd, ned_to_enu(vel_ned), f"{name} ({SETPOINT})", notes, flying, commanded
     )
 
 
