@@ -13,8 +13,13 @@ Rules (SI units, the thresholds are module constants). Only armed, airborne stre
 * a **pulse** is a step from rest and its release back to rest (``0 -> A -> 0``): one run,
   amplitude ``|A|``, ending up to the release plateau's length after the release; one that the
   dataset checks refuse is cut at its release instead (a plain step);
-* stretches where another axis is active too (more than 20 % of the time) are not
-  single-axis experiments and are skipped;
+* stretches where another axis moves too (more than 20 % of the time) are not single-axis
+  experiments and are skipped; another axis moves where its command exceeds a share of the
+  stretch's own size (a step's height, a sine stretch's peak; ``OTHER_AXIS_SHARE`` for the
+  other horizontal axis, ``VERTICAL_SHARE`` between z and x or y), and at least
+  ``QUIET_MPS``: smaller, it is a correction (the off-axis hold of an autopilot campaign's
+  runs, up to 0.5 m/s, 0.17 m/s typical on PX4 SIH: a whole z campaign's log lost every run
+  to the rule of ``QUIET_MPS`` alone);
 * a **sine** is a series of whole cycles between upward zero crossings (interpolated) whose
   periods agree within ``PERIOD_TOL`` and peaks within ``AMP_TOL``, at least ``MIN_PERIODS``
   of them; its frequency is refined by least squares on ``[sin, cos, 1]`` and its amplitude
@@ -40,6 +45,12 @@ MIN_STEP_S = 1.0
 PRE_STEP_S = 1.0
 JUMP_S = 2.0
 MAX_LEVEL_S = 10.0
+#: Another axis moves where its command exceeds this share of the stretch's own size: the
+#: other horizontal axis at half of it (a horizontal acceleration limit is a vector's, and a
+#: diagonal gives each axis 1/sqrt(2) of it), z beside x or y, or x or y beside z, at all of
+#: it (their limits are apart, and only a tilt of comparable size couples them).
+OTHER_AXIS_SHARE = 0.5
+VERTICAL_SHARE = 1.0
 
 Found = list[tuple[float, Run]]
 
@@ -74,13 +85,13 @@ def _segment_flight(s: FlightSeries) -> tuple[Found, list[str]]:
     found: Found = []
     notes: list[str] = []
     for axis in range(3):
-        others = np.delete(active, axis, axis=1).any(axis=1)
-        steps, used, why = _steps(s, axis, others)
+        steps, used, why = _steps(s, axis)
         found += steps
         notes += why
         engaged = _near_any(s.t, active[:, axis], GAP_S / 2)
         for i0, i1 in _intervals(engaged):
-            if others[i0:i1].mean() > 0.2:
+            size = float(np.max(np.abs(s.cmd[i0:i1, axis])))
+            if _others_move(s, axis, i0, i1, size):
                 notes.append(_multi_axis(s, axis, i0, i1))
                 continue
             for j0, j1 in _intervals(~used[i0:i1]):
@@ -91,6 +102,18 @@ def _segment_flight(s: FlightSeries) -> tuple[Found, list[str]]:
     return found, notes
 
 
+def _others_move(s: FlightSeries, axis: int, a: int, b: int, size: float) -> bool:
+    """Whether another axis moves in ``[a, b)`` for more than 20 % of it, beside a stretch of
+    ``size`` (m/s) on ``axis`` (module docstring)."""
+    share = np.where(np.arange(3) == 2, VERTICAL_SHARE, OTHER_AXIS_SHARE)
+    if axis == 2:
+        share[:] = VERTICAL_SHARE
+    floor = np.maximum(QUIET_MPS, share * size)
+    moving = np.abs(s.cmd[a:b]) > floor
+    moving[:, axis] = False
+    return bool(moving.any(axis=1).mean() > 0.2)
+
+
 def _multi_axis(s: FlightSeries, axis: int, i0: int, i1: int) -> str:
     return (
         f"t={s.t[i0]:.1f}-{s.t[i1 - 1]:.1f} s: {AXES[axis]} moves with another axis; "
@@ -98,7 +121,7 @@ def _multi_axis(s: FlightSeries, axis: int, i0: int, i1: int) -> str:
     )
 
 
-def _steps(s: FlightSeries, axis: int, others: np.ndarray) -> tuple[Found, np.ndarray, list[str]]:
+def _steps(s: FlightSeries, axis: int) -> tuple[Found, np.ndarray, list[str]]:
     """Steps and pulses on ``axis``; the samples they and the non-zero levels take."""
     t, u = s.t, s.cmd[:, axis]
     levels = _levels(t, u)
@@ -147,7 +170,7 @@ def _steps(s: FlightSeries, axis: int, others: np.ndarray) -> tuple[Found, np.nd
                 run = None
         if run is None:
             run = _step_run(s, axis, k, end, v0, v1, "step")
-        if others[k : len(run.t) + k].mean() > 0.2:
+        if _others_move(s, axis, k, k + len(run.t), abs(v1 - v0)):
             notes.append(_multi_axis(s, axis, k, k + len(run.t)))
             continue
         used[k : k + len(run.t)] = True
