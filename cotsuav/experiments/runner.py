@@ -182,6 +182,16 @@ def _check_speed_limits(vehicle: Vehicle, experiments: Sequence[Experiment]) -> 
             )
 
 
+#: The campaign's fields an autopilot's speed limits can change, as a note names them.
+SPEED_FIELDS = (
+    ("sine_amplitudes_xy", "x/y sines"),
+    ("step_heights_xy", "x/y steps"),
+    ("sine_amplitudes_z", "z sines"),
+    ("step_heights_z", "z steps"),
+    ("step_reversal_z", "z reversal up/down"),
+)
+
+
 def _within_autopilot_speeds(vehicle: Vehicle, campaign: Campaign, tell: Note) -> Campaign:
     """``campaign`` within the speed limits the vehicle's autopilot is configured with
     (``autopilot_speeds_mps``, read back; :meth:`~.campaign.Campaign.within_speeds`), with a
@@ -202,16 +212,6 @@ def _within_autopilot_speeds(vehicle: Vehicle, campaign: Campaign, tell: Note) -
             f"m/s) bound the campaign: {'; '.join(changed)}"
         )
     return fitted
-
-
-#: The campaign's fields an autopilot's speed limits can change, as a note names them.
-SPEED_FIELDS = (
-    ("sine_amplitudes_xy", "x/y sines"),
-    ("step_heights_xy", "x/y steps"),
-    ("sine_amplitudes_z", "z sines"),
-    ("step_heights_z", "z steps"),
-    ("step_reversal_z", "z reversal up/down"),
-)
 
 
 def _listed(values: Sequence[float] | None) -> str:
@@ -258,8 +258,11 @@ def acquire(
     Batched backends fly every run at once. Session backends (a real aircraft over MAVLink)
     keep one vehicle for the whole campaign: one take-off, each run started at rest from
     ``reset()`` and recorded on the vehicle's clock (:func:`fly_timed`), one landing at the
-    end (also on Ctrl-C or an error). Each session run is checked as ``identify`` would check
-    it (:func:`~cotsuav.dataset.check_run`: a hole in the telemetry of more than 5 median
+    end (also on Ctrl-C or an error); one that reports its autopilot's speed limits
+    (``autopilot_speeds_mps``) flies the campaign within them
+    (:meth:`~.campaign.Campaign.within_speeds`, with a note where that changes it). Each
+    session run is checked as ``identify`` would check it
+    (:func:`~cotsuav.dataset.check_run`: a hole in the telemetry of more than 5 median
     sample periods, a step not settled, ...); a refused run, or one whose start point the
     vehicle did not come to rest at in time (:class:`~cotsuav.errors.NotSettled`: PX4 SIH's
     position hold wanders), is flown again up to ``retries`` times, then left out (the

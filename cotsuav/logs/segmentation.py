@@ -105,9 +105,9 @@ def _segment_flight(s: FlightSeries) -> tuple[Found, list[str]]:
 def _others_move(s: FlightSeries, axis: int, a: int, b: int, size: float) -> bool:
     """Whether another axis moves in ``[a, b)`` for more than 20 % of it, beside a stretch of
     ``size`` (m/s) on ``axis`` (module docstring)."""
-    share = np.where(np.arange(3) == 2, VERTICAL_SHARE, OTHER_AXIS_SHARE)
-    if axis == 2:
-        share[:] = VERTICAL_SHARE
+    share = np.full(3, VERTICAL_SHARE)
+    if axis != 2:
+        share[:2] = OTHER_AXIS_SHARE  # the other horizontal axis
     floor = np.maximum(QUIET_MPS, share * size)
     moving = np.abs(s.cmd[a:b]) > floor
     moving[:, axis] = False
