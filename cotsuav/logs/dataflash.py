@@ -36,8 +36,9 @@ PSC = ("PSCN", "PSCE", "PSCD")
 COMMANDS = ("desired", "target")
 #: ArduCopter's GUIDED and GUIDED_NOGPS mode numbers (``MODE.Mode``).
 GUIDED_MODES = (4, 20)
-#: ``GUIP.Type`` of a velocity setpoint (ArduCopter's guided sub-mode VelAccel; 2 is a
-#: position target, which our campaigns hold between runs).
+#: ``GUIP.Type`` of a velocity setpoint: ArduCopter's guided sub-mode VelAccel, as ArduCopter
+#: 4.1 and later (the versions that log GUIP) number it; 2 is a position target (Pos), which
+#: a campaign holds between its runs (both read from the SITL logs of V4.7).
 GUIDED_VELOCITY = 4
 #: Old layouts the import does not read (ArduCopter 3.x NTUN, 4.0 PSC).
 OLD_LAYOUTS = ("NTUN", "PSC")
