@@ -43,7 +43,11 @@ def test_a_z_step_beside_an_off_axis_hold_is_a_z_step():
     beside = {0: _wander(n, 0.5, 1), 1: _wander(n, 0.4, 2)}
     names, notes = _runs(_series(2, 1.25, beside))
     assert "z-pulse-1.25" in names, notes
-    assert not any(n.startswith("t=") and "z moves with another axis" in n for n in notes)
+    assert not any("moves with another axis" in n for n in notes), notes
+    # the hold's own stretches on x and y: one note each, not one per stretch
+    for axis in "xy":
+        (said,) = [n for n in notes if f"of {axis} commands beside a larger move" in n]
+        assert said.startswith("1 stretch"), said
 
 
 def test_an_x_step_beside_a_y_move_of_more_than_half_its_size_is_not_one():

@@ -89,16 +89,26 @@ def _segment_flight(s: FlightSeries) -> tuple[Found, list[str]]:
         found += steps
         notes += why
         engaged = _near_any(s.t, active[:, axis], GAP_S / 2)
+        corrections = 0
         for i0, i1 in _intervals(engaged):
             size = float(np.max(np.abs(s.cmd[i0:i1, axis])))
             if _others_move(s, axis, i0, i1, size):
-                notes.append(_multi_axis(s, axis, i0, i1))
+                beside = float(np.max(np.abs(np.delete(s.cmd[i0:i1], axis, axis=1))))
+                if beside > size / OTHER_AXIS_SHARE:  # a correction beside another's run
+                    corrections += 1
+                else:
+                    notes.append(_multi_axis(s, axis, i0, i1))
                 continue
             for j0, j1 in _intervals(~used[i0:i1]):
                 # from one sample earlier: a sine's first upward crossing starts at rest
                 runs, why = find_sines(s, axis, max(i0, i0 + j0 - 1), i0 + j1)
                 found += runs
                 notes += why
+        if corrections:  # one note, not one per stretch: an autopilot campaign has dozens
+            notes.append(
+                f"{corrections} stretch(es) of {AXES[axis]} commands beside a larger move of "
+                "another axis (corrections, e.g. a campaign's off-axis hold); not used"
+            )
     return found, notes
 
 
