@@ -323,8 +323,9 @@ def _fly_session(
     runs = []
     left_out = []
     with make_vehicle(vehicle, n=1, seed=seed, **options) as v:
-        for check in (_check_speed_limits, _check_fence):  # before anything is launched
-            check(v, campaign.experiments())
+        asked = campaign.experiments()
+        _check_speed_limits(v, asked)  # before anything is launched
+        _check_fence(v, asked)
         experiments = _within_autopilot_speeds(v, campaign, tell).experiments()
         _check_fence(v, experiments)
         total = len(experiments)

@@ -29,7 +29,7 @@ import numpy as np
 
 from ..errors import LogError
 from .dfread import DataFlashLog, flying_mask, read_messages
-from .series import FlightSeries, end_note, hold_onto, make_series, ned_to_enu
+from .series import FlightSeries, end_note, hold_onto, make_series, ned_to_enu, state_at
 from .systemid import nearest, sid_series, sid_windows
 
 PSC = ("PSCN", "PSCE", "PSCD")
@@ -122,7 +122,7 @@ def _guided_command(msgs: dict, t: np.ndarray, name: str) -> tuple[np.ndarray, n
         given = np.concatenate([given, np.zeros(len(leave), bool)])
         order = np.argsort(t_cmd, kind="stable")
         t_cmd, v, given = t_cmd[order], v[order], given[order]
-    return hold_onto(t_cmd, v, t), hold_onto(t_cmd, given[:, None].astype(float), t)[:, 0] > 0
+    return hold_onto(t_cmd, v, t), state_at(t_cmd, given, t, before=False)
 
 
 def _log_notes(name: str, log: DataFlashLog, t: np.ndarray) -> list[str]:

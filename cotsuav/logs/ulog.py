@@ -66,8 +66,7 @@ def read_ulog(path: str | Path) -> FlightSeries:
     t_cmd, cmd_ned = commanded
     cmd = hold_onto(t_cmd, ned_to_enu(cmd_ned), t_meas)
     # a setpoint without a velocity (a position hold's: all NaN) is no velocity command
-    given = hold_onto(t_cmd, np.isfinite(cmd_ned).any(axis=1)[:, None].astype(float), t_meas)
-    commanded = given[:, 0] > 0
+    commanded = state_at(t_cmd, np.isfinite(cmd_ned).any(axis=1), t_meas, before=False)
     nav = _fields(data, "vehicle_status", ("nav_state",))
     if nav is not None:
         in_mode = state_at(nav[0], np.isin(nav[1][:, 0], COMMAND_NAV_STATES), t_meas, True)

@@ -74,9 +74,10 @@ def validate_runs(
     velocity (m/s) on the run's measured start level (what is compared)."""
     simulated = simulate_steps(entry if limits else _linear(entry), runs, limits)
     rows = []
-    for run, (sim, (onset, exp_start, sim_start)) in zip(runs, simulated, strict=True):
+    for run, (sim, levels) in zip(runs, simulated, strict=True):
+        onset, exp_start, sim_start = levels
         exp_rel, sim_rel = run.vel - exp_start, sim - sim_start
-        score, kept = step_mapd(run, sim, (onset, exp_start, sim_start), near_zero)
+        score, kept = step_mapd(run, sim, levels, near_zero)
         rows.append(
             {
                 "run": run.run,
