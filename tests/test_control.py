@@ -387,3 +387,72 @@ def test_the_bound_takes_the_vehicles_read_back_limits_over_the_models():
     v = model["axes"]["x"]["gain"] * 3.0
     assert read_back == pytest.approx(2 * np.sqrt(10.0 / 0.5), rel=1e-6)
     assert own == pytest.approx(10.0 / v + v / 2.5, rel=1e-6)
+
+
+@pytest.mark.parametrize("kind", ["smc", "pd"])
+def test_commands_keep_within_the_autopilots_speeds(kind):
+    """Far from the target both controllers saturate: at u_max (3, 3, 1.5 m/s) without the
+    autopilot's speeds, within them (horizontal 2.0 as a vector, climb 0.6, descent 0.4)
+    with them, the direction of the horizontal command kept; a gain switch keeps them."""
+    ctrl = design_controller(paper_model(), tune_pd_on=None)
+    limits = zip("xyz", (3.0, 3.0, 1.5), strict=True)
+    ctrl["pd"] = {"axes": {a: {"kp": 2.0, "kd": 0.5, "u_max": u} for a, u in limits}}
+    c = build_controller(ctrl, kind)
+    pos, vel = np.zeros((1, 3)), np.zeros((1, 3))
+    up, down = np.array([[30.0, 30.0, 20.0]]), np.array([[30.0, -15.0, -20.0]])
+    for _ in range(400):  # the rate bound (SMC) lets the command build up
+        free_up = c.command(pos, vel, up)
+    assert free_up[0].tolist() == pytest.approx([3.0, 3.0, 1.5])
+    c.reset()
+    c.limit_speeds((2.0, 0.6, 0.4))
+    for _ in range(400):
+        climb = c.command(pos, vel, up)
+    assert np.hypot(*climb[0, :2]) == pytest.approx(2.0)
+    assert climb[0, 0] == pytest.approx(climb[0, 1])  # still towards the target
+    assert climb[0, 2] == pytest.approx(0.6)
+    if kind == "smc":  # a profile switch (here to the same gains) keeps the speeds
+        c.set_gains(smc_gains(ctrl, "unladen"))
+    for _ in range(800):
+        descent = c.command(pos, vel, down)
+    assert descent[0, 2] == pytest.approx(-0.4)
+    assert np.hypot(*descent[0, :2]) == pytest.approx(2.0)
+    c.limit_speeds(None)
+    for _ in range(800):
+        free = c.command(pos, vel, down)
+    assert free[0, 2] == pytest.approx(-1.5)
+    # The horizontal command is the free one's (each axis within u_max), scaled down to 2 m/s.
+    assert descent[0, :2] == pytest.approx(free[0, :2] * 2.0 / np.hypot(*free[0, :2]))
+
+
+def test_a_flight_keeps_within_the_speeds_the_vehicle_reports():
+    """A vehicle that reports climb 0.5 / descent 0.4 m/s (as ArduCopter's WPNAV_SPEED_UP/_DN
+    are read back) is flown at most at them, take-off included, and lands; the time-optimal
+    bound is worked out at the same speeds, so it is longer than at u_max."""
+    from cotsuav.stages.flight import flight_metrics
+
+    ctrl = design_controller(paper_model(), tune_pd_on=None)
+    plan = FlightPlan(np.array([1.0, 0.0, 3.5]), duration_s=60.0)
+
+    class Reported(BuiltinVehicle):
+        autopilot_speeds_mps = (10.0, 0.5, 0.4)
+
+    out = {}
+    for cls in (BuiltinVehicle, Reported):
+        veh = cls(n=1, seed=1)
+        res = fly_batch(veh, build_controller(ctrl, "smc", dt=veh.dt), plan, Environment(seed=1))
+        traj = res.trajectory
+        out[cls] = (res.metrics[0], traj, getattr(veh, "autopilot_speeds_mps", None))
+    free, limited = out[BuiltinVehicle], out[Reported]
+    assert free[0]["max_command_mps"]["z"] > 0.99  # the take-off climb at 1 m/s
+    assert limited[0]["max_command_mps"]["z"] == pytest.approx(0.5, abs=1e-9)
+    assert limited[1]["cmd_z"].min() >= -0.4 - 1e-9
+    assert limited[0]["landed"]
+    section = ctrl["smc"]["profiles"]["unladen"]
+    free_m = flight_metrics(free[0], paper_model(), section, plan)
+    lim_m = flight_metrics(limited[0], paper_model(), section, plan, speeds_mps=limited[2])
+    assert lim_m["velocity_limit_mps"]["z"] == pytest.approx(0.5)
+    assert free_m["velocity_limit_mps"]["z"] == pytest.approx(section["z"]["u_max"])
+    # 2 m up at K_z x 0.5 m/s at most: at least 2 / (K_z 0.5) s.
+    k_z = paper_model()["axes"]["z"]["gain"]
+    assert lim_m["time_optimal_bound_s"] >= 2.0 / (k_z * 0.5)
+    assert lim_m["time_optimal_bound_s"] > 1.5 * free_m["time_optimal_bound_s"]

@@ -180,10 +180,16 @@ def test_pd_flies_to_the_target_and_lands_on_arducopter_with_wind_and_payload(tm
 
 
 @needs_arducopter
-def test_smc_flies_to_the_target_and_lands_on_arducopter():
-    m, _ = _fly(sitl_name(2), "smc", ARDU_PLAN)
+def test_smc_flies_to_the_target_and_lands_on_arducopter_within_its_speeds():
+    # WPNAV_SPEED_UP 40 cm/s, read back: the take-off climb (1 m/s otherwise) and the SMC's
+    # z command (1.5 m/s u_max) stay at or below 0.4 m/s, where ArduCopter would fly past it.
+    with make_vehicle(sitl_name(2, WPNAV_SPEED_UP=40)) as v:
+        m = fly_batch(v, _controller("smc", v.dt), ARDU_PLAN, Environment(seed=0)).metrics[0]
+        speeds = v.autopilot_speeds_mps
     assert m["landed"], m
     assert max(m["max_abs_error_after_settle_m"].values()) <= 0.08
+    assert speeds[1] == pytest.approx(0.4)
+    assert 0.3 < m["max_command_mps"]["z"] <= 0.4 + 1e-6
 
 
 #: PX4 SIH's GPS-fused position estimate wanders by 0.1-0.3 m (README, "Field numbers on SITL"):

@@ -8,10 +8,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from .envelope import SpeedEnvelope
 from .smc import corrupt_rows
 
 
-class PDController:
+class PDController(SpeedEnvelope):
     """PD position controller for a batch of ``n`` vehicles, three axes each.
 
     Parameters
@@ -39,9 +40,7 @@ class PDController:
     def command(self, position: np.ndarray, velocity: np.ndarray, target: np.ndarray) -> np.ndarray:
         bad = corrupt_rows(position, velocity, target)
         with np.errstate(invalid="ignore", over="ignore"):
-            u = np.clip(
-                -self.kp * (position - target) - self.kd * velocity, -self.u_max, self.u_max
-            )
+            u = self.bounded(-self.kp * (position - target) - self.kd * velocity)
         u[bad] = 0.0  # lost or corrupt state: hold
         self.u = u
         return u.copy()

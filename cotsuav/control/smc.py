@@ -11,7 +11,8 @@ error ``e = p - p_d`` and a resting target (``p_d' = 0``):
 
 Beyond the paper, as a flying tool needs: ``sign`` replaced by ``sat(s / phi)`` in a boundary
 layer of width ``phi`` (against chattering), the command saturated at ``u_max`` per axis, and
-an optional bound ``a_max`` on the command's rate of change (gentle when laden). A NaN in the
+an optional bound ``a_max`` on the command's rate of change (gentle when laden), and the
+autopilot's own speed limits where it reports them (:mod:`~cotsuav.control.envelope`). A NaN in the
 measured state gives a zero (hold) command on that vehicle, never a NaN command.
 
 **Braking surface** (optional, ``a_brake`` finite): far from the target the straight surface
@@ -32,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..kinematics import braking_curve, braking_slope
+from .envelope import SpeedEnvelope
 
 
 def _as(value: object, n: int) -> np.ndarray:
@@ -62,7 +64,7 @@ class SMCGains:
     a_brake: np.ndarray | float = np.inf
 
 
-class SlidingModeController:
+class SlidingModeController(SpeedEnvelope):
     """Sliding-mode position controller for a batch of ``n`` vehicles, three axes each.
 
     Parameters
@@ -132,9 +134,9 @@ class SlidingModeController:
             raw = (-self.k_s * self.switching(s) - self.q * s - self.a * y - slope * y) / self.b
         raw[bad] = 0.0
         s[bad] = 0.0
-        raw = np.clip(raw, -self.u_max, self.u_max)
+        raw = self.bounded(raw)
         step = self.a_max * self.dt
-        u = np.clip(np.clip(raw, self.u - step, self.u + step), -self.u_max, self.u_max)
+        u = self.bounded(np.clip(raw, self.u - step, self.u + step))
         u[bad | ~np.all(np.isfinite(u), axis=1)] = 0.0  # corrupt state or gains: hold at once
         self.s, self.u = s, u
         return u.copy()

@@ -147,6 +147,7 @@ class Mission:
         limits = getattr(veh, "accel_limits_mps2", None)  # an autopilot's, read back
         if limits is not None:
             self.controller.limit_braking(np.asarray(limits, float))
+        self.controller.limit_speeds(getattr(veh, "autopilot_speeds_mps", None))
         queue = [j for j in self.jobs if j.outcome == "pending"]
         job = queue.pop(0) if queue else None
         phase, phase_t0, gate_t0, carrying = "takeoff", 0.0, None, False
@@ -255,9 +256,8 @@ class Mission:
                 break
             # --- command
             if climb is not None:
-                cmd = np.array(
-                    [[0.0, 0.0, np.clip(1.5 * (climb - pos[2]), -CLIMB_SPEED_MPS, CLIMB_SPEED_MPS)]]
-                )
+                rate = np.clip(1.5 * (climb - pos[2]), -CLIMB_SPEED_MPS, CLIMB_SPEED_MPS)
+                cmd = self.controller.bounded(np.array([[0.0, 0.0, rate]]))
             else:
                 cmd = self.controller.command(state.position, state.velocity, target[None])
             veh.command(cmd)

@@ -119,6 +119,12 @@ def fly_batch(
     limits = getattr(vehicle, "accel_limits_mps2", None)
     if limits is not None and hasattr(controller, "limit_braking"):
         controller.limit_braking(np.asarray(limits, float))
+    # And one that reports its speed limits gets commands within them (ArduCopter flies past
+    # WPNAV_SPEED_UP/_DN, faster than its model, where they are not).
+    speeds = getattr(vehicle, "autopilot_speeds_mps", None)
+    if hasattr(controller, "limit_speeds"):
+        controller.limit_speeds(speeds)
+    climb_cap = TAKEOFF_SPEED_MPS if speeds is None else min(TAKEOFF_SPEED_MPS, speeds[1])
     hover = np.zeros((n, 3))
     hover[:, 2] = plan.takeoff_height_m
     for k in range(steps):
@@ -144,9 +150,7 @@ def fly_batch(
             # the last command (its rate bound) at zero for them.
             if hasattr(controller, "u"):
                 controller.u[~moving] = 0.0
-        climb = np.clip(
-            TAKEOFF_GAIN * (hover[:, 2] - pos[:, 2]), -TAKEOFF_SPEED_MPS, TAKEOFF_SPEED_MPS
-        )
+        climb = np.clip(TAKEOFF_GAIN * (hover[:, 2] - pos[:, 2]), -climb_cap, climb_cap)
         cmd[phase == TAKEOFF] = 0.0
         cmd[phase == TAKEOFF, 2] = climb[phase == TAKEOFF]
         # Landing rule on the measured error.

@@ -55,11 +55,17 @@ def flight_metrics(
     ctrl_section: dict,
     plan: FlightPlan,
     accel_limits_mps2: np.ndarray | None = None,
+    speeds_mps: tuple[float, float, float] | None = None,
 ) -> dict:
     """Add the velocity limit and the time-optimal bound (under the velocity limit and, where
-    known, the acceleration limits) to one vehicle's metrics."""
+    known, the acceleration limits) to one vehicle's metrics.
+
+    The velocity limit is the controller's ``u_max``, within the autopilot's speeds where it
+    reports them (``speeds_mps``: horizontal, climb, descent; the climb or the descent as the
+    move goes), as the controller flew it (:mod:`~cotsuav.control.envelope`)."""
     start = np.array([0.0, 0.0, plan.takeoff_height_m])
     delta = np.asarray(metrics["target_m"]) - start
+    ctrl_section = within_speeds(ctrl_section, speeds_mps, climbing=delta[2] >= 0)
     bound = move_bound(model, ctrl_section, delta, accel_limits_mps2)
     settle = metrics["settle_time_s"]
     limits = (
@@ -73,6 +79,24 @@ def flight_metrics(
         "accel_limit_mps2": None if limits is None else dict(zip(AXES, limits, strict=True)),
         "time_optimal_bound_s": bound,
         "settle_to_bound_ratio": None if settle is None or bound == 0 else settle / bound,
+    }
+
+
+def within_speeds(
+    ctrl_section: dict, speeds_mps: tuple[float, float, float] | None, climbing: bool
+) -> dict:
+    """A controller section whose per-axis ``u_max`` (m/s) is within an autopilot's speeds
+    (horizontal, climb, descent; None: unchanged)."""
+    if speeds_mps is None:
+        return ctrl_section
+    horizontal, climb, descent = speeds_mps
+    caps = {"x": horizontal, "y": horizontal, "z": climb if climbing else descent}
+    return {
+        **ctrl_section,
+        **{
+            a: {**ctrl_section[a], "u_max": min(float(ctrl_section[a]["u_max"]), caps[a])}
+            for a in AXES
+        },
     }
 
 
@@ -137,7 +161,10 @@ def fly_stage(
         with make_vehicle(vehicle, n=1, seed=seed, **logs) as veh, bar(f"fly {kind}") as update:
             res = fly_batch(veh, controller, plan, env, progress=update)
             limits = accel_limits(model, veh)
-        metrics = flight_metrics(res.metrics[0], model, section(ctrl, kind, profile), plan, limits)
+            speeds = getattr(veh, "autopilot_speeds_mps", None)
+        metrics = flight_metrics(
+            res.metrics[0], model, section(ctrl, kind, profile), plan, limits, speeds
+        )
         metrics |= {
             "controller": kind,
             "profile": profile if kind == "smc" else None,
