@@ -9,7 +9,7 @@ import pytest
 from cotsuav.dataset import read_dataset
 from cotsuav.identification import ModelIdentifier
 from cotsuav.identification.by_steps import LED_OVER_ORDER_GAIN
-from cotsuav.identification.limits import linear_lag
+from cotsuav.identification.limits import SEARCH_MAPD_PCT, linear_lag
 from cotsuav.validation import validate
 
 from .recorded import DATA, identified, model_of
@@ -260,6 +260,22 @@ def test_arducopter_sitl_z_limit_barely_reached_is_still_searched_for():
     assert e["jerk_limit_mps3"] == pytest.approx(5.0, rel=0.2)  # PSC_JERK_Z
     assert e["gain"] == pytest.approx(1.0, abs=0.05)
     assert v["mean_mapd_pct"] <= 3.0 and v["max_mapd_pct"] <= 4.0
+
+
+def test_arducopter_sitl_z_jerk_limited_onsets_are_searched_for_where_the_peaks_are_not_short():
+    # Recorded by `acquire` on ArduCopter SITL, a random wide tune (2026-12-25, seed 3001:
+    # WPNAV_ACCEL_Z=425, PSC_JERK_Z=7.31, PSC_ACCZ_P 0.37 / _I 0.41, 4.64 kg, 7.8 m/s wind
+    # from 180 deg; quick x/y/z, z kept). The jerk limit slows the steps' onsets by about
+    # 0.15 s but not their peaks (0.95-1.0 of the linear model's, above SEARCH_FRACTION):
+    # no limit was fitted, and the linear tracking loop alone validated at 9.5 / 10.9 %.
+    e, v = identified("arducopter_sitl_z_jerk_unreached", "z")
+    evidence = e["limits_evidence"]
+    steps = [r for r in evidence["runs"] if r["kind"] == "step"]
+    assert min(r["peak_accel_mps2"] / r["linear_peak_accel_mps2"] for r in steps) > 0.95
+    assert evidence["linear_steps_mapd_pct"] > 3 * SEARCH_MAPD_PCT
+    assert e["accel_limit_mps2"] == pytest.approx(4.25, rel=0.2)  # WPNAV_ACCEL_Z 425 cm/s^2
+    assert e["jerk_limit_mps3"] == pytest.approx(7.31, rel=0.2)  # PSC_JERK_Z
+    assert v["mean_mapd_pct"] <= 2.5 and v["max_mapd_pct"] <= 3.0
 
 
 def test_arducopter_sitl_z_reversal_reaches_a_high_limit_the_symmetric_steps_cannot():

@@ -8,11 +8,12 @@ velocity (window :data:`SG_WINDOW_S`, at most a sixth of a sine's period), appli
 the data and to the model.
 
 **The fit.** Where any run's peak falls below :data:`SEARCH_FRACTION` of the linear model's,
-all the step runs (where they do not pin the limit down, the most limited sines: their
-triangles are fitted worse) are fitted together, since one vehicle has one pair of limits.
-All of them, not the limited ones only: a step below the limit says where it is not, and a
-jerk-limited shaper whose acceleration limit is barely reached slows its steps less than the
-peak test sees (ArduCopter SITL at ``WPNAV_ACCEL_Z=300``: its z steps' peaks
+or the linear model scores the steps above :data:`SEARCH_MAPD_PCT` MAPD (a jerk limit slows
+onsets, not peaks), all the step runs (where they do not pin the limit down, the most
+limited sines: their triangles are fitted worse) are fitted together, since one vehicle has
+one pair of limits. All of them, not the limited ones only: a step below the limit says
+where it is not, and a jerk-limited shaper whose acceleration limit is barely reached slows
+its steps less than the peak test sees (ArduCopter SITL at ``WPNAV_ACCEL_Z=300``: its z steps' peaks
 0.81-0.84 of the linear model's, none limited; the one limited sine left the limit
 unreached, and without a limiter those steps validated at 13.5 % MAPD against 1.8 % with
 the steps' 3.05 m/s^2 and 4.6 m/s^3, for 3.0 and ``PSC_JERK_Z`` 5). The fit:
@@ -93,6 +94,13 @@ LIMITED_FRACTION = 0.8
 #: MAPD); above it everywhere (the built-in vehicle without limits: 0.97 and up), nothing is
 #: fitted.
 SEARCH_FRACTION = 0.95
+#: The limits are also fitted where the linear part alone scores the step runs above this
+#: mean MAPD (%): a jerk limit whose acceleration limit is not reached slows the steps' onsets
+#: but leaves their peaks (ArduCopter SITL at ``PSC_JERK_Z=7.3``, ``WPNAV_ACCEL_Z=4.25``,
+#: 4.6 kg: peaks 0.95-1.0 of the linear model's, and the steps at 9.5 % MAPD without a limiter).
+#: A shaper the steps do no better with is set aside afterwards
+#: (:mod:`~cotsuav.identification.shaper_check`).
+SEARCH_MAPD_PCT = 3.0
 #: Savitzky-Golay window of the acceleration estimate (s) and its polynomial order.
 SG_WINDOW_S = 0.4
 SG_ORDER = 2
@@ -176,6 +184,9 @@ def estimate_limits(
     short = any(
         row["peak_accel_mps2"] < SEARCH_FRACTION * row["linear_peak_accel_mps2"] for row in rows
     )
+    # A jerk limit can slow the onsets and not the peaks: the steps then score badly without it.
+    linear_mapd = _linear_steps_mapd(steps, entry) if steps else None
+    short = short or (linear_mapd is not None and linear_mapd > SEARCH_MAPD_PCT)
     runs = steps + sines
     fit, fit_idx = None, []
     for idx in (list(range(len(steps))) if short else [], sine_lim[:MAX_SINE_RUNS]):
@@ -190,7 +201,17 @@ def estimate_limits(
         for i, (a, j) in zip(fit_idx, fit.pop("per_run"), strict=True):
             rows[i]["fit_accel_mps2"] = a
             rows[i]["fit_jerk_mps3"] = j if np.isfinite(j) else None
-    return _summary(rows, fit, fit_idx)
+    out = _summary(rows, fit, fit_idx)
+    out["limits_evidence"]["linear_steps_mapd_pct"] = linear_mapd
+    return out
+
+
+def _linear_steps_mapd(steps: list[Run], entry: dict) -> float:
+    """Mean MAPD (%) of the step runs under the linear part alone, scored as ``validate``
+    scores them."""
+    from .step_score import steps_mapd  # it simulates through hammerstein, as this module
+
+    return float(np.mean([score for score, _ in steps_mapd(entry, steps, limits=False)]))
 
 
 def _runs(runs: Iterable[Run] | pd.DataFrame | None) -> list[Run]:
