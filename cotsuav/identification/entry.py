@@ -44,7 +44,7 @@ def named(fit: Fit) -> dict[str, float]:
     out = {
         "gain": p["gain"],
         "time_constant_s": equivalent_time_constant(fit.structure, p),
-        "delay_s": p["delay"],
+        "delay_s": dead_time(p),
     }
     out.update({field: p[k] for k, field in FIELDS[fit.structure].items()})
     return out
@@ -69,6 +69,12 @@ def linear_entry(fit: Fit, limits: dict | None = None) -> dict:
         "num": numerator(fit.structure, p),
         "den": denominator(fit.structure, p),
         "gain": p["gain"],
-        "delay_s": p["delay"],
+        "delay_s": dead_time(p),
     }
     return {**entry, **(limits or {})}
+
+
+def dead_time(p: dict[str, float]) -> float:
+    """A fit's dead time (s), never below 0: a bounded search can stop a rounding error short
+    of its bound (-4e-10 s, PX4 SIH's z from a log), which a model file may not hold."""
+    return max(0.0, float(p["delay"]))
