@@ -150,7 +150,7 @@ def test_ulog_px4_1_13_setpoint_fields_and_the_shaped_topic_not_read(tmp_path):
     as_ned = import_log(old, frame="ned")
     assert as_ned.notes[0].startswith("--frame ned ignored")
     pd.testing.assert_frame_equal(as_ned.frame, import_log(old).frame)
-    # vehicle_local_position_setpoint is PX4's shaped setpoint: not a command.
+    # vehicle_local_position_setpoint alone says neither what was a velocity nor whose.
     shaped = write_ulog(
         tmp_path / "shaped.ulg",
         {
@@ -159,9 +159,7 @@ def test_ulog_px4_1_13_setpoint_fields_and_the_shaped_topic_not_read(tmp_path):
         }
         | position,
     )
-    with pytest.raises(
-        LogError, match="needs topic trajectory_setpoint .* shaped setpoint, not read"
-    ):
+    with pytest.raises(LogError, match="needs topic trajectory_setpoint .* alone is not enough"):
         import_log(shaped)
 
 

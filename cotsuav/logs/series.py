@@ -64,6 +64,25 @@ def hold_onto(t_cmd: np.ndarray, cmd: np.ndarray, t: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(out), out, 0.0)
 
 
+def sampled_from(t_rows: np.ndarray) -> np.ndarray:
+    """When each row of a topic logged by sampling took effect, as far as the log can say.
+
+    A logger that writes a topic's latest message at an interval (PX4's: 5 Hz for
+    ``trajectory_setpoint``) stamps each row with that message's own time, and drops those
+    between: a change seen first in row ``k`` came after row ``k - 1``. Held from its stamp,
+    every change reads late by half an interval on average (0.1 s at 5 Hz, larger than PX4's
+    own dead time), so each row is held from the midpoint before it instead, never earlier
+    than half the topic's median interval (a topic that was silent for a while resumes on
+    its row)."""
+    t_rows = np.asarray(t_rows, float)
+    if len(t_rows) < 2:
+        return t_rows
+    half = 0.5 * float(np.median(np.diff(t_rows)))
+    start = t_rows.copy()
+    start[1:] = np.maximum(0.5 * (t_rows[1:] + t_rows[:-1]), t_rows[1:] - half)
+    return start
+
+
 def ned_to_enu(v: np.ndarray) -> np.ndarray:
     """(N, 3) North-East-Down -> East-North-Up."""
     return np.column_stack([v[:, 1], v[:, 0], -v[:, 2]])

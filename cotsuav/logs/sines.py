@@ -12,6 +12,8 @@ PERIOD_TOL = 0.05
 AMP_TOL = 0.10
 MIN_PERIODS = 2
 FIT_TOL = 0.10
+#: Least command rows a period of a sine (at 5 Hz: 4.5 rad/s and below; at 10 Hz, 8 rad/s).
+MIN_ROWS_PER_PERIOD = 6
 #: A sine run reaches whole periods of a frequency this much below its fitted one (the import
 #: may round frequencies within 1 % to a shared value).
 OMEGA_MARGIN = 0.01
@@ -59,6 +61,18 @@ def find_sines(
 
 
 def _fit_sine(t: np.ndarray, u: np.ndarray, omega0: float) -> tuple[float, float] | None:
+    """Frequency (rad/s) and amplitude (m/s) of the sine through a held command, or None.
+
+    Fitted on the command's own rows (the samples where the held value changes), not on
+    every held sample: a command logged at 10 Hz (PX4's position controller setpoint) holds an
+    8 rad/s sine as a staircase whose steps alone leave ``omega T / sqrt(24)`` = 16 % of its
+    amplitude as residual, above :data:`FIT_TOL`; the rows themselves lie on the sine. Fewer
+    than :data:`MIN_ROWS_PER_PERIOD` rows a period is no sine: held, its staircase has
+    ``sinc(omega T / 2)`` of the amplitude (below 0.955), which the vehicle was not flown."""
+    rows = np.concatenate([[0], np.flatnonzero(np.diff(u) != 0) + 1])
+    if len(rows) < MIN_ROWS_PER_PERIOD * omega0 * (t[-1] - t[0]) / (2 * np.pi):
+        return None  # too coarse a command: its staircase is not the sine the vehicle flew
+    t, u = t[rows], u[rows]
     t = t - t[0]
 
     def residual(w: float) -> float:

@@ -3,8 +3,15 @@
 * commanded: the raw setpoint topic ``trajectory_setpoint``, ``velocity[0..2]`` (PX4 1.14
   and later) or ``vx vy vz`` (PX4 1.13 and earlier) (NED, m/s; NaN where PX4 was given no
   velocity setpoint, read as no command: a position hold's setpoint has none, and no step
-  ends in one, ``FlightSeries.commanded``), held between rows (zero-order hold). Not
-  ``vehicle_local_position_setpoint``: that is the setpoint after PX4's own shaping;
+  ends in one, ``FlightSeries.commanded``), held between rows (zero-order hold), each from
+  the midpoint before it (:func:`~.series.sampled_from`: PX4's logger samples it). PX4 logs it
+  at 5 Hz, where a sine of 8 rad/s has four samples a period and reads as no sine. So in
+  OFFBOARD, on an axis given a velocity and no position, the command is read from
+  ``vehicle_local_position_setpoint`` instead (``vx vy vz``, logged at 10 Hz): the position
+  controller's setpoint, which there is the offboard velocity as PX4 took it (clipped at its
+  ``MPC_*_VEL_MAX``, nothing shaped; on PX4 SIH a 1.25 m/s step is in it as one jump). In any
+  other mode, or with a position, that topic is PX4's own (its smoothed trajectory, its
+  position loop's output) and is not read;
 * measured: ``vehicle_local_position.vx/vy/vz`` (NED, m/s), whose time stamps are the time
   base;
 * the setpoint counts as a command in the modes that take it from outside the autopilot
@@ -25,12 +32,24 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import LogError
-from .series import FlightSeries, end_note, hold_onto, make_series, ned_to_enu, state_at
+from .series import (
+    FlightSeries,
+    end_note,
+    hold_onto,
+    make_series,
+    ned_to_enu,
+    sampled_from,
+    state_at,
+)
 
 MEASURED = ("vehicle_local_position", ("vx", "vy", "vz"))
 SETPOINT = "trajectory_setpoint"
 SETPOINT_FIELDS = (("velocity[0]", "velocity[1]", "velocity[2]"), ("vx", "vy", "vz"))
-SHAPED = "vehicle_local_position_setpoint"
+POSITION_FIELDS = (("position[0]", "position[1]", "position[2]"), ("x", "y", "z"))
+#: The position controller's setpoint: the offboard velocity as taken, where no position is
+#: given (module docstring); elsewhere PX4's own.
+CONTROLLER = ("vehicle_local_position_setpoint", ("vx", "vy", "vz"))
+OFFBOARD = 14
 ARMED_STATE = 2
 #: ``vehicle_status.nav_state`` values whose setpoints come from a pilot or an offboard
 #: computer: ALTCTL 1, POSCTL 2, OFFBOARD 14.
@@ -42,7 +61,7 @@ def read_ulog(path: str | Path) -> FlightSeries:
     from pyulog import ULog
 
     name = str(path)
-    topics = [MEASURED[0], SETPOINT, "vehicle_status", "vehicle_land_detected"]
+    topics = [MEASURED[0], SETPOINT, CONTROLLER[0], "vehicle_status", "vehicle_land_detected"]
     try:
         log = ULog(name, message_name_filter_list=topics)
     except Exception as exc:  # pyulog raises several types on a bad file
@@ -60,22 +79,32 @@ def read_ulog(path: str | Path) -> FlightSeries:
     if commanded is None:
         raise LogError(
             f"{name}: no commanded velocity: needs topic {SETPOINT} with velocity[0..2] "
-            f"(or vx, vy, vz before PX4 1.14); {SHAPED} is PX4's shaped setpoint, not read"
+            f"(or vx, vy, vz before PX4 1.14); {CONTROLLER[0]} alone is not enough: it says "
+            "neither which setpoints were velocities nor from whom"
         )
     t_meas, vel_ned = measured
     t_cmd, cmd_ned = commanded
-    cmd = hold_onto(t_cmd, ned_to_enu(cmd_ned), t_meas)
+    cmd = hold_onto(sampled_from(t_cmd), ned_to_enu(cmd_ned), t_meas)
     # a setpoint without a velocity (a position hold's: all NaN) is no velocity command
     commanded = state_at(t_cmd, np.isfinite(cmd_ned).any(axis=1), t_meas, before=False)
     nav = _fields(data, "vehicle_status", ("nav_state",))
-    if nav is not None:
-        in_mode = state_at(nav[0], np.isin(nav[1][:, 0], COMMAND_NAV_STATES), t_meas, True)
-        cmd[~in_mode] = 0.0
-        commanded &= in_mode
     notes = [
         f"PX4 ULog: command from {SETPOINT} (logged at {_rate(t_cmd):.0f} Hz, held between "
         f"rows), velocity from {MEASURED[0]} at {_rate(t_meas):.0f} Hz"
     ]
+    if nav is not None:
+        offboard = state_at(nav[0], nav[1][:, 0] == OFFBOARD, t_meas, False)
+        taken = _offboard_velocity(data, t_cmd, cmd_ned, t_meas, offboard)
+        if taken is not None and taken[0].any():
+            where, values, rate = taken
+            cmd[where] = values[where]
+            notes.append(
+                f"PX4 ULog: in OFFBOARD velocity setpoints, command from {CONTROLLER[0]} "
+                f"(logged at {rate:.0f} Hz): {SETPOINT} as the position controller took it"
+            )
+        in_mode = state_at(nav[0], np.isin(nav[1][:, 0], COMMAND_NAV_STATES), t_meas, True)
+        cmd[~in_mode] = 0.0
+        commanded &= in_mode
     flying = _flying(data, t_meas, name, notes)
     if log.file_corruption:
         notes.append(
@@ -88,6 +117,26 @@ def read_ulog(path: str | Path) -> FlightSeries:
     return make_series(
         name, t_meas, cmd, ned_to_enu(vel_ned), f"{name} ({SETPOINT})", notes, flying, commanded
     )
+
+
+def _offboard_velocity(
+    data: dict, t_cmd: np.ndarray, cmd_ned: np.ndarray, t: np.ndarray, offboard: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """Where (``(N, 3)`` bool, ENU) the command is the position controller's setpoint at times
+    ``t``, those values (ENU, m/s) and its log rate (Hz): in OFFBOARD, on each axis the raw
+    setpoint gives a velocity and no position (module docstring). None where either topic is
+    missing, or the controller's setpoint is logged no faster than the raw one."""
+    position = next(
+        (c for f in POSITION_FIELDS if (c := _fields(data, SETPOINT, f)) is not None), None
+    )
+    controller = _fields(data, *CONTROLLER)
+    if position is None or controller is None or _rate(controller[0]) <= 1.2 * _rate(t_cmd):
+        return None
+    velocity_only = np.isfinite(cmd_ned) & ~np.isfinite(position[1])  # per NED axis
+    ned = np.column_stack([state_at(t_cmd, velocity_only[:, i], t, before=False) for i in range(3)])
+    where = ned[:, [1, 0, 2]] & offboard[:, None]  # ENU: x East, y North, z Up
+    values = hold_onto(sampled_from(controller[0]), ned_to_enu(controller[1]), t)
+    return where, values, _rate(controller[0])
 
 
 def _flying(data: dict, t: np.ndarray, name: str, notes: list[str]) -> np.ndarray | None:
