@@ -4,6 +4,8 @@ the midpoint before it; a sine needs six command rows a period."""
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -81,7 +83,10 @@ def test_elsewhere_the_raw_setpoint_is_the_command(tmp_path, nav_state, position
     assert not any("vehicle_local_position_setpoint" in n for n in result.notes)
     # The first 5 Hz row of the climb is at 3.27 s, held from 3.17 s: 0.08 s late.
     assert len(steps) == 1 and _onset_lead(steps[0]) == pytest.approx(0.08, abs=0.006)
-    assert sines == []  # 3.9 rows a period: below six, no sine
+    assert sines == []  # 3.9 rows a period: below six, no sine, and the note says why
+    assert any(
+        re.search(r"has [45]\.\d command rows a period \(at least 6", n) for n in result.notes
+    )
 
 
 def test_rows_are_held_from_the_midpoint_before_them_at_most_half_an_interval_early():

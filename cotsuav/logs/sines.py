@@ -46,7 +46,16 @@ def find_sines(
             continue
         # the samples on either side of the first crossing .. of the last: whole periods
         a, b = i0 + k[g0] - 1, min(i0 + k[g1] + 1, i1)
-        fit = _fit_sine(s.t[a:b], s.cmd[a:b, axis], 2 * np.pi / np.median(periods[g0:g1]))
+        omega0 = 2 * np.pi / np.median(periods[g0:g1])
+        per_period = _rows_per_period(s.t[a:b], s.cmd[a:b, axis], omega0)
+        if per_period < MIN_ROWS_PER_PERIOD:
+            notes.append(
+                f"t={s.t[a]:.1f} s: {AXES[axis]} oscillation of {omega0:.3g} rad/s has "
+                f"{per_period:.1f} command rows a period (at least {MIN_ROWS_PER_PERIOD}: "
+                "logged too coarsely to be the sine flown), skipped"
+            )
+            continue
+        fit = _fit_sine(s.t[a:b], s.cmd[a:b, axis], omega0)
         if fit is None:
             notes.append(f"t={s.t[a]:.1f} s: {AXES[axis]} oscillation is not a sine, skipped")
             continue
@@ -66,12 +75,8 @@ def _fit_sine(t: np.ndarray, u: np.ndarray, omega0: float) -> tuple[float, float
     Fitted on the command's own rows (the samples where the held value changes), not on
     every held sample: a command logged at 10 Hz (PX4's position controller setpoint) holds an
     8 rad/s sine as a staircase whose steps alone leave ``omega T / sqrt(24)`` = 16 % of its
-    amplitude as residual, above :data:`FIT_TOL`; the rows themselves lie on the sine. Fewer
-    than :data:`MIN_ROWS_PER_PERIOD` rows a period is no sine: held, its staircase has
-    ``sinc(omega T / 2)`` of the amplitude (below 0.955), which the vehicle was not flown."""
-    rows = np.concatenate([[0], np.flatnonzero(np.diff(u) != 0) + 1])
-    if len(rows) < MIN_ROWS_PER_PERIOD * omega0 * (t[-1] - t[0]) / (2 * np.pi):
-        return None  # too coarse a command: its staircase is not the sine the vehicle flew
+    amplitude as residual, above :data:`FIT_TOL`; the rows themselves lie on the sine."""
+    rows = _rows(u)
     t, u = t[rows], u[rows]
     t = t - t[0]
 
@@ -89,3 +94,16 @@ def _fit_sine(t: np.ndarray, u: np.ndarray, omega0: float) -> tuple[float, float
     if amp <= QUIET_MPS or rms > FIT_TOL * amp:
         return None
     return w, amp
+
+
+def _rows(u: np.ndarray) -> np.ndarray:
+    """Indices of a held command's rows: its first sample and each change."""
+    return np.concatenate([[0], np.flatnonzero(np.diff(u) != 0) + 1])
+
+
+def _rows_per_period(t: np.ndarray, u: np.ndarray, omega: float) -> float:
+    """Command rows a period of ``omega`` (rad/s) in a held command. Below
+    :data:`MIN_ROWS_PER_PERIOD` it is no sine: held, its staircase's fundamental is
+    ``sinc(omega T / 2)`` of the sine (below 0.955), and not what the vehicle was flown."""
+    span = float(t[-1] - t[0])
+    return len(_rows(u)) * 2 * np.pi / (omega * span) if span > 0 else 0.0

@@ -84,9 +84,10 @@ def read_ulog(path: str | Path) -> FlightSeries:
         )
     t_meas, vel_ned = measured
     t_cmd, cmd_ned = commanded
-    cmd = hold_onto(sampled_from(t_cmd), ned_to_enu(cmd_ned), t_meas)
+    since = sampled_from(t_cmd)
+    cmd = hold_onto(since, ned_to_enu(cmd_ned), t_meas)
     # a setpoint without a velocity (a position hold's: all NaN) is no velocity command
-    commanded = state_at(t_cmd, np.isfinite(cmd_ned).any(axis=1), t_meas, before=False)
+    commanded = state_at(since, np.isfinite(cmd_ned).any(axis=1), t_meas, before=False)
     nav = _fields(data, "vehicle_status", ("nav_state",))
     notes = [
         f"PX4 ULog: command from {SETPOINT} (logged at {_rate(t_cmd):.0f} Hz, held between "
@@ -133,7 +134,8 @@ def _offboard_velocity(
     if position is None or controller is None or _rate(controller[0]) <= 1.2 * _rate(t_cmd):
         return None
     velocity_only = np.isfinite(cmd_ned) & ~np.isfinite(position[1])  # per NED axis
-    ned = np.column_stack([state_at(t_cmd, velocity_only[:, i], t, before=False) for i in range(3)])
+    since = sampled_from(t_cmd)
+    ned = np.column_stack([state_at(since, velocity_only[:, i], t, before=False) for i in range(3)])
     where = ned[:, [1, 0, 2]] & offboard[:, None]  # ENU: x East, y North, z Up
     values = hold_onto(sampled_from(controller[0]), ned_to_enu(controller[1]), t)
     return where, values, _rate(controller[0])
