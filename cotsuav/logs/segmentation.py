@@ -10,6 +10,10 @@ Rules (SI units, the thresholds are module constants). Only armed, airborne stre
   ``PRE_STEP_S`` before the jump and ends with the new level (at most ``MAX_LEVEL_S``), or
   where the velocity command ends (``FlightSeries.commanded``: a position hold reads as a
   zero command but is none, so no step or pulse ends in one);
+* a step from a moving start ``v0`` that the vehicle had not settled on (its velocity short
+  of ``v0`` by more than ``SETTLED_FRACTION`` of the step into it) is joined to the run of
+  that step: one run ``0 -> v0 -> v1`` (``x-step-v0-then-v1``), as a campaign flies out and
+  back (and so on, while the vehicle is not settled);
 * a **pulse** is a step from rest and its release back to rest (``0 -> A -> 0``): one run,
   amplitude ``|A|``, ending up to the release plateau's length after the release; one that the
   dataset checks refuse is cut at its release instead (a plain step);
@@ -35,7 +39,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..dataset import Run, check_run
+from ..dataset import START_WINDOW_S, Run, check_run
 from ..errors import DataError
 from .series import AXES, QUIET_MPS, FlightSeries, make_run
 from .sines import find_sines
@@ -51,6 +55,10 @@ MAX_LEVEL_S = 10.0
 #: it (their limits are apart, and only a tilt of comparable size couples them).
 OTHER_AXIS_SHARE = 0.5
 VERTICAL_SHARE = 1.0
+#: A step from a moving start ``v0`` counts as from a settled one where the mean velocity over
+#: the ``START_WINDOW_S`` before it is within this share of the step into ``v0`` from ``v0``;
+#: otherwise it is joined to the run of that step (one run, as a campaign flies it).
+SETTLED_FRACTION = 0.15
 
 Found = list[tuple[float, Run]]
 
@@ -142,6 +150,8 @@ def _steps(s: FlightSeries, axis: int) -> tuple[Found, np.ndarray, list[str]]:
     notes: list[str] = []
     pulse_ends: set[int] = set()
     given = np.ones(len(t), bool) if s.commanded is None else s.commanded
+    # the last run appended: its level, first sample, height (of its first step) and name
+    last: tuple[int, int, float, str] | None = None
     for i, (a1, b1, v1) in enumerate(levels):
         if not given[a1]:  # into a hold (or another mode): no command, no step
             continue
@@ -178,14 +188,58 @@ def _steps(s: FlightSeries, axis: int) -> tuple[Found, np.ndarray, list[str]]:
             except DataError as exc:
                 notes.append(f"{exc}: pulse cut at its release (a step)")
                 run = None
+        joined = None
+        if run is None and last is not None and last[0] == i - 1 and v0 != 0.0:
+            joined = _joined(s, axis, last, a1, end, v0, v1)
+            if joined is not None:
+                run, k = joined, last[1]
         if run is None:
             run = _step_run(s, axis, k, end, v0, v1, "step")
-        if _others_move(s, axis, k, k + len(run.t), abs(v1 - v0)):
+        height = max(abs(v1 - v0), last[2] if joined is not None else 0.0)  # type: ignore[index]
+        if _others_move(s, axis, k, k + len(run.t), height):
             notes.append(_multi_axis(s, axis, k, k + len(run.t)))
+            last = None
             continue
         used[k : k + len(run.t)] = True
-        runs.append((t[k], run))
+        if joined is not None:
+            runs[-1] = (t[k], run)
+            last = (i, k, last[2], run.run)  # type: ignore[index]
+        else:
+            runs.append((t[k], run))
+            last = (i, k, abs(v1 - v0), run.run) if run.run.split("-")[1] == "step" else None
     return runs, used, notes
+
+
+def _joined(
+    s: FlightSeries,
+    axis: int,
+    last: tuple[int, int, float, str],
+    a1: int,
+    end: int,
+    v0: float,
+    v1: float,
+) -> Run | None:
+    """The run before and the step at ``a1`` (``v0 -> v1``) as one run, where the vehicle had
+    not settled on ``v0`` before it (:data:`SETTLED_FRACTION`); else None.
+
+    Taken alone from its unsettled start, a step is scored against a model that starts settled
+    on ``v0``: on ArduCopter SITL behind a 2.2 m/s^3 jerk limit, a 4.5 m/s step at 3.66 m/s
+    when reversed validated at 27 % MAPD. Joined, the model flies the first step too (as the
+    campaign's own out-and-back run has it), and the reversal starts where it got to."""
+    _, k, height, name = last
+    before = (s.t >= s.t[a1] - START_WINDOW_S) & (s.t < s.t[a1])
+    if not before.any():
+        return None
+    level = float(np.mean(s.vel[before, axis]))
+    if abs(level - v0) <= SETTLED_FRACTION * height:
+        return None
+    rid = f"{name}-then-{v1:.3g}"  # x-step-4.5-then--4.5 (-then-0 where it goes on)
+    run = make_run(s, axis, k, end, "step", height, float("nan"), rid)
+    try:
+        check_run(run, s.source)
+    except DataError:
+        return None
+    return run
 
 
 def _capped(t: np.ndarray, a: int, b: int, rest: bool) -> int:
