@@ -206,7 +206,8 @@ def _steps(s: FlightSeries, axis: int) -> tuple[Found, np.ndarray, list[str]]:
             last = (i, k, last[2], run.run)  # type: ignore[index]
         else:
             runs.append((t[k], run))
-            last = (i, k, abs(v1 - v0), run.run) if run.run.split("-")[1] == "step" else None
+            step = run.run.startswith(f"{AXES[axis]}-step-")  # a pulse is not joined to
+            last = (i, k, abs(v1 - v0), run.run) if step else None
     return runs, used, notes
 
 
