@@ -1,5 +1,6 @@
 """Log segmentation: a step from a moving start the vehicle had not settled on is joined to
-the run of the step into it; from a settled one it stays a run of its own."""
+the run of the step into it, and so is one from a level held too briefly to be a step of its
+own (a staircase); from a settled, long level it stays a run of its own."""
 
 from __future__ import annotations
 
@@ -54,3 +55,32 @@ def test_a_reversal_from_a_settled_level_stays_a_run_of_its_own():
     series, _ = _flight(tau=0.4)
     names = [r.run.rsplit("-", 1)[0] for r in segment(series)[0]]
     assert names[:2] == ["x-step-2", "x-step-2-to--2"]
+
+
+def test_a_staircase_is_one_run_sized_by_its_largest_change():
+    # A campaign's z staircase: 1.375 m/s for 1.2 s on the way to 2.5 (1.5 s), then -1.5 for
+    # 4 s, then rest, flown by a fast first order (tau 0.3 s: every level reached). The short
+    # levels are stairs of one run (STAIR_LEVEL_S), its size the largest change, 2.5 m/s; the
+    # release from the 4 s level is a step of its own.
+    t = np.arange(0.0, 14.0, DT) + 20.0
+    up = np.select([t < 22.0, t < 23.2, t < 24.7, t < 28.7], [0.0, 1.375, 2.5, -1.5], 0.0)
+    cmd = np.column_stack([0 * t, 0 * t, up])
+    vel = np.column_stack([0 * t, 0 * t, lsim(([1.0], [0.3, 1.0]), up, t - t[0])[1]])
+    runs, _ = segment(FlightSeries(t, cmd, vel, "s"))
+    found = {r.run.rsplit("-", 1)[0]: r for r in runs}
+    assert list(found) == ["z-step-1.38-then-2.5-then--1.5", "z-step--1.5-to-0"]
+    stairs = found["z-step-1.38-then-2.5-then--1.5"]
+    assert stairs.amplitude == pytest.approx(2.5)
+    assert stairs.cmd[0] == 0.0 and stairs.cmd[-1] == -1.5
+    entry = {"num": [1.0], "den": [0.3, 1.0], "gain": 1.0, "delay_s": 0.0}
+    assert steps_mapd(entry, [stairs])[0][0] < 1.0  # scored as validate scores it
+
+
+def test_without_the_stair_rule_the_short_levels_are_runs_of_their_own(monkeypatch):
+    monkeypatch.setattr(segmentation, "STAIR_LEVEL_S", 0.0)
+    t = np.arange(0.0, 14.0, DT) + 20.0
+    up = np.select([t < 22.0, t < 23.2, t < 24.7, t < 28.7], [0.0, 1.375, 2.5, -1.5], 0.0)
+    cmd = np.column_stack([0 * t, 0 * t, up])
+    vel = np.column_stack([0 * t, 0 * t, lsim(([1.0], [0.3, 1.0]), up, t - t[0])[1]])
+    names = [r.run.rsplit("-", 1)[0] for r in segment(FlightSeries(t, cmd, vel, "s"))[0]]
+    assert names[:2] == ["z-step-1.38", "z-step-1.38-to-2.5"]

@@ -11,8 +11,9 @@ Rules (SI units, the thresholds are module constants). Only armed, airborne stre
   where the velocity command ends (``FlightSeries.commanded``: a position hold reads as a
   zero command but is none, so no step or pulse ends in one);
 * a step from a moving start ``v0`` that the vehicle had not settled on (its velocity short
-  of ``v0`` by more than ``SETTLED_FRACTION`` of the step into it) is joined to the run of
-  that step: one run ``0 -> v0 -> v1`` (``x-step-v0-then-v1``), as a campaign flies out and
+  of ``v0`` by more than ``SETTLED_FRACTION`` of the step into it), or that ``v0`` was held
+  less than ``STAIR_LEVEL_S`` before, is joined to the run of that step: one run
+  ``0 -> v0 -> v1`` (``x-step-v0-then-v1``), as a campaign flies out and
   back (and so on, while the vehicle is not settled);
 * a **pulse** is a step from rest and its release back to rest (``0 -> A -> 0``): one run,
   amplitude ``|A|``, ending up to the release plateau's length after the release; one that the
@@ -59,6 +60,10 @@ VERTICAL_SHARE = 1.0
 #: the ``START_WINDOW_S`` before it is within this share of the step into ``v0`` from ``v0``;
 #: otherwise it is joined to the run of that step (one run, as a campaign flies it).
 SETTLED_FRACTION = 0.15
+#: A level held less than this (s) between two jumps is a stair of one run, not a step's
+#: level: scored alone its run is all transient (PX4 SIH's z staircase, 1.375 m/s for 1.2 s
+#: on the way to 2.5: 22 % against 7 % for the campaign's run that holds it).
+STAIR_LEVEL_S = 2.0
 
 Found = list[tuple[float, Run]]
 
@@ -190,7 +195,7 @@ def _steps(s: FlightSeries, axis: int) -> tuple[Found, np.ndarray, list[str]]:
                 run = None
         joined = None
         if run is None and last is not None and last[0] == i - 1 and v0 != 0.0:
-            joined = _joined(s, axis, last, a1, end, v0, v1)
+            joined = _joined(s, axis, last, a0, a1, end, v0, v1)
             if joined is not None:
                 run, k = joined, last[1]
         if run is None:
@@ -215,13 +220,15 @@ def _joined(
     s: FlightSeries,
     axis: int,
     last: tuple[int, int, float, str],
+    a0: int,
     a1: int,
     end: int,
     v0: float,
     v1: float,
 ) -> Run | None:
-    """The run before and the step at ``a1`` (``v0 -> v1``) as one run, where the vehicle had
-    not settled on ``v0`` before it (:data:`SETTLED_FRACTION`); else None.
+    """The run before and the step at ``a1`` (``v0 -> v1``, ``v0`` from ``a0``) as one run,
+    where the vehicle had not settled on ``v0`` before it (:data:`SETTLED_FRACTION`) or ``v0``
+    lasted less than :data:`STAIR_LEVEL_S`; else None.
 
     Taken alone from its unsettled start, a step is scored against a model that starts settled
     on ``v0``: on ArduCopter SITL behind a 2.2 m/s^3 jerk limit, a 4.5 m/s step at 3.66 m/s
@@ -232,10 +239,13 @@ def _joined(
     if not before.any():
         return None
     level = float(np.mean(s.vel[before, axis]))
-    if abs(level - v0) <= SETTLED_FRACTION * height:
+    stair = s.t[a1] - s.t[a0] < STAIR_LEVEL_S
+    if abs(level - v0) <= SETTLED_FRACTION * height and not stair:
         return None
     rid = f"{name}-then-{v1:.3g}"  # x-step-4.5-then--4.5 (-then-0 where it goes on)
-    run = make_run(s, axis, k, end, "step", height, float("nan"), rid)
+    u = s.cmd[k:end, axis]
+    size = float(np.max(np.abs(u - u[0])))  # a staircase's, as a campaign sizes it
+    run = make_run(s, axis, k, end, "step", size, float("nan"), rid)
     try:
         check_run(run, s.source)
     except DataError:
