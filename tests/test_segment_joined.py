@@ -29,15 +29,15 @@ def _flight(tau: float) -> tuple[FlightSeries, dict]:
 
 def test_a_reversal_before_the_level_is_reached_is_one_run_with_the_step_before_it():
     # tau 2.5 s: after 4 s at 2 m/s the vehicle is at 2 (1 - exp(-4 / 2.5)) = 1.60 m/s, 0.40
-    # short of it (more than 0.15 x 2); after 6 s at -2, at -1.67, 0.33 short: the release
-    # to rest is joined too.
+    # short of it (more than 0.15 x the 2 m/s step into it); after 6 s at -2, at -1.67, 0.33
+    # short, less than 0.15 x the 4 m/s reversal into it: the release is a step of its own.
     series, entry = _flight(tau=2.5)
     runs, _ = segment(series)
     names = [r.run.rsplit("-", 1)[0] for r in runs]
-    assert names == ["x-step-2-then--2-then-0"]
+    assert names == ["x-step-2-then--2", "x-step--2-to-0"]
     joined = runs[0]
-    assert joined.amplitude == pytest.approx(2.0)
-    assert joined.cmd[0] == 0.0 and joined.cmd.min() == -2.0 and joined.cmd[-1] == 0.0
+    assert joined.amplitude == pytest.approx(2.0)  # its largest change from its start
+    assert joined.cmd[0] == 0.0 and joined.cmd.min() == -2.0 and joined.cmd[-1] == -2.0
     # The true model scores the joined run (it flies the first step too) almost exactly; the
     # reversal alone, from a start the model takes as settled on 2 m/s, far worse.
     assert steps_mapd(entry, [joined])[0][0] < 1.0

@@ -146,8 +146,9 @@ def _check_runs(
     """The schedule's runs, with the heights, start and frequency flown and the pulse as long
     as it was sent (a 5 Hz staircase: within one logging period); the pulse's measured
     velocity within ``vel_tol`` of it over its last second (East: ENU x)."""
-    want = {f"x-pulse-{PULSE:g}", f"x-step-{STEP0:g}", f"x-step-{STEP1:g}-to-0"}
+    want = {f"x-pulse-{PULSE:g}"}
     assert set(runs) >= want, (sorted(runs), notes)
+    _schedule_steps(runs, notes)
     assert {r.axis for r in runs.values()} == {"x", "z"}, runs.keys()  # no landing setpoint run
     _z_pulse(runs, vel_tol)
     _held_step(runs)
@@ -164,10 +165,6 @@ def _check_runs(
     assert held == pytest.approx(flight.pulse_s, abs=0.25 if staircase else 0.15)
     assert pulse.cmd[0] == 0.0 and pulse.cmd[-1] == 0.0
     assert np.all(pulse.cmd[on[0] : on[-1] + 1] == PULSE)
-    assert runs[f"x-step-{STEP0:g}"].amplitude == pytest.approx(STEP0)
-    release = runs[f"x-step-{STEP1:g}-to-0"]
-    assert release.amplitude == pytest.approx(STEP1)
-    assert release.cmd[0] == pytest.approx(STEP1, abs=1e-6)  # float32 in the log
     sines = [r for r in runs.values() if r.kind == "sine"]
     assert len(sines) == 1, (sorted(runs), notes)
     (sine,) = sines
@@ -176,6 +173,38 @@ def _check_runs(
     assert sine.t[-1] >= 2 * 2 * np.pi / sine.omega  # two whole periods
     plateau = (pulse.t > pulse.t[on[-1]] - 1.0) & (pulse.t <= pulse.t[on[-1]])
     assert np.mean(pulse.vel[plateau]) == pytest.approx(PULSE, abs=vel_tol)
+
+
+#: How the 0 -> STEP0 -> STEP1 -> 0 steps may be cut: each level the vehicle had not settled on
+#: (PX4 SIH's creep; it varies from flight to flight) joins the step after it to its run.
+PARTITIONS = (
+    (f"x-step-{STEP0:g}", f"x-step-{STEP0:g}-to-{STEP1:g}", f"x-step-{STEP1:g}-to-0"),
+    (f"x-step-{STEP0:g}-then-{STEP1:g}", f"x-step-{STEP1:g}-to-0"),
+    (f"x-step-{STEP0:g}", f"x-step-{STEP0:g}-to-{STEP1:g}-then-0"),
+    (f"x-step-{STEP0:g}-then-{STEP1:g}-then-0",),
+)
+
+
+def _schedule_steps(runs: dict, notes: list[str]) -> None:
+    """The steps 0 -> STEP0 -> STEP1 -> 0 in one of :data:`PARTITIONS`: each run sized by
+    its largest change from its start, and each join made where the vehicle was short of the
+    level before it by more than SETTLED_FRACTION of the step into that level."""
+    from cotsuav.logs.segmentation import SETTLED_FRACTION
+
+    cut = [p for p in PARTITIONS if set(p) <= set(runs)]
+    assert len(cut) == 1, (sorted(runs), notes)
+    heights = {STEP0: STEP0, STEP1: STEP1 - STEP0}  # the step into each level
+    for name in cut[0]:
+        run = runs[name]
+        assert run.amplitude == pytest.approx(np.max(np.abs(run.cmd - run.cmd[0])), abs=1e-6)
+        assert run.cmd[0] in (0.0, pytest.approx(STEP0, abs=1e-6))
+        for level in (STEP0, STEP1):
+            at = np.flatnonzero(np.isclose(run.cmd, level, atol=1e-6))
+            if not at.size or at[-1] + 1 >= len(run.cmd) or f"{level:g}-then" not in name:
+                continue
+            jump = at[-1] + 1  # the joined step out of this level
+            before = (run.t >= run.t[jump] - 0.5) & (run.t < run.t[jump])
+            assert abs(np.mean(run.vel[before]) - level) > SETTLED_FRACTION * heights[level]
 
 
 def _z_pulse(runs: dict, vel_tol: float) -> None:
@@ -199,10 +228,16 @@ def _held_step(runs: dict) -> None:
 
 
 def _step_from_moving(runs: dict) -> None:
-    """The step from 0.6 to 1.4 m/s is found (amplitude 0.8, from 0.6)."""
-    step = runs[f"x-step-{STEP0:g}-to-{STEP1:g}"]
+    """The step from 0.6 to 1.4 m/s is found (amplitude 0.8, from 0.6), or, where the vehicle
+    had not settled on 0.6 (PX4 SIH's creep), is in the run of the step before it."""
+    name = next((k for k in runs if k.startswith(f"x-step-{STEP0:g}-to-{STEP1:g}")), None)
+    if name is None:  # in the run of the step before it
+        assert f"x-step-{STEP0:g}-then-{STEP1:g}" in "".join(runs), sorted(runs)
+        return
+    step = runs[name]
     assert step.amplitude == pytest.approx(STEP1 - STEP0)
-    assert step.cmd[0] == pytest.approx(STEP0) and step.cmd[-1] == pytest.approx(STEP1)
+    end = 0.0 if name.endswith("-then-0") else STEP1
+    assert step.cmd[0] == pytest.approx(STEP0) and step.cmd[-1] == pytest.approx(end)
     assert step.t[np.argmax(step.cmd > 1.0)] == pytest.approx(1.0, abs=0.15)
 
 

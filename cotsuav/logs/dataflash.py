@@ -7,7 +7,12 @@
   is a velocity command only where its ``Type`` is one (:data:`GUIDED_VELOCITY`): a
   position target reads zero but is no command (``FlightSeries.commanded``).
 * **PSCN / PSCE / PSCD** (position controller, NED, m/s): ``VN/VE/VD``, the measured
-  velocity, whose time stamps (~10 Hz in ArduCopter outside SystemID) are the time base.
+  velocity, logged at ~10 Hz in ArduCopter outside SystemID. With GUIP as the command the
+  time base is :data:`FINE_DT_S` over the PSC span, the velocity interpolated linearly onto
+  it (it is smooth at that rate), so each setpoint keeps its own time: on PSC's 10 Hz times a
+  change reads up to 0.1 s late, which z (no dead time to take it in) could not absorb. Seed
+  2717 of ArduCopter SITL, its log: z's acceleration limit 3.64 m/s^2 for 2.66 on PSC's
+  times, 2.69 on the finer ones. Without GUIP, PSC's own times are the time base.
   ``DVN/DVE/DVD`` is the desired velocity *after* the autopilot's jerk-limited shaping: the
   command only when the log has no GUIP (a note says so); ``TVN/TVE/TVD`` (the target) with
   ``command="target"``.
@@ -40,6 +45,8 @@ GUIDED_MODES = (4, 20)
 #: 4.1 and later (the versions that log GUIP) number it; 2 is a position target (Pos), which
 #: a campaign holds between its runs (both read from the SITL logs of V4.7).
 GUIDED_VELOCITY = 4
+#: Time base (s) of a log whose command is GUIP (module docstring).
+FINE_DT_S = 0.02
 #: Old layouts the import does not read (ArduCopter 3.x NTUN, 4.0 PSC).
 OLD_LAYOUTS = ("NTUN", "PSC")
 
@@ -72,7 +79,10 @@ def read_dataflash(path: str | Path, command: str = "desired") -> list[FlightSer
         vel_ned[:, i] = nearest(tm, _column(msgs[m], f"V{'NED'[i]}", name), t)
     notes = _log_notes(name, log, t)
     given = None
+    t_psc, vel_psc = t, vel_ned
     if command == "desired" and msgs["GUIP"]:
+        # the time base made finer, so the setpoints keep their own times (PSC is 10 Hz)
+        t, vel_ned = _finer(t_psc, vel_psc)
         cmd_ned, given = _guided_command(msgs, t, name)
         rate = _rate(_column(msgs["GUIP"], "TimeUS", name) / 1e6)
         notes.append(
@@ -89,22 +99,35 @@ def read_dataflash(path: str | Path, command: str = "desired") -> list[FlightSer
         notes.append("ArduPilot: command TVN/TVE/TVD (the controller's target, after shaping)")
     cmd, vel = ned_to_enu(cmd_ned), ned_to_enu(vel_ned)
     sid = sid_windows(msgs, t[-1])
-    outside = np.ones(len(t), dtype=bool)
     for t0, t1, _ in sid:
-        inside = (t >= t0) & (t <= t1)
-        cmd[inside] = 0.0  # analysed as SystemID series below
-        outside &= ~inside
-    gaps = np.diff(t)[outside[1:] & outside[:-1]]
+        cmd[(t >= t0) & (t <= t1)] = 0.0  # analysed as SystemID series below
+    psc_out = np.ones(len(t_psc), dtype=bool)
+    for t0, t1, _ in sid:
+        psc_out &= ~((t_psc >= t0) & (t_psc <= t1))
+    gaps = np.diff(t_psc)[psc_out[1:] & psc_out[:-1]]  # SystemID logs PSC faster
     rate = 1.0 / np.median(gaps) if len(gaps) else float("nan")
     notes.append(
         f"ArduPilot: velocity VN/VE/VD from PSC* logged at {rate:.0f} Hz; at {rate:.0f} Hz a "
         f"sine gets 8 samples a period up to {2 * math.pi * rate / 8:.1f} rad/s only"
+        + ("" if t is t_psc else f"; interpolated onto {1 / FINE_DT_S:.0f} Hz for GUIP's times")
     )
     flying = flying_mask(log.events, t)
     out = [make_series(name, t, cmd, vel, f"{name} (PSC*)", notes, flying, given)]
     for t0, t1, axis_code in sid:
-        out.append(sid_series(name, msgs, t, vel_ned, t0, t1, axis_code))
+        out.append(sid_series(name, msgs, t_psc, vel_psc, t0, t1, axis_code))
     return out
+
+
+def _finer(t_psc: np.ndarray, vel_psc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The :data:`FINE_DT_S` time base over PSC's span and the velocity interpolated onto it;
+    NaN (dropped by ``make_series``, a gap the dataset checks see) across a gap in PSC of
+    more than three of its median intervals: a log's hole is not filled in."""
+    t = np.arange(t_psc[0], t_psc[-1], FINE_DT_S)
+    vel = np.column_stack([np.interp(t, t_psc, vel_psc[:, i]) for i in range(3)])
+    after = np.clip(np.searchsorted(t_psc, t, side="right"), 1, len(t_psc) - 1)
+    span = t_psc[after] - t_psc[after - 1]
+    vel[span > 3 * float(np.median(np.diff(t_psc)))] = np.nan
+    return t, vel
 
 
 def _guided_command(msgs: dict, t: np.ndarray, name: str) -> tuple[np.ndarray, np.ndarray]:

@@ -155,7 +155,8 @@ def _steps(s: FlightSeries, axis: int) -> tuple[Found, np.ndarray, list[str]]:
     notes: list[str] = []
     pulse_ends: set[int] = set()
     given = np.ones(len(t), bool) if s.commanded is None else s.commanded
-    # the last run appended: its level, first sample, height (of its first step) and name
+    # the last run appended: its level, first sample, the height of the step into that level
+    # and its name
     last: tuple[int, int, float, str] | None = None
     for i, (a1, b1, v1) in enumerate(levels):
         if not given[a1]:  # into a hold (or another mode): no command, no step
@@ -208,7 +209,7 @@ def _steps(s: FlightSeries, axis: int) -> tuple[Found, np.ndarray, list[str]]:
         used[k : k + len(run.t)] = True
         if joined is not None:
             runs[-1] = (t[k], run)
-            last = (i, k, last[2], run.run)  # type: ignore[index]
+            last = (i, k, abs(v1 - v0), run.run)  # the step into this level, for the next
         else:
             runs.append((t[k], run))
             step = run.run.startswith(f"{AXES[axis]}-step-")  # a pulse is not joined to
