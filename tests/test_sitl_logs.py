@@ -196,8 +196,10 @@ def _schedule_steps(runs: dict, notes: list[str]) -> None:
     heights = {STEP0: STEP0, STEP1: STEP1 - STEP0}  # the step into each level
     for name in cut[0]:
         run = runs[name]
-        assert run.amplitude == pytest.approx(np.max(np.abs(run.cmd - run.cmd[0])), abs=1e-6)
-        assert run.cmd[0] in (0.0, pytest.approx(STEP0, abs=1e-6))
+        size = np.max(np.abs(run.cmd - run.cmd[0]))
+        assert run.amplitude == pytest.approx(size, abs=1e-6), (name, np.unique(run.cmd))
+        start = float(name.split("-")[2]) if "-to-" in name else 0.0  # x-step-1.4-to-0: 1.4
+        assert run.cmd[0] == pytest.approx(start, abs=1e-6)  # float32 in the log
         for level in (STEP0, STEP1):
             at = np.flatnonzero(np.isclose(run.cmd, level, atol=1e-6))
             if not at.size or at[-1] + 1 >= len(run.cmd) or f"{level:g}-then" not in name:

@@ -131,12 +131,17 @@ AMPLITUDE_TOL, OMEGA_TOL = 0.02, 0.01
 
 
 def harmonise(runs: list) -> list:
-    """Give runs of nearly equal amplitude (and sines of nearly equal frequency) on one axis
-    one shared value: the cluster's median, to 4 significant digits."""
+    """Give runs of one kind and nearly equal amplitude (and sines of nearly equal frequency)
+    on one axis one shared value: the cluster's median, to 4 significant digits.
+
+    Sines and steps are clustered apart: a step's height is the command's own change, a
+    sine's amplitude a fit, and a 0.8 m/s sine fitted at 0.8007 moved a 0.8 m/s step beside
+    it to 0.8004 when they were one cluster."""
     out = list(runs)
     for axis in "xyz":
         for key, tol, kinds in (
-            ("amplitude", AMPLITUDE_TOL, ("sine", "step")),
+            ("amplitude", AMPLITUDE_TOL, ("sine",)),
+            ("amplitude", AMPLITUDE_TOL, ("step",)),
             ("omega", OMEGA_TOL, ("sine",)),
         ):
             idx = [i for i, r in enumerate(out) if r.axis == axis and r.kind in kinds]
