@@ -8,9 +8,10 @@
   position target reads zero but is no command (``FlightSeries.commanded``).
 * **PSCN / PSCE / PSCD** (position controller, NED, m/s): ``VN/VE/VD``, the measured
   velocity, logged at ~10 Hz in ArduCopter outside SystemID. With GUIP as the command the
-  time base is :data:`FINE_DT_S` over the PSC span, the velocity interpolated linearly onto
-  it (it is smooth at that rate), so each setpoint keeps its own time: on PSC's 10 Hz times a
-  change reads up to 0.1 s late, which z (no dead time to take it in) could not absorb. Seed
+  time base is :data:`FINE_DT_S` over the PSC span, the velocity interpolated onto it by a
+  cubic spline (it is smooth at that rate), so each setpoint keeps its own time: on PSC's
+  10 Hz times a change reads up to 0.1 s late, which z (no dead time to take it in) could not
+  absorb. Seed
   2717 of ArduCopter SITL, its log: z's acceleration limit 3.64 m/s^2 for 2.66 on PSC's
   times, 2.69 on the finer ones. Without GUIP, PSC's own times are the time base.
   ``DVN/DVE/DVD`` is the desired velocity *after* the autopilot's jerk-limited shaping: the
@@ -31,6 +32,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from ..errors import LogError
 from .dfread import DataFlashLog, flying_mask, read_messages
@@ -119,14 +121,26 @@ def read_dataflash(path: str | Path, command: str = "desired") -> list[FlightSer
 
 
 def _finer(t_psc: np.ndarray, vel_psc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The :data:`FINE_DT_S` time base over PSC's span and the velocity interpolated onto it;
-    NaN (dropped by ``make_series``, a gap the dataset checks see) across a gap in PSC of
-    more than three of its median intervals: a log's hole is not filled in."""
+    """The :data:`FINE_DT_S` time base over PSC's span and the velocity interpolated onto it
+    by a cubic spline; NaN (dropped by ``make_series``, a gap the dataset checks see) across a
+    gap in PSC of more than three of its median intervals: a log's hole is not filled in.
+
+    Not linearly: a straight line between rows 0.1 s apart passes a sine's fundamental at
+    ``sinc^2(omega T / 2)`` of it, 0.987 at 4 rad/s and 0.951 at 7.9 rad/s, a bias in every
+    gain the sines measure; the spline's is within 0.1 % up to 7.9 rad/s. PSC times that do
+    not increase are kept as they are, for the dataset checks to name."""
+    if len(t_psc) < 2 or np.any(np.diff(t_psc) <= 0) or not np.all(np.isfinite(vel_psc)):
+        return t_psc, vel_psc
     t = np.arange(t_psc[0], t_psc[-1], FINE_DT_S)
-    vel = np.column_stack([np.interp(t, t_psc, vel_psc[:, i]) for i in range(3)])
-    after = np.clip(np.searchsorted(t_psc, t, side="right"), 1, len(t_psc) - 1)
-    span = t_psc[after] - t_psc[after - 1]
-    vel[span > 3 * float(np.median(np.diff(t_psc)))] = np.nan
+    vel = np.full((len(t), vel_psc.shape[1]), np.nan)
+    # one spline per stretch between holes, so a hole's wide interval bends no neighbour
+    hole = np.flatnonzero(np.diff(t_psc) > 3 * float(np.median(np.diff(t_psc))))
+    for a, b in zip(np.r_[0, hole + 1], np.r_[hole + 1, len(t_psc)], strict=True):
+        at = (t >= t_psc[a]) & (t <= t_psc[b - 1])
+        if b - a >= 4:
+            vel[at] = CubicSpline(t_psc[a:b], vel_psc[a:b], axis=0)(t[at])
+        elif b - a >= 2:
+            vel[at] = np.column_stack([np.interp(t[at], t_psc[a:b], c) for c in vel_psc[a:b].T])
     return t, vel
 
 
