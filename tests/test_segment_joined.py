@@ -28,10 +28,10 @@ def _flight(tau: float) -> tuple[FlightSeries, dict]:
 
 
 def test_a_reversal_before_the_level_is_reached_is_one_run_with_the_step_before_it():
-    # tau 2.5 s: after 4 s at 2 m/s the vehicle is at 2 (1 - exp(-4 / 2.5)) = 1.60 m/s, 0.40
-    # short of it (more than 0.15 x the 2 m/s step into it); after 6 s at -2, at -1.67, 0.33
-    # short, less than 0.15 x the 4 m/s reversal into it: the release is a step of its own.
-    series, entry = _flight(tau=2.5)
+    # tau 2.2 s: after 4 s at 2 m/s the vehicle is at 2 (1 - exp(-4 / 2.2)) = 1.68 m/s, 0.32
+    # short of it (more than 0.15 x the 2 m/s step into it); after 6 s at -2, at -1.76, 0.24
+    # short, less than 0.15 x the 2 m/s release from it: the release is a step of its own.
+    series, entry = _flight(tau=2.2)
     runs, _ = segment(series)
     names = [r.run.rsplit("-", 1)[0] for r in runs]
     assert names == ["x-step-2-then--2", "x-step--2-to-0"]
@@ -41,6 +41,21 @@ def test_a_reversal_before_the_level_is_reached_is_one_run_with_the_step_before_
     # The true model scores the joined run (it flies the first step too) almost exactly; the
     # reversal alone, from a start the model takes as settled on 2 m/s, far worse.
     assert steps_mapd(entry, [joined])[0][0] < 1.0
+
+
+def test_a_release_not_settled_for_its_own_size_is_joined_too(monkeypatch):
+    # tau 2.5 s: after 6 s at -2 the vehicle is at -1.67, 0.33 short: within 0.15 x the 4 m/s
+    # reversal into -2, not within 0.15 x the 2 m/s release, whose MAPD that shortfall enters.
+    series, entry = _flight(tau=2.5)
+    runs, _ = segment(series)
+    assert [r.run.rsplit("-", 1)[0] for r in runs] == ["x-step-2-then--2-then-0"]
+    assert runs[0].cmd[-1] == 0.0 and runs[0].amplitude == pytest.approx(2.0)
+    assert steps_mapd(entry, runs)[0][0] < 1.0
+    # At 0.2 the release (0.38 short on average over the 0.5 s before it, within 0.4) is a
+    # run of its own: the true model scores it from its start taken as settled on -2, badly.
+    monkeypatch.setattr(segmentation, "SETTLED_FRACTION", 0.2)
+    alone = {r.run.rsplit("-", 1)[0]: r for r in segment(series)[0]}["x-step--2-to-0"]
+    assert steps_mapd(entry, [alone])[0][0] > 5.0
 
 
 def test_the_reversal_alone_from_its_unsettled_start_scores_the_true_model_badly(monkeypatch):

@@ -11,7 +11,8 @@ Rules (SI units, the thresholds are module constants). Only armed, airborne stre
   where the velocity command ends (``FlightSeries.commanded``: a position hold reads as a
   zero command but is none, so no step or pulse ends in one);
 * a step from a moving start ``v0`` that the vehicle had not settled on (its velocity short
-  of ``v0`` by more than ``SETTLED_FRACTION`` of the step into it), or that ``v0`` was held
+  of ``v0`` by more than ``SETTLED_FRACTION`` of the step into it or of the step out of it,
+  the smaller), or that ``v0`` was held
   less than ``STAIR_LEVEL_S`` before, is joined to the run of that step: one run
   ``0 -> v0 -> v1`` (``x-step-v0-then-v1``), as a campaign flies out and
   back (and so on, while the vehicle is not settled);
@@ -228,7 +229,8 @@ def _joined(
     v1: float,
 ) -> Run | None:
     """The run before and the step at ``a1`` (``v0 -> v1``, ``v0`` from ``a0``) as one run,
-    where the vehicle had not settled on ``v0`` before it (:data:`SETTLED_FRACTION`) or ``v0``
+    where the vehicle had not settled on ``v0`` before it (:data:`SETTLED_FRACTION` of the
+    smaller of the step into ``v0`` and ``v0 -> v1``) or ``v0``
     lasted less than :data:`STAIR_LEVEL_S`; else None.
 
     Taken alone from its unsettled start, a step is scored against a model that starts settled
@@ -241,7 +243,10 @@ def _joined(
         return None
     level = float(np.mean(s.vel[before, axis]))
     stair = s.t[a1] - s.t[a0] < STAIR_LEVEL_S
-    if abs(level - v0) <= SETTLED_FRACTION * height and not stair:
+    # Settled for both steps: the one into v0 and the one scored from it, whose MAPD the
+    # shortfall enters at its own scale (ArduCopter SITL, its log: a 1.5 m/s release from
+    # -1.12 m/s after a 4 m/s reversal into -1.5, alone at 33 %).
+    if abs(level - v0) <= SETTLED_FRACTION * min(height, abs(v1 - v0)) and not stair:
         return None
     rid = f"{name}-then-{v1:.3g}"  # x-step-4.5-then--4.5 (-then-0 where it goes on)
     u = s.cmd[k:end, axis]
