@@ -154,7 +154,12 @@ class Exchanges:
         return None
 
     def request_interval(self, message_id: int, rate_hz: float) -> int | None:
-        """Ask for ``message_id`` at ``rate_hz`` (SET_MESSAGE_INTERVAL); the ACK result."""
+        """Ask for ``message_id`` at ``rate_hz`` (SET_MESSAGE_INTERVAL); the ACK result.
+
+        Eight attempts: on a link that loses 20 % each way an attempt goes unanswered 36 % of
+        the time, and four of them failed one clean-clone CI run (asked four times a flight:
+        about 7 %); eight leave 0.03 % a request, and an autopilot that never answers (MAVLink
+        2 signing) is named after 4 s instead of 2."""
         return self.command_long(
-            mav.MAV_CMD_SET_MESSAGE_INTERVAL, (message_id, 1e6 / rate_hz), timeout=0.5, attempts=4
+            mav.MAV_CMD_SET_MESSAGE_INTERVAL, (message_id, 1e6 / rate_hz), timeout=0.5, attempts=8
         )
