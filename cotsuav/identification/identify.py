@@ -361,7 +361,8 @@ class ModelIdentifier:
 
     def _limits(self, df: pd.DataFrame, axis: str, fit: Fit) -> dict | None:
         """Acceleration / jerk limits of ``axis`` ("x+y": both, as one) from its step runs and
-        its gated sine runs (None: no step run and no gated sine run to learn them from)."""
+        its gated sine runs (None: no step run and no gated sine run to learn them from); the
+        onsets may set a limit the steps do not reach (:mod:`.limits`)."""
         names = axis.split("+")
         # The estimator takes one axis's runs: pooled runs are all given the first's name.
         runs = [replace(r, axis=names[0]) for r in self._runs(df) if r.axis in names]
@@ -375,7 +376,7 @@ class ModelIdentifier:
         entry = axis_entry(fit, {}, None)
         if authority_parts(entry["num"], entry["den"]) is not None:
             entry.update(self._authority.get(axis, {}))
-        return estimate_limits(steps, entry, sines, rng=self.seed)
+        return estimate_limits(steps, entry, sines, rng=self.seed, onsets=True)
 
 
 def _shaper_dropped(limits: dict, step_errors: dict) -> dict:

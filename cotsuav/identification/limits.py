@@ -63,8 +63,22 @@ over :data:`JERK_GRID`.
 **Reached or not.** Runs can be limited by the jerk, or by the dynamics, without reaching the
 acceleration limit. The grid therefore also holds limits far above anything seen
 (:data:`UNREACHED_ACCEL`); the limit is pinned down only when the best of those explains the
-runs at least :data:`PINNED_RATIO` times worse than the best reached one. Otherwise, and where
-no run is limited, the limit is None and the highest acceleration seen is a lower bound.
+runs at least :data:`PINNED_RATIO` times worse than the best reached one. Where one of them
+explains the runs clearly better (below :data:`ONSET_RATIO` of the best reached one's error),
+the steps' onsets may set it, over those and :data:`ONSET_ACCEL` (up to 8 x the peak; its top
+is no limiter at all): in the band its jerk is ``a k``, and a jerk limit shapes every onset,
+reached or not. ArduCopter SITL at ``PSC_JERK_Z=2.92``, ``WPNAV_ACCEL_Z=4.96`` (``a / j``
+1.7 s): steps of 1.25-1.5 m/s peak at 1.6 m/s^2 and reach no limit, the unreached candidates
+explained them at 0.04-0.06 of the reached ones' error, and z validated at 4.5 / 5.7 % with
+no limiter (its log at 12.6 / 36.9 %); from the onsets 4.92 m/s^2 with 2.93 m/s^3 and
+0.66 / 0.83 % (log: 4.16 and 2.68, 3.1 / 4.6 %; ``limits_evidence.set_by_onsets``). Such a
+limit must also earn its place in :mod:`.shaper_check`. And its jerk must take at least
+:data:`ONSET_RAMP_S` to build the steps' highest acceleration: a multirotor builds its
+acceleration by tilting within about a tenth of a second, which a first-order linear part
+does not hold, and that rounding of the onsets alone reads as a "limit" 3-7 x above the
+peaks (the built-in vehicle, RotorPy and a soft PX4 SIH z: 8-34 m/s^2 built in 0.04-0.08 s;
+the ArduCopter shapers above took 0.5-1.3 s). Otherwise, and where no run is limited, the
+limit is None and the highest acceleration seen is a lower bound.
 
 **Jerk.** In the band the jerk is reported with the limit (it carries the limiter's lag),
 unless the rate limit alone was taken. Over :data:`JERK_GRID` it is reported only where it
@@ -111,6 +125,17 @@ ACCEL_GRID = tuple(np.geomspace(0.6, 2.0, 21))
 #: :data:`PINNED_RATIO` times worse (squared error) than the best reached one.
 UNREACHED_ACCEL = (3.0, 4.5, 6.5)
 PINNED_RATIO = 1.25
+#: Further unreached candidates (multiples of the peak) where the onsets may set the limit.
+ONSET_ACCEL = (2.45, 3.7, 5.4, 8.0)
+#: In the band, an unreached limit is taken from the steps' onsets where the best of
+#: :data:`UNREACHED_ACCEL` explains the runs below this ratio of the best reached one's error,
+#: and not at the grid's top (0: never; module docstring, "Reached or not").
+ONSET_RATIO = 1.0 / PINNED_RATIO
+#: Least time (s) the onsets' jerk may take to build the steps' highest acceleration for the
+#: onsets to set a limit: a multirotor builds its acceleration by tilting, within about a
+#: tenth of a second, and a jerk faster than that is the tilt's rounding of the onsets, which
+#: the linear part does not hold (module docstring, "Reached or not").
+ONSET_RAMP_S = 0.2
 #: Accelerations whose best jerk explains the runs within this ratio of the least summed
 #: squared error are consistent with the runs (``accel_limit_consistent_mps2``).
 VALLEY_RATIO = 1.25
@@ -143,6 +168,7 @@ def estimate_limits(
     entry: dict,
     sine_runs: Iterable[Run] | pd.DataFrame | None = None,
     rng: int | np.random.Generator | None = 0,
+    onsets: bool = False,
 ) -> dict:
     """Acceleration (and jerk) limit of one axis from its step and sine runs.
 
@@ -157,6 +183,9 @@ def estimate_limits(
         Sine runs of the axis (those the LTI check rejects are the useful ones).
     rng : int or Generator, optional
         Seed of the bootstrap over runs.
+    onsets : bool, optional
+        Let the steps' onsets set a limit they do not reach (module docstring, "Reached or
+        not"); off by default, the identification asks it.
 
     Returns
     -------
@@ -193,7 +222,7 @@ def estimate_limits(
         if not idx:
             continue
         peaks = np.array([rows[i]["peak_accel_mps2"] for i in idx])
-        fit = _fit_runs([runs[i] for i in idx], peaks, entry, np.random.default_rng(rng))
+        fit = _fit_runs([runs[i] for i in idx], peaks, entry, np.random.default_rng(rng), onsets)
         fit_idx = idx
         if fit["accel"] is not None:
             break
@@ -264,7 +293,9 @@ def _peaks(r: Run, entry: dict) -> dict:
     }
 
 
-def _fit_runs(runs: list[Run], peaks: np.ndarray, entry: dict, rng: np.random.Generator) -> dict:
+def _fit_runs(
+    runs: list[Run], peaks: np.ndarray, entry: dict, rng: np.random.Generator, onsets: bool
+) -> dict:
     """Least-squares limits shared by the limited runs (module docstring)."""
     data = []
     for r in runs:
@@ -277,8 +308,10 @@ def _fit_runs(runs: list[Run], peaks: np.ndarray, entry: dict, rng: np.random.Ge
         k = max(1, int(FIT_DT_S / dt + 1e-9))
         data.append((t[::k], cmd[::k], vel[::k], r))
     n = len(ACCEL_GRID)
-    accels = peaks.max() * np.asarray(ACCEL_GRID + UNREACHED_ACCEL)
     banded = entry.get("linear_part", SMALL_SIGNAL) == SMALL_SIGNAL
+    unreached = np.sort(UNREACHED_ACCEL + (ONSET_ACCEL if onsets and banded else ()))
+    pin = n + np.searchsorted(unreached, UNREACHED_ACCEL)  # the pinned test's, as ever
+    accels = peaks.max() * np.concatenate([ACCEL_GRID, unreached])
     if banded:
         # The jerk searched as the limiter's small-signal rate k = j / a (1/s), its lag 1 / k
         # in the band of the linear part's; inf (a rate limit alone) last, its error weighed up.
@@ -295,21 +328,37 @@ def _fit_runs(runs: list[Run], peaks: np.ndarray, entry: dict, rng: np.random.Ge
     total = err.sum(axis=0)
     profile = total.min(axis=1)  # least error at each acceleration
     best_reached = profile[:n].min()
-    pinned_by = float(profile[n:].min() / best_reached) if best_reached > 0 else np.inf
-    accel, rate, valley, gain = _estimate(total[None, :n], a_g[:n, 0], rates)
+    pinned_by = float(profile[pin].min() / best_reached) if best_reached > 0 else np.inf
+    # Beyond the peaks: in the band an unreached limit still has a jerk, ``a k``, and it
+    # shapes every onset; where one explains the runs clearly better than any reached one,
+    # and not at the top of the grid (no limiter), the onsets set it (module docstring).
+    beyond = bool(
+        onsets
+        and banded
+        and pinned_by < ONSET_RATIO
+        and np.argmin(profile[n:]) < len(unreached) - 1
+    )
+    span = slice(None) if beyond else slice(0, n)
+    accel, rate, valley, gain = _estimate(total[None, span], a_g[span, 0], rates)
     jerk = accel * rate if banded else rate
-    reached = bool(pinned_by >= PINNED_RATIO and accel[0] < a_g[n - 1, 0])
+    if beyond and not peaks.max() / jerk[0] >= ONSET_RAMP_S:
+        # A jerk that builds the steps' peak faster than a multirotor tilts is the tilt's
+        # rounding of the onsets, not a shaper's (module docstring, "Reached or not").
+        beyond, span = False, slice(0, n)
+        accel, rate, valley, gain = _estimate(total[None, span], a_g[span, 0], rates)
+        jerk = accel * rate
+    reached = beyond or bool(pinned_by >= PINNED_RATIO and accel[0] < a_g[n - 1, 0])
     reduction = float(gain[0])
     shown = bool(
         np.isfinite(rate[0]) and (banded or (reduction > JERK_SHOWN_GAIN and rate[0] < rates[-2]))
     )
     counts = np.stack([np.bincount(d, minlength=len(runs)) for d in _draws(len(runs), rng)])
-    boot = np.tensordot(counts, err[:, :n], axes=1)  # (draws, na, nk): the error of each draw
-    b_accel, b_rate, *_ = _estimate(boot, a_g[:n, 0], rates)
+    boot = np.tensordot(counts, err[:, span], axes=1)  # (draws, na, nk): each draw's error
+    b_accel, b_rate, *_ = _estimate(boot, a_g[span, 0], rates)
     b_jerk = b_accel * b_rate if banded else b_rate
     per_run = [
         (float(a[0]), float(a[0] * k[0] if banded else k[0]))
-        for a, k, *_ in (_estimate(e[None, :n], a_g[:n, 0], rates) for e in err)
+        for a, k, *_ in (_estimate(e[None, span], a_g[span, 0], rates) for e in err)
     ]
     lo, hi = valley[0]
     ci = _interval(b_accel)
@@ -321,6 +370,7 @@ def _fit_runs(runs: list[Run], peaks: np.ndarray, entry: dict, rng: np.random.Ge
         "jerk_ci95": _interval(b_jerk) if shown and reached else None,
         "jerk_error_reduction": reduction,
         "unreached_error_ratio": pinned_by if np.isfinite(pinned_by) else None,  # JSON
+        "set_by_onsets": beyond,
         "per_run": per_run,
     }
 
@@ -447,7 +497,12 @@ def _parabola(x: np.ndarray, y: np.ndarray, i: np.ndarray) -> np.ndarray:
 def _summary(rows: list[dict], fit: dict | None, fit_idx: list[int]) -> dict:
     seen = max(row["peak_accel_mps2"] for row in rows)
     accel = None if fit is None else fit["accel"]
-    if accel is not None:
+    if accel is not None and fit is not None and fit["set_by_onsets"]:
+        note = (
+            f"limit from the onsets of {len(fit_idx)} run(s): not reached (peaks up to "
+            f"{seen:.3g} m/s^2), its jerk shapes them"
+        )
+    elif accel is not None:
         note = f"limit from {len(fit_idx)} run(s)"
     elif fit is not None:
         note = (
@@ -470,6 +525,7 @@ def _summary(rows: list[dict], fit: dict | None, fit_idx: list[int]) -> dict:
             "max_accel_seen_mps2": seen,
             "jerk_error_reduction": None if fit is None else fit["jerk_error_reduction"],
             "unreached_error_ratio": None if fit is None else fit["unreached_error_ratio"],
+            "set_by_onsets": False if fit is None else fit["set_by_onsets"],
             "limited_fraction": LIMITED_FRACTION,
             "note": note,
         },

@@ -9,6 +9,12 @@ step's peak (5.4-6.9 m/s^2) at 0.0126 against 0.0124 without it, and its steps v
 the shaper is set aside where its mean MAPD without is below :data:`SHAPER_MAPD_GAIN` of it
 with. On every ArduCopter recording on hand a shaper that is there costs the steps 4-50 x
 their MAPD when left out.
+
+A limit no step reaches, set by the onsets (``limits_evidence.set_by_onsets``), must earn its
+place instead: it is kept only where the steps' mean MAPD with it is below
+:data:`SHAPER_MAPD_GAIN` of it without. PX4 SIH's x (`px4_sih_x_echo`) took 40.8 m/s^2 so,
+for 2.92 % against 2.93; ArduCopter SITL at ``PSC_JERK_Z=2.92`` took 4.74 m/s^2 (4.96) for
+0.75 % against 4.48.
 """
 
 from __future__ import annotations
@@ -38,14 +44,19 @@ def shaper_set_aside(entry: dict, runs: list[Run]) -> dict | None:
         return None
     without = {k: v for k, v in entry.items() if k not in SHAPER_KEYS}
     with_mapd, without_mapd = steps_mean_mapd(entry, runs), steps_mean_mapd(without, runs)
-    if not without_mapd < SHAPER_MAPD_GAIN * with_mapd:
+    evidence = dict(entry.get("limits_evidence") or {})
+    onsets = bool(evidence.get("set_by_onsets"))
+    if onsets and with_mapd < SHAPER_MAPD_GAIN * without_mapd:
+        return None
+    if not onsets and not without_mapd < SHAPER_MAPD_GAIN * with_mapd:
         return None
     found = float(entry["accel_limit_mps2"])
-    evidence = dict(entry.get("limits_evidence") or {})
     evidence["shaper_found_mps2"] = found
     evidence["note"] = (
-        f"a shaper of {found:.3g} m/s^2 was found, but the steps' mean MAPD is "
-        f"{with_mapd:.2f} % with it and {without_mapd:.2f} % without"
+        f"a shaper of {found:.3g} m/s^2 was found"
+        + (" (not reached: from the onsets)" if onsets else "")
+        + f", but the steps' mean MAPD is {with_mapd:.2f} % with it and {without_mapd:.2f} % "
+        "without"
     )
     cleared = dict.fromkeys(k for k in entry if k.startswith(("accel_limit", "jerk_limit")))
     seen = evidence.get("max_accel_seen_mps2")
