@@ -106,3 +106,53 @@ def test_the_tilts_rounding_of_the_onsets_is_not_a_shaper(monkeypatch, tilt_s):
     made_up = estimate_limits(runs, entry, rng=0, onsets=True)
     assert made_up["limits_evidence"]["set_by_onsets"]
     assert made_up["accel_limit_mps2"] > 2.5 * seen
+
+
+def _horizontal_steps() -> list[Run]:
+    """x steps of 2, 3 and 4.5 m/s and their reversals through ArduCopter SITL's slow
+    horizontal shaper at ``WPNAV_ACCEL=763``, ``PSC_JERK_XY=2.18`` (``a / j`` 3.5 s), its
+    loops a first order of 0.15 s and 0.13 s of delay; 1 cm/s of noise."""
+    rng = np.random.default_rng(3)
+    truth = {
+        "num": [1.0],
+        "den": [0.15, 1.0],
+        "gain": 1.0,
+        "delay_s": 0.13,
+        "linear_part": AFTER_LIMITER,
+        "accel_limit_mps2": 7.63,
+        "jerk_limit_mps3": 2.18,
+    }
+    t = np.arange(0.0, 21.0, 0.02)
+    runs = []
+    for h in (2.0, 3.0, 4.5):
+        cmd = np.where(t >= 11.0, -h, np.where(t >= 1.0, h, 0.0))
+        vel = simulate_axis(truth, t, cmd) + rng.normal(0.0, 0.01, t.size)
+        runs.append(Run(f"x-step-{h:g}", "step", "x", h, float("nan"), t, cmd, vel))
+    return runs
+
+
+def test_a_slow_horizontal_shaper_is_found_from_its_onsets():
+    # The linear part with the whole small-signal lag (a / j + 0.15 + 0.13 = 3.78 s): a 4.5 m/s
+    # step would need 26.7 m/s to reach 7.63 m/s^2; the onsets place it within 20 %.
+    runs = _horizontal_steps()
+    entry = {"num": [1.0], "den": [3.78, 1.0], "gain": 1.0, "delay_s": 0.13}
+    out = estimate_limits(runs, entry, rng=0, onsets=True)
+    evidence = out["limits_evidence"]
+    assert evidence["set_by_onsets"] and evidence["max_accel_seen_mps2"] < 0.3 * 7.63
+    assert out["accel_limit_mps2"] == pytest.approx(7.63, rel=0.2)
+    assert out["jerk_limit_mps3"] == pytest.approx(2.18, rel=0.25)
+
+
+def test_the_least_error_at_the_seam_is_the_onsets_too():
+    # A first estimate's linear part that holds less lag than the shaper (3.3 s): the least
+    # error sits just above 2 x the peak, no unreached candidate is better than the best
+    # reached one (the error ratio above 1), and the onsets still set a limit above the
+    # peaks, for the structures to be weighed with (identify's final estimate refines it).
+    runs = _horizontal_steps()
+    entry = {"num": [1.0], "den": [3.3, 1.0], "gain": 1.0, "delay_s": 0.13}
+    out = estimate_limits(runs, entry, rng=0, onsets=True)
+    evidence = out["limits_evidence"]
+    assert evidence["unreached_error_ratio"] > 1.0
+    assert evidence["set_by_onsets"]
+    assert out["accel_limit_mps2"] > 2.0 * evidence["max_accel_seen_mps2"]
+    assert estimate_limits(runs, entry, rng=0)["accel_limit_mps2"] is None  # onsets off

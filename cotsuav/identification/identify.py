@@ -67,6 +67,9 @@ MIN_GATED_FREQS = 3
 #: A sine run is kept out of the linear fit when its shaped reference asks for more than this
 #: share of the estimated acceleration or jerk limit (:func:`_limit_gate`).
 LIMIT_GATE_FRACTION = 0.9
+#: The steps' onsets may set an acceleration limit they do not reach (:mod:`.limits`,
+#: "Reached or not"; False: only limits the runs reach).
+ONSET_LIMITS = True
 
 
 class ModelIdentifier:
@@ -376,7 +379,7 @@ class ModelIdentifier:
         entry = axis_entry(fit, {}, None)
         if authority_parts(entry["num"], entry["den"]) is not None:
             entry.update(self._authority.get(axis, {}))
-        return estimate_limits(steps, entry, sines, rng=self.seed, onsets=True)
+        return estimate_limits(steps, entry, sines, rng=self.seed, onsets=ONSET_LIMITS)
 
 
 def _shaper_dropped(limits: dict, step_errors: dict) -> dict:

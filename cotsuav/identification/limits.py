@@ -63,15 +63,22 @@ over :data:`JERK_GRID`.
 **Reached or not.** Runs can be limited by the jerk, or by the dynamics, without reaching the
 acceleration limit. The grid therefore also holds limits far above anything seen
 (:data:`UNREACHED_ACCEL`); the limit is pinned down only when the best of those explains the
-runs at least :data:`PINNED_RATIO` times worse than the best reached one. Where one of them
-explains the runs clearly better (below :data:`ONSET_RATIO` of the best reached one's error),
-the steps' onsets may set it, over those and :data:`ONSET_ACCEL` (up to 8 x the peak; its top
-is no limiter at all): in the band its jerk is ``a k``, and a jerk limit shapes every onset,
-reached or not. ArduCopter SITL at ``PSC_JERK_Z=2.92``, ``WPNAV_ACCEL_Z=4.96`` (``a / j``
-1.7 s): steps of 1.25-1.5 m/s peak at 1.6 m/s^2 and reach no limit, the unreached candidates
-explained them at 0.04-0.06 of the reached ones' error, and z validated at 4.5 / 5.7 % with
-no limiter (its log at 12.6 / 36.9 %); from the onsets 4.92 m/s^2 with 2.93 m/s^3 and
-0.66 / 0.83 % (log: 4.16 and 2.68, 3.1 / 4.6 %; ``limits_evidence.set_by_onsets``). Such a
+runs at least :data:`PINNED_RATIO` times worse than the best reached one. In the band an
+unreached limit still has a jerk, ``a k``, and a jerk limit shapes every onset, reached or
+not; so there the candidates go on past the peaks (:data:`ONSET_ACCEL`, up to 8 x the peak;
+its top is no limiter at all), and where the least error of all lies at or above the top of
+the reached grid (2 x the peak) and below the grid's top, and is :data:`PINNED_RATIO` times
+below the best reached one's or the no limiter's, the steps' onsets set the limit
+(``limits_evidence.set_by_onsets``). ArduCopter SITL at ``PSC_JERK_Z=2.92``,
+``WPNAV_ACCEL_Z=4.96`` (``a / j`` 1.7 s): steps of 1.25-1.5 m/s peak at 1.6 m/s^2, the
+unreached candidates explained them at 0.04-0.06 of the reached ones' error, and z
+validated at 4.5 / 5.7 % with no limiter (its log at 9.0 / 15.9 %); from the onsets 4.92
+m/s^2 with 2.93 m/s^3 and 0.66 / 0.83 % (log: 4.16, 3.1 / 4.6 %). At ``WPNAV_ACCEL=763``,
+``PSC_JERK_XY=2.18`` (``a / j`` 3.5 s) the least error of the first estimate sat at 2 x the
+peak (2.09 m/s^2), the next candidate 1.15 x above it and no limiter 5.2 x: a dipole then
+absorbed the shaper's lag, and x/y validated at 3.8 / 6.1 % with no limit; from the onsets
+6.92 m/s^2 and 2.66 m/s^3, 1.1 / 1.2 %. A flat profile sets nothing (PX4 SIH's x,
+``px4_sih_x_overshoot``: within 0.98-1.17 of the best reached one from 2.45 to 8 x). Such a
 limit must also earn its place in :mod:`.shaper_check`. And its jerk must take at least
 :data:`ONSET_RAMP_S` to build the steps' highest acceleration: a multirotor builds its
 acceleration by tilting within about a tenth of a second, which a first-order linear part
@@ -127,10 +134,6 @@ UNREACHED_ACCEL = (3.0, 4.5, 6.5)
 PINNED_RATIO = 1.25
 #: Further unreached candidates (multiples of the peak) where the onsets may set the limit.
 ONSET_ACCEL = (2.45, 3.7, 5.4, 8.0)
-#: In the band, an unreached limit is taken from the steps' onsets where the best of
-#: :data:`UNREACHED_ACCEL` explains the runs below this ratio of the best reached one's error,
-#: and not at the grid's top (0: never; module docstring, "Reached or not").
-ONSET_RATIO = 1.0 / PINNED_RATIO
 #: Least time (s) the onsets' jerk may take to build the steps' highest acceleration for the
 #: onsets to set a limit: a multirotor builds its acceleration by tilting, within about a
 #: tenth of a second, and a jerk faster than that is the tilt's rounding of the onsets, which
@@ -330,13 +333,15 @@ def _fit_runs(
     best_reached = profile[:n].min()
     pinned_by = float(profile[pin].min() / best_reached) if best_reached > 0 else np.inf
     # Beyond the peaks: in the band an unreached limit still has a jerk, ``a k``, and it
-    # shapes every onset; where one explains the runs clearly better than any reached one,
-    # and not at the top of the grid (no limiter), the onsets set it (module docstring).
+    # shapes every onset; where the least error of all lies at or above the top of the reached
+    # grid, below the grid's top (no limiter), and clearly below the best reached one's or the
+    # no limiter's, the onsets set it (module docstring, "Reached or not").
+    least = int(np.argmin(profile))
     beyond = bool(
         onsets
         and banded
-        and pinned_by < ONSET_RATIO
-        and np.argmin(profile[n:]) < len(unreached) - 1
+        and n - 1 <= least < len(profile) - 1
+        and max(best_reached, profile[-1]) >= PINNED_RATIO * profile[least]
     )
     span = slice(None) if beyond else slice(0, n)
     accel, rate, valley, gain = _estimate(total[None, span], a_g[span, 0], rates)
