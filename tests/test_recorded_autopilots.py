@@ -7,7 +7,7 @@ from __future__ import annotations
 import pytest
 
 from cotsuav.dataset import read_dataset
-from cotsuav.identification import ModelIdentifier
+from cotsuav.identification import ModelIdentifier, identify
 from cotsuav.identification.by_steps import LED_OVER_ORDER_GAIN
 from cotsuav.identification.limits import SEARCH_MAPD_PCT, linear_lag
 from cotsuav.validation import validate
@@ -278,13 +278,47 @@ def test_arducopter_sitl_z_jerk_limited_onsets_are_searched_for_where_the_peaks_
     assert v["mean_mapd_pct"] <= 2.5 and v["max_mapd_pct"] <= 3.0
 
 
-def test_arducopter_sitl_z_reversal_reaches_a_high_limit_the_symmetric_steps_cannot():
+@pytest.mark.parametrize(
+    "name", ["arducopter_sitl_xy_slow_shaper", "arducopter_sitl_xy_slow_shaper_log"]
+)
+def test_arducopter_sitl_xy_slow_shaper_gets_its_limit_from_the_onsets(monkeypatch, name):
+    # Recorded by `acquire` on ArduCopter SITL (quick x/y, 3 min 33 s) with WPNAV_ACCEL=763
+    # behind PSC_JERK_XY=2.18 (a / j 3.5 s), PSC_VELXY_P/I/D=2.57/0.95/0.68,
+    # ATC_RAT_RLL_P/PIT_P=0.16/0.128, ATC_ANG_RLL_P/PIT_P=4.99/5.44, 4.93 m/s of wind from
+    # 291 deg, turbulence 0.4, mass_kg=3.84; and `import` of that flight's DataFlash log. Its
+    # 2-4.5 m/s steps peak near 2 m/s^2, far below the limit: the least error of the limits
+    # lies at the seam of the reached grid, and a dipole without a limiter absorbed the
+    # shaper's lag (dataset y 9.7 / 15.8 %). From the onsets: 6.82 and 2.02 m/s^3 (log 7.52
+    # and 2.16), x/y 1.4-1.5 / 1.8-2.0 %.
+    df = read_dataset(DATA / f"{name}.parquet")
+    model = model_of(df)
+    scores = validate(model, df)[0]["axes"]
+    for axis in "xy":
+        e = model["axes"][axis]
+        assert e["limits_evidence"]["set_by_onsets"]
+        assert e["accel_limit_mps2"] == pytest.approx(7.63, rel=0.2)  # WPNAV_ACCEL
+        assert e["jerk_limit_mps3"] == pytest.approx(2.18, rel=0.2)  # PSC_JERK_XY
+        assert scores[axis]["mean_mapd_pct"] <= 2.0 and scores[axis]["max_mapd_pct"] <= 2.5
+    monkeypatch.setattr(identify, "ONSET_LIMITS", False)
+    without = model_of(df)
+    unlimited = validate(without, df)[0]["axes"]
+    for axis in "xy":
+        assert without["axes"][axis]["accel_limit_mps2"] is None
+        assert unlimited[axis]["mean_mapd_pct"] > 2 * scores[axis]["mean_mapd_pct"]
+    assert max(unlimited[axis]["mean_mapd_pct"] for axis in "xy") > 5.0
+
+
+def test_arducopter_sitl_z_reversal_reaches_a_high_limit_the_symmetric_steps_set_by_onsets(
+    monkeypatch,
+):
     # Recorded by `acquire` on ArduCopter SITL with WPNAV_ACCEL_Z=450, PSC_JERK_Z=5 (3 m/s
     # wind from 200 deg, turbulence 0.3), quick z: its sines, the 1-1.25 m/s steps out and
     # back and the reversal, up at 2.5 m/s and down at 1.5, each way in two stairs. Behind the
     # 5 m/s^3 jerk limit the 1.25 m/s step's 2.5 m/s reversal peaks near sqrt(2.5 * 5) =
-    # 3.5 m/s^2: without the reversal run no limit is found (and before the vehicle's
-    # authority, below, z validated at 7.3 / 8.5 %).
+    # 3.5 m/s^2 and reaches the limit; the symmetric steps do not, and only their onsets set
+    # it (identify.ONSET_LIMITS): 3.93 m/s^2, the whole flight at 1.96 / 2.81 % on it. Without
+    # the onsets no limit was found from them and the vehicle's authority stood in (1.05 m/s^2
+    # up, 1.65 down: its small steps' ramps), which the reversal showed up: 4.1 / 9.6 %.
     df = read_dataset(DATA / "arducopter_sitl_z_reversal.parquet")
     run = "z-stairs-2.5-back-1.5"
     model = model_of(df)
@@ -292,14 +326,20 @@ def test_arducopter_sitl_z_reversal_reaches_a_high_limit_the_symmetric_steps_can
     assert run not in e["step_error"].get("steps_out_of_linear_range", {})
     assert e["accel_limit_mps2"] == pytest.approx(4.5, rel=0.12)  # WPNAV_ACCEL_Z 450 cm/s^2
     assert e["jerk_limit_mps3"] == pytest.approx(5.0, rel=0.3)  # PSC_JERK_Z
+    assert not e["limits_evidence"]["set_by_onsets"]  # reached by the reversal
     assert v["mean_mapd_pct"] <= 2.5 and v["max_mapd_pct"] <= 3.0
     symmetric = df[df["run"] != run]
+    by_onsets = model_of(symmetric)
+    onsets = by_onsets["axes"]["z"]
+    assert onsets["limits_evidence"]["set_by_onsets"]
+    assert onsets["accel_limit_mps2"] == pytest.approx(4.5, rel=0.2)
+    assert onsets["jerk_limit_mps3"] == pytest.approx(5.0, rel=0.3)
+    scores = validate(by_onsets, df)[0]["axes"]["z"]
+    assert scores["mean_mapd_pct"] <= 2.5 and scores["max_mapd_pct"] <= 3.0
+    monkeypatch.setattr(identify, "ONSET_LIMITS", False)
     without = model_of(symmetric)
     limit = without["axes"]["z"]["accel_limit_mps2"]
     assert limit is None or limit < 0.8 * 4.5
-    # Without the run no shaping is found and the vehicle's authority stands in (1.05 m/s^2
-    # up, 1.65 down: its small steps' ramps, not the shaper's 4.5), which the reversal shows
-    # up: the whole flight validates at 4.1 / 9.6 % on it.
     scores = validate(without, df)[0]["axes"]["z"]
     assert scores["max_mapd_pct"] > 2.5 * v["max_mapd_pct"]
 
