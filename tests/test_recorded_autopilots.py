@@ -308,6 +308,33 @@ def test_arducopter_sitl_xy_slow_shaper_gets_its_limit_from_the_onsets(monkeypat
     assert max(unlimited[axis]["mean_mapd_pct"] for axis in "xy") > 5.0
 
 
+@pytest.mark.parametrize(
+    "name, max_pct",
+    [("arducopter_sitl_z_slow_shaper", 1.5), ("arducopter_sitl_z_slow_shaper_log", 6.5)],
+)
+def test_arducopter_sitl_z_slow_shaper_gets_its_limit_from_the_onsets(monkeypatch, name, max_pct):
+    # Recorded by `acquire` on ArduCopter SITL (quick z, 1 min 33 s) with WPNAV_ACCEL_Z=496
+    # behind PSC_JERK_Z=2.92 (a / j 1.7 s), WPNAV_SPEED_UP/DN=266/189, PSC_VELZ_P=7.18,
+    # PSC_ACCZ_P/I=0.55/0.44, 7.13 m/s of wind from 171 deg, turbulence 0.27, mass_kg=3.26;
+    # and `import` of its DataFlash log. Its 1.25-1.5 m/s steps peak near a third of the
+    # limit; without the onsets a dipole (log: a first order) without a limiter, 4.45 / 5.95 %
+    # (log 8.82 / 15.11 %); from them 4.88 and 2.93 m/s^3, 0.71 / 0.89 % (log 4.55 and 2.89,
+    # 3.63 / 5.74 %: PSC's 10 Hz velocity).
+    df = read_dataset(DATA / f"{name}.parquet")
+    model = model_of(df)
+    e, v = model["axes"]["z"], validate(model, df)[0]["axes"]["z"]
+    assert e["limits_evidence"]["set_by_onsets"]
+    assert e["accel_limit_mps2"] == pytest.approx(4.96, rel=0.2)  # WPNAV_ACCEL_Z
+    assert e["jerk_limit_mps3"] == pytest.approx(2.92, rel=0.2)  # PSC_JERK_Z
+    assert v["mean_mapd_pct"] <= 5.0 and v["max_mapd_pct"] <= max_pct
+    monkeypatch.setattr(identify, "ONSET_LIMITS", False)
+    without = model_of(df)
+    unlimited = validate(without, df)[0]["axes"]["z"]
+    assert without["axes"]["z"]["accel_limit_mps2"] is None
+    assert unlimited["mean_mapd_pct"] > 2 * v["mean_mapd_pct"]
+    assert unlimited["max_mapd_pct"] > 2 * v["max_mapd_pct"]
+
+
 def test_arducopter_sitl_z_reversal_reaches_a_high_limit_the_symmetric_steps_set_by_onsets(
     monkeypatch,
 ):
