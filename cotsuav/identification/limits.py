@@ -70,14 +70,15 @@ its top is no limiter at all), and where the least error of all lies at or above
 the reached grid (2 x the peak) and below the grid's top, and is :data:`PINNED_RATIO` times
 below the best reached one's or the no limiter's, the steps' onsets set the limit
 (``limits_evidence.set_by_onsets``). ArduCopter SITL at ``PSC_JERK_Z=2.92``,
-``WPNAV_ACCEL_Z=4.96`` (``a / j`` 1.7 s): steps of 1.25-1.5 m/s peak at 1.6 m/s^2, the
-unreached candidates explained them at 0.04-0.06 of the reached ones' error, and z
-validated at 4.5 / 5.7 % with no limiter (its log at 9.0 / 15.9 %); from the onsets 4.92
-m/s^2 with 2.93 m/s^3 and 0.66 / 0.83 % (log: 4.16, 3.1 / 4.6 %). At ``WPNAV_ACCEL=763``,
-``PSC_JERK_XY=2.18`` (``a / j`` 3.5 s) the least error of the first estimate sat at 2 x the
-peak (2.09 m/s^2), the next candidate 1.15 x above it and no limiter 5.2 x: a dipole then
-absorbed the shaper's lag, and x/y validated at 3.8 / 6.1 % with no limit; from the onsets
-6.92 m/s^2 and 2.66 m/s^3, 1.1 / 1.2 %. A flat profile sets nothing (PX4 SIH's x,
+``WPNAV_ACCEL_Z=4.96`` (``a / j`` 1.7 s; ``tests/data/arducopter_sitl_z_slow_shaper``): steps
+of 1.25-1.5 m/s peak near 1.6 m/s^2, the unreached candidates explained them at 0.1-0.25
+of the reached ones' error, and z validated at 4.45 / 5.95 % with no limiter (its log at
+8.8 / 15.1 %); from the onsets 4.88 m/s^2 with 2.93 m/s^3 and 0.71 / 0.89 % (log: 4.55,
+3.6 / 5.7 %). At ``WPNAV_ACCEL=763``, ``PSC_JERK_XY=2.18`` (``a / j`` 3.5 s;
+``..._xy_slow_shaper``) the least error of the first estimate sat at 2 x the peak, the next
+candidate 1.18 x above it and no limiter 5.0 x: a dipole took the shaper's lag, and x/y
+validated at 3.8 / 5.9 and 9.7 / 15.8 % with no limit; from the onsets 6.82 m/s^2 and 2.02
+m/s^3, 1.5 / 1.8 and 1.4 / 1.8 %. A flat profile sets nothing (PX4 SIH's x,
 ``px4_sih_x_overshoot``: within 0.98-1.17 of the best reached one from 2.45 to 8 x). Such a
 limit must also earn its place in :mod:`.shaper_check`. And its jerk must take at least
 :data:`ONSET_RAMP_S` to build the steps' highest acceleration: a multirotor builds its
