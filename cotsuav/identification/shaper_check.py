@@ -12,9 +12,9 @@ their MAPD when left out.
 
 A limit no step reaches, set by the onsets (``limits_evidence.set_by_onsets``), must earn its
 place instead: it is kept only where the steps' mean MAPD with it is below
-:data:`SHAPER_MAPD_GAIN` of it without. PX4 SIH's x (`px4_sih_x_echo`) took 40.8 m/s^2 so,
-for 2.92 % against 2.93; ArduCopter SITL at ``PSC_JERK_Z=2.92`` took 4.74 m/s^2 (4.96) for
-0.75 % against 4.48.
+:data:`SHAPER_MAPD_GAIN` of it without. PX4 SIH's x (`px4_sih_x_echo`) took 40.7 m/s^2 so,
+for 2.92 % against 2.93; ArduCopter SITL at ``PSC_JERK_Z=2.92``
+(``arducopter_sitl_z_slow_shaper``) took 4.88 m/s^2 (4.96) for 0.71 % against 9.62.
 """
 
 from __future__ import annotations
