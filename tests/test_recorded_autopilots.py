@@ -436,3 +436,24 @@ def test_unshared_x_and_y_are_each_refitted_with_their_limits():
         assert e["accel_limit_mps2"] == pytest.approx(5.5, rel=0.08), axis  # WPNAV_ACCEL
         assert e["jerk_limit_mps3"] == pytest.approx(7.0, rel=0.2), axis  # PSC_JERK_XY
         assert "lti" in e and "paper" in e and "separate_fit" not in e
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 10, open: the ULog's z sines read a faster loop than its steps show",
+)
+def test_px4_sih_ulog_z_of_a_random_tune_validates_within_the_acceptance():
+    # `import` of the ULog of a quick x/z campaign on PX4 SIH (mass_kg=1.26, wind N -1.86 /
+    # E -2.48, MPC_XY_VEL_P/I/D_ACC=1.79/0.856/0.289, MPC_Z_VEL_P/I_ACC=4.4/1.21,
+    # MPC_TILTMAX_AIR=33, MPC_ACC_HOR=2.04, MC_ROLL_P/PITCH_P=6.59/6.52). Its dataset validates
+    # at x 3.36 / 4.38, z 2.80 / 2.92 %; the log's x at 3.71 / 4.56 %, its z at 8.32 / 13.18 %
+    # (a first order of tau 0.165 s from the sines; the dataset's dipole, tau 0.35 s, scores
+    # the log's steps at 5.37 / 7.44 %). Strict: it fails the suite once it passes.
+    _, v = identified("px4_sih_xz_random_tune_ulog", "z")
+    assert v["mean_mapd_pct"] <= 5.0 and v["max_mapd_pct"] <= 10.0
+
+
+def test_px4_sih_ulog_x_of_the_same_random_tune_validates_within_the_acceptance():
+    # The same ULog's x: a first order behind its tilt's authority, 3.71 / 4.56 %.
+    _, v = identified("px4_sih_xz_random_tune_ulog", "x")
+    assert v["mean_mapd_pct"] <= 5.0 and v["max_mapd_pct"] <= 10.0
