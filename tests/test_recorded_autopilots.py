@@ -447,8 +447,9 @@ def test_px4_sih_ulog_z_of_a_random_tune_validates_within_the_acceptance():
     # E -2.48, MPC_XY_VEL_P/I/D_ACC=1.79/0.856/0.289, MPC_Z_VEL_P/I_ACC=4.4/1.21,
     # MPC_TILTMAX_AIR=33, MPC_ACC_HOR=2.04, MC_ROLL_P/PITCH_P=6.59/6.52). Its dataset validates
     # at x 3.36 / 4.38, z 2.80 / 2.92 %; the log's x at 3.71 / 4.56 %, its z at 8.32 / 13.18 %
-    # (a first order of tau 0.165 s from the sines; the dataset's dipole, tau 0.35 s, scores
-    # the log's steps at 5.37 / 7.44 %). Strict: it fails the suite once it passes.
+    # (a first order of tau 0.165 s: the log's steps pin down no slow pair, where the
+    # dataset's put one of 3.38 / 3.56 s on the same fast pole, 0.18 s; the dataset's model
+    # scores the log's steps at 5.37 / 7.44 %). Strict: it fails the suite once it passes.
     _, v = identified("px4_sih_xz_random_tune_ulog", "z")
     assert v["mean_mapd_pct"] <= 5.0 and v["max_mapd_pct"] <= 10.0
 
