@@ -106,6 +106,7 @@ from scipy.signal import savgol_filter
 from ..dataset import Run, iter_runs
 from ..errors import DataError
 from .hammerstein import SMALL_SIGNAL, hold, simulate_runs, uniform_grid
+from .limit_valley import valley_estimate
 
 #: A run is limited when its peak acceleration is below this fraction of the linear model's.
 LIMITED_FRACTION = 0.8
@@ -345,13 +346,17 @@ def _fit_runs(
         and max(best_reached, profile[-1]) >= PINNED_RATIO * profile[least]
     )
     span = slice(None) if beyond else slice(0, n)
-    accel, rate, valley, gain = _estimate(total[None, span], a_g[span, 0], rates)
+    accel, rate, valley, gain = valley_estimate(
+        total[None, span], a_g[span, 0], rates, VALLEY_RATIO
+    )
     jerk = accel * rate if banded else rate
     if beyond and not peaks.max() / jerk[0] >= ONSET_RAMP_S:
         # A jerk that builds the steps' peak faster than a multirotor tilts is the tilt's
         # rounding of the onsets, not a shaper's (module docstring, "Reached or not").
         beyond, span = False, slice(0, n)
-        accel, rate, valley, gain = _estimate(total[None, span], a_g[span, 0], rates)
+        accel, rate, valley, gain = valley_estimate(
+            total[None, span], a_g[span, 0], rates, VALLEY_RATIO
+        )
         jerk = accel * rate
     reached = beyond or bool(pinned_by >= PINNED_RATIO and accel[0] < a_g[n - 1, 0])
     reduction = float(gain[0])
@@ -360,11 +365,13 @@ def _fit_runs(
     )
     counts = np.stack([np.bincount(d, minlength=len(runs)) for d in _draws(len(runs), rng)])
     boot = np.tensordot(counts, err[:, span], axes=1)  # (draws, na, nk): each draw's error
-    b_accel, b_rate, *_ = _estimate(boot, a_g[span, 0], rates)
+    b_accel, b_rate, *_ = valley_estimate(boot, a_g[span, 0], rates, VALLEY_RATIO)
     b_jerk = b_accel * b_rate if banded else b_rate
     per_run = [
         (float(a[0]), float(a[0] * k[0] if banded else k[0]))
-        for a, k, *_ in (_estimate(e[None, span], a_g[span, 0], rates) for e in err)
+        for a, k, *_ in (
+            valley_estimate(e[None, span], a_g[span, 0], rates, VALLEY_RATIO) for e in err
+        )
     ]
     lo, hi = valley[0]
     ci = _interval(b_accel)
@@ -389,68 +396,6 @@ def linear_lag(entry: dict) -> float:
     lead = num[-2] / num[-1] if len(num) > 1 else 0.0
     lag = den[-2] / den[-1] if len(den) > 1 else 0.0
     return float(lag - lead + float(entry.get("delay_s") or 0.0))
-
-
-def _estimate(
-    total: np.ndarray, accels: np.ndarray, jerks: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The least-error limits and the valley around them (module docstring), for each of a
-    stack of error tables.
-
-    ``total`` (k, na, nj) are summed squared errors over ``accels`` (na,) x ``jerks`` (nj,),
-    the jerk given as any positive increasing measure of it (:func:`_fit_runs`: the rate
-    ``j / a``), ``inf`` last. Returns the acceleration (k,), that jerk measure (k,; ``inf``:
-    none), the valley's ends (k, 2) and the fraction (k,) by which that jerk lowers the error
-    at that acceleration against no jerk limit.
-    """
-    profile = total.min(axis=2)  # (k, na)
-    best = profile.min(axis=1, keepdims=True)
-    inside = profile <= VALLEY_RATIO * best
-    log_a = np.log(accels)
-    # The valley around the least error (one connected stretch of the grid), its ends
-    # between the grid points where the profile crosses the threshold.
-    idx = np.arange(len(accels))
-    low = np.argmin(profile, axis=1)[:, None]
-    out_left = np.where(~inside & (idx < low), idx, -1).max(axis=1)
-    out_right = np.where(~inside & (idx > low), idx, len(accels)).min(axis=1)
-    first, last = out_left + 1, out_right - 1
-    ends = np.stack(
-        [
-            _crossing(log_a, profile, VALLEY_RATIO * best[:, 0], first, -1),
-            _crossing(log_a, profile, VALLEY_RATIO * best[:, 0], last, +1),
-        ],
-        axis=1,
-    )
-    # The estimate: the least error, refined by a parabola in log a.
-    est = _parabola(log_a, profile, low[:, 0])
-    # The jerk there: the error table read between the two nearest accelerations.
-    i = np.clip(np.searchsorted(log_a, est) - 1, 0, len(accels) - 2)
-    w = np.clip((est - log_a[i]) / (log_a[i + 1] - log_a[i]), 0.0, 1.0)
-    rows = np.arange(len(total))
-    at_est = (1 - w[:, None]) * total[rows, i] + w[:, None] * total[rows, i + 1]  # (k, nj)
-    ij = np.argmin(at_est, axis=1)
-    jerk = jerks[ij].astype(float)
-    finite = np.isfinite(jerk)
-    if finite.any():  # the parabola over the finite jerks only (inf is not on the log axis)
-        nf = int(np.isfinite(jerks).sum())
-        ij_f = np.minimum(ij, nf - 1)
-        refined = np.exp(_parabola(np.log(jerks[:nf]), at_est[:, :nf], ij_f))
-        jerk = np.where(finite, refined, jerk)
-    least, none = at_est[rows, ij], at_est[:, -1] if np.isinf(jerks[-1]) else at_est[rows, ij]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        gain = np.where(none > 0, 1.0 - least / none, 0.0)
-    return np.exp(est), jerk, np.exp(ends), gain
-
-
-def _crossing(x: np.ndarray, y: np.ndarray, level: np.ndarray, i: np.ndarray, side: int):
-    """Where row ``y[k]`` crosses ``level[k]`` between index ``i[k]`` (inside) and its
-    neighbour on ``side`` (outside), linearly in ``x``; ``x[i]`` at the grid's edge."""
-    rows = np.arange(len(y))
-    j = np.clip(i + side, 0, len(x) - 1)
-    y_in, y_out = y[rows, i], y[rows, j]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        frac = np.where(j != i, (level - y_in) / (y_out - y_in), 0.0)
-    return x[i] + np.clip(np.nan_to_num(frac), 0.0, 1.0) * (x[j] - x[i])
 
 
 def _draws(n: int, rng: np.random.Generator) -> np.ndarray:
@@ -479,25 +424,6 @@ def _errors(entry: dict, data: list, accel: np.ndarray, jerk: np.ndarray) -> np.
         sim = np.stack(sims[k * n_cand : (k + 1) * n_cand], axis=1)
         err[k] = np.mean((sim - vel[:, None]) ** 2, axis=0) / r.amplitude**2
     return err.reshape((len(data), *accel.shape))
-
-
-def _parabola(x: np.ndarray, y: np.ndarray, i: np.ndarray) -> np.ndarray:
-    """Minimum of the parabola through the three points of each row of ``y`` (over ``x``)
-    around index ``i`` of that row; ``x[i]`` at an edge or where it opens downward."""
-    n = len(x)
-    mid = np.clip(i, 1, n - 2) if n >= 3 else i
-    if n < 3:
-        return x[i]
-    rows = np.arange(len(y))
-    x0, x1, x2 = x[mid - 1], x[mid], x[mid + 1]
-    y0, y1, y2 = y[rows, mid - 1], y[rows, mid], y[rows, mid + 1]
-    den = (x0 - x1) * (x0 - x2) * (x1 - x2)
-    a = (x2 * (y1 - y0) + x1 * (y0 - y2) + x0 * (y2 - y1)) / den
-    b = (x2**2 * (y0 - y1) + x1**2 * (y2 - y0) + x0**2 * (y1 - y2)) / den
-    with np.errstate(divide="ignore", invalid="ignore"):
-        vertex = np.clip(-b / (2 * a), x0, x2)
-    inner = (i == mid) & (a > 0)
-    return np.where(inner, vertex, x[i])
 
 
 def _summary(rows: list[dict], fit: dict | None, fit_idx: list[int]) -> dict:
